@@ -1,0 +1,203 @@
+"""The angle-enhanced occupancy grid (paper 2.1, SPEC 1.1): L log-odds layers per cell."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from server.explore.geometry import FREE, OCCUPIED, UNKNOWN, GridGeometry
+from server.explore.raycast import traverse_segment
+
+# Per-scan update codes, one per cell and layer.
+CODE_NONE = 0
+CODE_FREE = -1
+CODE_OCCUPIED = 1
+
+
+@dataclass(frozen=True)
+class LogOddsModel:
+    """Inverse sensor model and the thresholds of the collapsed view (log-odds, probabilities)."""
+
+    occupied: float = 0.85
+    free: float = -0.4
+    clamp: float = 5.0
+    p_occupied: float = 0.65
+    p_free: float = 0.35
+
+    def __post_init__(self) -> None:
+        if not (self.occupied > 0 > self.free):
+            raise ValueError("log-odds updates need occupied > 0 > free")
+        if not self.clamp > 0:
+            raise ValueError("the log-odds clamp must be positive")
+        if not (0 < self.p_free < 0.5 < self.p_occupied < 1):
+            raise ValueError("collapse thresholds need 0 < p_free < 0.5 < p_occupied < 1")
+
+
+def layer_from_direction(angle_rad, layers: int):
+    """Layer whose bin holds the direction; bins of width 2 pi / L centred on k * 2 pi / L."""
+    width = 2.0 * math.pi / layers
+    wrapped = np.mod(np.asarray(angle_rad, dtype=float) + width / 2.0, 2.0 * math.pi)
+    return (np.floor(wrapped / width).astype(np.int64)) % layers
+
+
+def incidence_layer(beam_angle_rad, layers: int):
+    """Layer a beam reads and writes: the direction from which the cell is seen (beam + pi)."""
+    return layer_from_direction(np.asarray(beam_angle_rad, dtype=float) + math.pi, layers)
+
+
+@dataclass(frozen=True)
+class ScanUpdate:
+    """What one scan (one panorama) does to a grid: a code per cell and layer.
+
+    codes: int8 (L, h, w), CODE_FREE / CODE_NONE / CODE_OCCUPIED, for the cells
+    [row0, row0 + h) x [col0, col0 + w), the square circumscribing the scan's range.
+    Applying it adds `occupied` or `free` log-odds; a patch is this object, serialized.
+    """
+
+    geometry: GridGeometry
+    row0: int
+    col0: int
+    codes: np.ndarray
+    occupied: float
+    free: float
+
+    @property
+    def layers(self) -> int:
+        return int(self.codes.shape[0])
+
+    def changed_mask(self) -> np.ndarray:
+        """bool (rows, cols): cells whose log-odds this update touches in any layer."""
+        mask = np.zeros(self.geometry.shape, dtype=bool)
+        h, w = self.codes.shape[1:]
+        mask[self.row0 : self.row0 + h, self.col0 : self.col0 + w] = np.any(self.codes != 0, axis=0)
+        return mask
+
+
+@njit(cache=True)
+def _scan_codes(gx, gy, angles, ranges_cells, z_max_cells, rows, cols, layer_of_beam, codes, r0, c0):
+    """Fill codes (L, h, w) for one scan; occupied beats free, each cell updated once per layer."""
+    n_layers = codes.shape[0]
+    size = int(2 * z_max_cells) + 8
+    out_r = np.empty(size, dtype=np.int64)
+    out_c = np.empty(size, dtype=np.int64)
+    for k in range(angles.shape[0]):
+        rng = ranges_cells[k]
+        if not (rng > 0.0) or math.isnan(rng):
+            continue  # no return, or too close to tell: the beam says nothing
+        hit = rng < z_max_cells
+        length = rng if hit else z_max_cells
+        ex = gx + length * math.cos(angles[k])
+        ey = gy + length * math.sin(angles[k])
+        n = traverse_segment(gx, gy, ex, ey, rows, cols, out_r, out_c)
+        last_in_grid = n > 0 and math.floor(ex) == out_c[n - 1] and math.floor(ey) == out_r[n - 1]
+        n_free = n - 1 if (hit and last_in_grid) else n
+        for i in range(n_free):
+            rr = out_r[i] - r0
+            cc = out_c[i] - c0
+            for layer in range(n_layers):
+                if codes[layer, rr, cc] == 0:
+                    codes[layer, rr, cc] = -1
+        if hit and last_in_grid:
+            codes[layer_of_beam[k], out_r[n - 1] - r0, out_c[n - 1] - c0] = 1
+
+
+@njit(cache=True)
+def _apply_codes(log_odds, codes, r0, c0, occupied, free, clamp):
+    n_layers, h, w = codes.shape
+    for layer in range(n_layers):
+        for i in range(h):
+            for j in range(w):
+                code = codes[layer, i, j]
+                if code == 0:
+                    continue
+                value = log_odds[layer, r0 + i, c0 + j] + (occupied if code > 0 else free)
+                log_odds[layer, r0 + i, c0 + j] = min(clamp, max(-clamp, value))
+
+
+class AngleGrid:
+    """An occupancy grid with `layers` log-odds values per cell (4: angle grid, 1: classic).
+
+    log_odds: float32 (L, rows, cols), 0 = unknown. Mutated in place by `apply`.
+    """
+
+    def __init__(self, geometry: GridGeometry, layers: int = 4, model: LogOddsModel | None = None):
+        if layers < 1:
+            raise ValueError(f"a grid needs at least one layer, got {layers}")
+        self.geometry = geometry
+        self.layers = layers
+        self.model = model or LogOddsModel()
+        self.log_odds = np.zeros((layers, geometry.rows, geometry.cols), dtype=np.float32)
+
+    def copy(self) -> AngleGrid:
+        other = AngleGrid(self.geometry, self.layers, self.model)
+        other.log_odds[...] = self.log_odds
+        return other
+
+    def probabilities(self) -> np.ndarray:
+        """float32 (L, rows, cols): p(occupied) per layer."""
+        return (1.0 / (1.0 + np.exp(-self.log_odds))).astype(np.float32)
+
+    def max_probability(self) -> np.ndarray:
+        """float32 (rows, cols): p(cell) = max over layers (SPEC 1.1)."""
+        return (1.0 / (1.0 + np.exp(-self.log_odds.max(axis=0)))).astype(np.float32)
+
+    def collapsed(self) -> np.ndarray:
+        """int8 (rows, cols) of FREE / OCCUPIED / UNKNOWN."""
+        p = self.max_probability()
+        out = np.full(p.shape, UNKNOWN, dtype=np.int8)
+        out[p > self.model.p_occupied] = OCCUPIED
+        out[p < self.model.p_free] = FREE
+        return out
+
+    def scan_update(self, x_m: float, y_m: float, angles_rad, ranges_m, z_max_m: float) -> ScanUpdate:
+        """The update one scan from (x_m, y_m) makes, without applying it.
+
+        angles_rad, ranges_m: (K,) beam directions in the map frame and measured ranges.
+        A range >= z_max_m is a no-return (free up to z_max_m); NaN, 0 or negative ranges
+        are skipped. Cells before the end point get the free update in every layer; the end
+        cell of a hit gets the occupied update in the layer of its incidence direction.
+        """
+        angles = np.ascontiguousarray(angles_rad, dtype=np.float64)
+        ranges = np.ascontiguousarray(ranges_m, dtype=np.float64)
+        if angles.shape != ranges.shape or angles.ndim != 1:
+            raise ValueError("angles and ranges must be 1-D arrays of the same length")
+        if not z_max_m > 0:
+            raise ValueError("z_max must be positive")
+        g = self.geometry
+        gx = (x_m - g.origin_x_m) / g.resolution_m
+        gy = (y_m - g.origin_y_m) / g.resolution_m
+        half = math.ceil(z_max_m / g.resolution_m) + 1
+        row_c, col_c = math.floor(gy), math.floor(gx)
+        r0, r1 = max(0, row_c - half), min(g.rows, row_c + half + 1)
+        c0, c1 = max(0, col_c - half), min(g.cols, col_c + half + 1)
+        codes = np.zeros((self.layers, max(0, r1 - r0), max(0, c1 - c0)), dtype=np.int8)
+        if codes.size:
+            layer_of_beam = incidence_layer(angles, self.layers)
+            _scan_codes(
+                gx, gy, angles, ranges / g.resolution_m, z_max_m / g.resolution_m,
+                g.rows, g.cols, layer_of_beam, codes, r0, c0,
+            )  # fmt: skip
+        return ScanUpdate(g, r0, c0, codes, self.model.occupied, self.model.free)
+
+    def apply(self, update: ScanUpdate) -> None:
+        """Add an update's log-odds (own scan or a teammate's patch), clamped."""
+        if update.geometry != self.geometry:
+            raise ValueError("the update was made on a grid with another geometry")
+        if update.layers != self.layers:
+            raise ValueError(f"the update has {update.layers} layers, the grid {self.layers}")
+        _apply_codes(
+            self.log_odds, update.codes, update.row0, update.col0,
+            np.float32(update.occupied), np.float32(update.free), np.float32(self.model.clamp),
+        )  # fmt: skip
+
+    def insert_scan(self, x_m, y_m, angles_rad, ranges_m, z_max_m: float) -> ScanUpdate:
+        """Insert one scan and return the update it made (the robot's next patch)."""
+        update = self.scan_update(x_m, y_m, angles_rad, ranges_m, z_max_m)
+        self.apply(update)
+        return update
+
+    def known_free_area_m2(self) -> float:
+        return float(np.count_nonzero(self.collapsed() == FREE)) * self.geometry.resolution_m**2

@@ -1,0 +1,90 @@
+"""Exact grid traversal of a segment (Amanatides & Woo, 1987), in grid units."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def max_cells_on_segment(gx0: float, gy0: float, gx1: float, gy1: float) -> int:
+    """An upper bound on the number of cells a segment crosses (size of the output buffers)."""
+    return int(abs(math.floor(gx1) - math.floor(gx0)) + abs(math.floor(gy1) - math.floor(gy0))) + 1
+
+
+@njit(cache=True)
+def traverse_segment(gx0, gy0, gx1, gy1, rows, cols, out_rows, out_cols) -> int:
+    """Cells crossed by the segment (gx0, gy0) -> (gx1, gy1), near to far.
+
+    Coordinates are in grid units (x = col, y = row, cell (r, c) covers [c, c+1) x [r, r+1)).
+    Writes the in-grid cells into out_rows / out_cols (each at least max_cells_on_segment long;
+    pass rows = cols = -1 for an unbounded grid) and returns how many were written. The last
+    cell is the one holding the end point (floor convention), when it lies in the grid.
+    """
+    col = math.floor(gx0)
+    row = math.floor(gy0)
+    dx = gx1 - gx0
+    dy = gy1 - gy0
+    if dx > 0:
+        step_c = 1
+        t_max_x = (col + 1 - gx0) / dx
+        t_delta_x = 1.0 / dx
+    elif dx < 0:
+        step_c = -1
+        t_max_x = (col - gx0) / dx
+        t_delta_x = -1.0 / dx
+    else:
+        step_c = 0
+        t_max_x = math.inf
+        t_delta_x = math.inf
+    if dy > 0:
+        step_r = 1
+        t_max_y = (row + 1 - gy0) / dy
+        t_delta_y = 1.0 / dy
+    elif dy < 0:
+        step_r = -1
+        t_max_y = (row - gy0) / dy
+        t_delta_y = -1.0 / dy
+    else:
+        step_r = 0
+        t_max_y = math.inf
+        t_delta_y = math.inf
+
+    bounded = rows >= 0
+    limit = out_rows.shape[0]
+    n = 0
+    entered = False
+    for _ in range(limit + 2):
+        inside = not bounded or (0 <= row < rows and 0 <= col < cols)
+        if inside:
+            if n < limit:
+                out_rows[n] = row
+                out_cols[n] = col
+                n += 1
+            entered = True
+        elif entered:
+            break  # the grid is convex: once left, the segment never comes back
+        # An end point exactly on a boundary belongs to the cell above it (floor), so that
+        # boundary is crossed when moving up and not when moving down.
+        if t_max_x < t_max_y:
+            if t_max_x > 1.0 or (t_max_x == 1.0 and step_c < 0):
+                break
+            col += step_c
+            t_max_x += t_delta_x
+        else:
+            if t_max_y > 1.0 or (t_max_y == 1.0 and step_r < 0):
+                break
+            row += step_r
+            t_max_y += t_delta_y
+    return n
+
+
+def segment_cells(gx0: float, gy0: float, gx1: float, gy1: float, rows: int = -1, cols: int = -1):
+    """Convenience wrapper: the traversal as an (n, 2) int64 array of (row, col)."""
+    size = max_cells_on_segment(gx0, gy0, gx1, gy1) + 2
+    out_r = np.empty(size, dtype=np.int64)
+    out_c = np.empty(size, dtype=np.int64)
+    n = traverse_segment(gx0, gy0, gx1, gy1, rows, cols, out_r, out_c)
+    return np.stack([out_r[:n], out_c[:n]], axis=1)

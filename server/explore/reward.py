@@ -1,0 +1,251 @@
+"""The CSQMI reward of panoramas (paper eq. 7) at candidate poses, and its incremental update."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from server.explore.beams import BeamTemplates, beam_templates
+from server.explore.csqmi import BeamModel, beam_csqmi_banded, csqmi_from_sums, error_bound
+from server.explore.distance import distance_to_mask_cells
+from server.explore.geometry import GridGeometry
+from server.explore.grid import incidence_layer
+from server.explore.raycast import max_cells_on_segment, traverse_segment
+
+UNKNOWN_PROBABILITY = 0.5  # what a beam reads outside the grid
+
+
+@njit(cache=True)
+def _gather(occ, flat, layer, r0, c0, interior, lo, n_cells, cell_dr, cell_dc, cell_flat,
+            stop_tol, p, q_upto):  # fmt: skip
+    """Pass 1 for one pose-beam: first-hit masses p and running products of q.
+
+    Returns (n, rho, q_prod): n events kept (n_cells + 1 when the beam ran to its end; then
+    its e_0 slot is filled). Interior poses read the flat array by precomputed offsets.
+    """
+    rows, cols = occ.shape[1], occ.shape[2]
+    rho = 1.0
+    q_prod = 1.0
+    base = (layer * rows + r0) * cols + c0
+    for i in range(n_cells):
+        if interior:
+            o = np.float64(flat[base + cell_flat[lo + i]])
+        else:
+            rr = r0 + cell_dr[lo + i]
+            cc = c0 + cell_dc[lo + i]
+            inside = 0 <= rr < rows and 0 <= cc < cols
+            o = np.float64(occ[layer, rr, cc]) if inside else UNKNOWN_PROBABILITY
+        p[i] = o * rho
+        q_prod *= o * o + (1.0 - o) * (1.0 - o)
+        q_upto[i] = q_prod
+        rho *= 1.0 - o
+        if rho < stop_tol and rho * rho < stop_tol * q_prod:
+            return i + 1, rho, q_prod
+    p[n_cells] = rho
+    q_upto[n_cells] = q_prod
+    return n_cells + 1, rho, q_prod
+
+
+@njit(cache=True, fastmath={"reassoc", "contract"})
+def _beam_value(p, q_upto, r, n, n_cells, rho, q_prod, lo, n_elem, near, k_near, band, width,
+                kernel_tol):  # fmt: skip
+    """Passes 2-3 for one pose-beam: tilted masses, the near group, the band of pairs.
+
+    Returns (I, error bound). band: the beam's diagonals, (width, n_elem) flattened.
+    """
+    if n == n_cells + 1:
+        rho = 0.0
+        phi = 0.0
+    else:
+        phi = rho * rho / q_prod
+    for i in range(n):
+        r[i] = p[i] * p[i] / q_upto[i]
+    a = 0.0
+    s = 0.0
+    c = 0.0
+    p_near = 0.0
+    r_near = 0.0
+    p_k0 = 0.0
+    r_k0 = 0.0
+    for i in range(n):
+        in_near = near[lo + i]
+        far = 1.0 - in_near
+        a += r[i]
+        p_near += in_near * p[i]
+        r_near += in_near * r[i]
+        s += far * p[i] * p[i]
+        c += far * r[i] * p[i]
+        p_k0 += k_near[lo + i] * p[i]
+        r_k0 += k_near[lo + i] * r[i]
+    # The near group as one event at mean 0, and its kernel to the other cells.
+    s += p_near * p_near + 2.0 * p_near * p_k0
+    c += r_near * p_near + r_near * p_k0 + p_near * r_k0
+    for m in range(width):
+        count = n - m - 1
+        if count <= 0:
+            break
+        # Contiguous slices let the diagonal's dot products vectorize.
+        k_m = band[m * n_elem : m * n_elem + count]
+        p_l = p[:count]
+        r_l = r[:count]
+        p_j = p[m + 1 : n]
+        r_j = r[m + 1 : n]
+        s2 = 0.0
+        c2 = 0.0
+        for l in range(count):
+            s2 += k_m[l] * p_l[l] * p_j[l]
+            c2 += k_m[l] * (r_l[l] * p_j[l] + p_l[l] * r_j[l])
+        s += 2.0 * s2
+        c += c2
+    return csqmi_from_sums(a, s, c), error_bound(a, s, c, rho, phi, kernel_tol)
+
+
+POSE_BLOCK = 64
+
+
+@njit(parallel=True, cache=True)
+def _surface(occ, pose_rows, pose_cols, beam_layer, elem_start, cell_dr, cell_dc, cell_flat, near,
+             k_near, band_start, band_width, band_k, max_elements, reach, stop_tol, kernel_tol,
+             rewards, bounds):  # fmt: skip
+    """Rewards at poses. Within a block of neighbouring poses the beam loop is outermost, so
+    one beam's shifted copies read the same cache lines."""
+    rows, cols = occ.shape[1], occ.shape[2]
+    flat = occ.ravel()
+    n_poses = pose_rows.shape[0]
+    n_blocks = (n_poses + POSE_BLOCK - 1) // POSE_BLOCK
+    for blk in prange(n_blocks):
+        p = np.empty(max_elements)
+        q_upto = np.empty(max_elements)
+        r = np.empty(max_elements)
+        first = blk * POSE_BLOCK
+        last = min(n_poses, first + POSE_BLOCK)
+        for i in range(first, last):
+            rewards[i] = 0.0
+            bounds[i] = 0.0
+        for b in range(beam_layer.shape[0]):
+            lo = elem_start[b]
+            n_elem = elem_start[b + 1] - lo
+            band = band_k[band_start[b] : band_start[b + 1]]
+            for i in range(first, last):
+                r0, c0 = pose_rows[i], pose_cols[i]
+                interior = reach <= r0 < rows - reach and reach <= c0 < cols - reach
+                n, rho, q_prod = _gather(
+                    occ, flat, beam_layer[b], r0, c0, interior, lo, n_elem - 1, cell_dr, cell_dc,
+                    cell_flat, stop_tol, p, q_upto,
+                )  # fmt: skip
+                value, err = _beam_value(
+                    p, q_upto, r, n, n_elem - 1, rho, q_prod, lo, n_elem, near, k_near, band,
+                    band_width[b], kernel_tol,
+                )  # fmt: skip
+                rewards[i] += value
+                bounds[i] += err
+
+
+def reward_at_cells(prob: np.ndarray, cells: np.ndarray, templates: BeamTemplates):
+    """Panorama rewards (nats) at cell centres, with a bound on their total kernel error.
+
+    prob: float32 (L, rows, cols) occupancy per layer; cells: int (n, 2) of (row, col).
+    Returns (rewards, bounds), both float64 (n,).
+    """
+    cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+    rewards = np.empty(len(cells))
+    bounds = np.empty(len(cells))
+    if len(cells):
+        t = templates
+        occ = np.ascontiguousarray(prob, dtype=np.float32)
+        reach = int(max(np.abs(t.cell_dr).max(initial=0), np.abs(t.cell_dc).max(initial=0))) + 1
+        cell_flat = t.cell_dr.astype(np.int64) * occ.shape[2] + t.cell_dc
+        _surface(
+            occ, np.ascontiguousarray(cells[:, 0]), np.ascontiguousarray(cells[:, 1]),
+            t.layers_for(prob.shape[0]), t.elem_start, t.cell_dr, t.cell_dc, cell_flat, t.near,
+            t.k_near,
+            t.band_start, t.band_width, t.band_k, t.max_elements, reach, t.model.stop_tol,
+            t.model.kernel_tol,
+            rewards, bounds,
+        )  # fmt: skip
+    return rewards, bounds
+
+
+@njit(cache=True)
+def _pose_reward(prob, gx, gy, res, angles, layer_of_beam, reach_cells, sigma, z_min, z_max,
+                 kernel_tol, stop_tol):  # fmt: skip
+    rows, cols = prob.shape[1], prob.shape[2]
+    total = 0.0
+    bound = 0.0
+    for b in range(angles.shape[0]):
+        ex = gx + reach_cells * math.cos(angles[b])
+        ey = gy + reach_cells * math.sin(angles[b])
+        size = max_cells_on_segment(gx, gy, ex, ey) + 2
+        out_r = np.empty(size, dtype=np.int64)
+        out_c = np.empty(size, dtype=np.int64)
+        n = traverse_segment(gx, gy, ex, ey, -1, -1, out_r, out_c)
+        occ = np.empty(n)
+        dist = np.empty(n)
+        for i in range(n):
+            rr, cc = out_r[i], out_c[i]
+            inside = 0 <= rr < rows and 0 <= cc < cols
+            occ[i] = prob[layer_of_beam[b], rr, cc] if inside else UNKNOWN_PROBABILITY
+            dist[i] = res * math.hypot(cc + 0.5 - gx, rr + 0.5 - gy)
+        value, err = beam_csqmi_banded(occ, dist, sigma, z_min, z_max, kernel_tol, stop_tol)
+        total += value
+        bound += err
+    return total, bound
+
+
+def pose_reward(prob, geometry: GridGeometry, x_m: float, y_m: float, beams: int = 360,
+                model: BeamModel | None = None) -> tuple[float, float]:  # fmt: skip
+    """Panorama reward (nats) at any point, by direct traversal; (reward, error bound)."""
+    model = model or BeamModel()
+    angles = 2.0 * math.pi * np.arange(beams) / beams
+    g = geometry
+    return _pose_reward(
+        prob, (x_m - g.origin_x_m) / g.resolution_m, (y_m - g.origin_y_m) / g.resolution_m,
+        g.resolution_m, angles, incidence_layer(angles, prob.shape[0]),
+        model.z_max_m / g.resolution_m, model.sigma_m, model.z_min_m, model.z_max_m,
+        model.kernel_tol, model.stop_tol,
+    )  # fmt: skip
+
+
+class RewardSurface:
+    """Rewards cached per cell; a map change invalidates only the poses it can affect.
+
+    A pose's beams reach cells whose centres lie within z_max + res of it, so after an
+    update only poses within that distance of a changed cell are recomputed.
+    """
+
+    def __init__(self, geometry: GridGeometry, templates: BeamTemplates):
+        if not math.isclose(templates.resolution_m, geometry.resolution_m):
+            raise ValueError("beam templates and grid have different resolutions")
+        self.geometry = geometry
+        self.templates = templates
+        self.rewards = np.full(geometry.shape, np.nan)
+
+    @classmethod
+    def for_grid(cls, geometry: GridGeometry, beams=360, model=None, subset="all"):
+        return cls(geometry, beam_templates(beams, geometry.resolution_m, model, subset))
+
+    @property
+    def reach_m(self) -> float:
+        return self.templates.model.z_max_m + self.geometry.resolution_m
+
+    def invalidate(self, changed: np.ndarray) -> int:
+        """Forget rewards within reach of the changed cells (bool (rows, cols)); returns count."""
+        if not changed.any():
+            return 0
+        near = distance_to_mask_cells(changed) * self.geometry.resolution_m <= self.reach_m
+        stale = near & ~np.isnan(self.rewards)
+        self.rewards[near] = np.nan
+        return int(stale.sum())
+
+    def evaluate(self, prob: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        """Rewards at cells (n, 2), computing only those not cached."""
+        cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+        values = self.rewards[cells[:, 0], cells[:, 1]]
+        missing = np.isnan(values)
+        if missing.any():
+            fresh, _ = reward_at_cells(prob, cells[missing], self.templates)
+            self.rewards[cells[missing, 0], cells[missing, 1]] = fresh
+            values[missing] = fresh
+        return values
