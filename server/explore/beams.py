@@ -99,7 +99,9 @@ def _band(mu, near, elem_start, window, inv_4var):
     return band_start, width, band_k
 
 
-def independent_beams(cells_per_beam: list[np.ndarray], model: BeamModel, res: float, max_shared=0.5):
+def independent_beams(
+    cells_per_beam: list[np.ndarray], model: BeamModel, res: float, max_shared=0.5
+):
     """Indices of the paper's "independent" beam subset.
 
     Rule: walk the beams in angle order and keep one when at most `max_shared` of its cells
@@ -122,7 +124,10 @@ def independent_beams(cells_per_beam: list[np.ndarray], model: BeamModel, res: f
 
 @lru_cache(maxsize=16)
 def beam_templates(
-    beams: int = 360, resolution_m: float = 0.05, model: BeamModel | None = None, subset: str = "all"
+    beams: int = 360,
+    resolution_m: float = 0.05,
+    model: BeamModel | None = None,
+    subset: str = "all",
 ) -> BeamTemplates:
     """Templates for `beams` beams evenly spread on [0, 2 pi), or their independent subset."""
     if beams < 1:
@@ -133,7 +138,8 @@ def beam_templates(
     angles = 2.0 * math.pi * np.arange(beams) / beams
     reach = model.z_max_m / resolution_m
     cells = [
-        segment_cells(0.5, 0.5, 0.5 + reach * math.cos(a), 0.5 + reach * math.sin(a)) for a in angles
+        segment_cells(0.5, 0.5, 0.5 + reach * math.cos(a), 0.5 + reach * math.sin(a))
+        for a in angles
     ]
     if subset == "independent":
         keep = independent_beams(cells, model, resolution_m)
@@ -156,6 +162,17 @@ def beam_templates(
     k_near = np.where((mu == 0.0) | (mu > model.window_m), 0.0, np.exp(-mu * mu * inv_4var))
     band_start, band_width, band_k = _band(mu, near, elem_start, model.window_m, inv_4var)
     return BeamTemplates(
-        angles, elem_start, cell_dr, cell_dc, mu, near, k_near, band_start, band_width, band_k,
-        int(sizes.max()), model, resolution_m,
-    )  # fmt: skip
+        angles,
+        elem_start,
+        cell_dr,
+        cell_dc,
+        mu,
+        near,
+        k_near,
+        band_start,
+        band_width,
+        band_k,
+        int(sizes.max()),
+        model,
+        resolution_m,
+    )

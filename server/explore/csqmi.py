@@ -31,15 +31,16 @@ class BeamModel:
     """Range sensor model of eq. 2 (metres) and the fast kernels' tolerances.
 
     kernel_tol: pairs whose kernel exp(-dmu^2 / 4 sigma^2) is below it are dropped.
-    stop_tol: a beam stops once both remaining event masses are below it. At 1e-12 both
-    keep realistic beams within ~1e-11 relative of the exact value (tests/explore).
+    stop_tol: a beam stops once both remaining event masses are below it.
+    At the defaults the fast kernels stay within ~2e-13 nats of the exact value, 1e-9
+    relative for any beam worth more than 1e-6 nats (`vantage bench kernel`).
     """
 
     sigma_m: float = 0.03
     z_min_m: float = 0.5
     z_max_m: float = 4.5
-    kernel_tol: float = 1e-12
-    stop_tol: float = 1e-12
+    kernel_tol: float = 1e-13
+    stop_tol: float = 1e-15
 
     def __post_init__(self) -> None:
         if not self.sigma_m > 0:

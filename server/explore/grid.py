@@ -49,35 +49,77 @@ def incidence_layer(beam_angle_rad, layers: int):
 
 
 @dataclass(frozen=True)
-class ScanUpdate:
-    """What one scan (one panorama) does to a grid: a code per cell and layer.
+class GridUpdate:
+    """What one panorama (or one scan) does to a grid: update counts per cell and layer.
 
-    codes: int8 (L, h, w), CODE_FREE / CODE_NONE / CODE_OCCUPIED, for the cells
-    [row0, row0 + h) x [col0, col0 + w), the square circumscribing the scan's range.
-    Applying it adds `occupied` or `free` log-odds; a patch is this object, serialized.
+    free_count, occupied_count: int8 (L, h, w) for the cells [row0, row0 + h) x [col0, col0 + w),
+    the square circumscribing the range. Applying adds count * `free` + count * `occupied`
+    log-odds and clamps once, so applying it elsewhere (a teammate merging the patch) gives
+    exactly what inserting the panorama there gives.
     """
 
     geometry: GridGeometry
     row0: int
     col0: int
-    codes: np.ndarray
+    free_count: np.ndarray
+    occupied_count: np.ndarray
     occupied: float
     free: float
 
     @property
     def layers(self) -> int:
-        return int(self.codes.shape[0])
+        return int(self.free_count.shape[0])
+
+    @property
+    def codes(self) -> np.ndarray:
+        """int8 (L, h, w): CODE_OCCUPIED where any occupied update, else CODE_FREE or CODE_NONE."""
+        codes = np.where(self.free_count > 0, CODE_FREE, CODE_NONE).astype(np.int8)
+        codes[self.occupied_count > 0] = CODE_OCCUPIED
+        return codes
 
     def changed_mask(self) -> np.ndarray:
         """bool (rows, cols): cells whose log-odds this update touches in any layer."""
         mask = np.zeros(self.geometry.shape, dtype=bool)
-        h, w = self.codes.shape[1:]
-        mask[self.row0 : self.row0 + h, self.col0 : self.col0 + w] = np.any(self.codes != 0, axis=0)
+        h, w = self.free_count.shape[1:]
+        touched = np.any((self.free_count != 0) | (self.occupied_count != 0), axis=0)
+        mask[self.row0 : self.row0 + h, self.col0 : self.col0 + w] = touched
         return mask
 
 
+# One scan is a panorama of one frame; the name reads better at call sites that mean a scan.
+ScanUpdate = GridUpdate
+
+
+@dataclass(frozen=True)
+class PanoramaSensor:
+    """How a panorama's planning scan is inserted: as the scans seen while turning.
+
+    The robot turns in place through a full circle; its spoofed laser (the depth stream's
+    central row, `fov_deg` wide) keeps scanning during the turn, `scans` times per turn, at
+    headings yaw0 + j * 360 / scans. Each such scan is the beams of the panorama's planning
+    scan inside its field of view, so one direction is updated by every scan that sees it
+    (about scans * fov / 360 times; 17 at the defaults, which saturates the default
+    log-odds clamp, as many scans of a static scene do).
+    """
+
+    scans: int = 108
+    fov_deg: float = 58.0
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.scans <= 127 or not 0 < self.fov_deg <= 360:
+            raise ValueError("a panorama needs 1..127 scans and a field of view in (0, 360] deg")
+
+    def windows(self, yaw0_rad: float, angles_rad: np.ndarray) -> np.ndarray:
+        """bool (scans, K): which beams each scan sees."""
+        headings = yaw0_rad + 2.0 * math.pi * np.arange(self.scans) / self.scans
+        offset = np.angle(np.exp(1j * (np.asarray(angles_rad)[None, :] - headings[:, None])))
+        return np.abs(offset) <= math.radians(self.fov_deg) / 2.0 + 1e-12
+
+
 @njit(cache=True)
-def _scan_codes(gx, gy, angles, ranges_cells, z_max_cells, rows, cols, layer_of_beam, codes, r0, c0):
+def _scan_codes(
+    gx, gy, angles, ranges_cells, z_max_cells, rows, cols, layer_of_beam, codes, r0, c0
+):
     """Fill codes (L, h, w) for one scan; occupied beats free, each cell updated once per layer."""
     n_layers = codes.shape[0]
     size = int(2 * z_max_cells) + 8
@@ -105,16 +147,64 @@ def _scan_codes(gx, gy, angles, ranges_cells, z_max_cells, rows, cols, layer_of_
 
 
 @njit(cache=True)
-def _apply_codes(log_odds, codes, r0, c0, occupied, free, clamp):
-    n_layers, h, w = codes.shape
+def _window_counts(
+    gx,
+    gy,
+    angles,
+    ranges_cells,
+    z_max_cells,
+    rows,
+    cols,
+    layer_of_beam,
+    windows,
+    r0,
+    c0,
+    free_count,
+    occupied_count,
+):
+    """Accumulate, over the frames' windows, one scan's codes each into the counts."""
+    codes = np.zeros(free_count.shape, dtype=np.int8)
+    for f in range(windows.shape[0]):
+        codes[...] = 0
+        sel = np.flatnonzero(windows[f])
+        _scan_codes(
+            gx,
+            gy,
+            angles[sel],
+            ranges_cells[sel],
+            z_max_cells,
+            rows,
+            cols,
+            layer_of_beam[sel],
+            codes,
+            r0,
+            c0,
+        )
+        n_layers, h, w = codes.shape
+        for layer in range(n_layers):
+            for i in range(h):
+                for j in range(w):
+                    if codes[layer, i, j] > 0:
+                        occupied_count[layer, i, j] += 1
+                    elif codes[layer, i, j] < 0:
+                        free_count[layer, i, j] += 1
+
+
+@njit(cache=True)
+def _apply_counts(log_odds, free_count, occupied_count, r0, c0, occupied, free, clamp, changed):
+    n_layers, h, w = free_count.shape
     for layer in range(n_layers):
         for i in range(h):
             for j in range(w):
-                code = codes[layer, i, j]
-                if code == 0:
+                n_free = free_count[layer, i, j]
+                n_occ = occupied_count[layer, i, j]
+                if n_free == 0 and n_occ == 0:
                     continue
-                value = log_odds[layer, r0 + i, c0 + j] + (occupied if code > 0 else free)
-                log_odds[layer, r0 + i, c0 + j] = min(clamp, max(-clamp, value))
+                before = log_odds[layer, r0 + i, c0 + j]
+                after = min(clamp, max(-clamp, before + n_occ * occupied + n_free * free))
+                if after != before:
+                    log_odds[layer, r0 + i, c0 + j] = after
+                    changed[r0 + i, c0 + j] = True
 
 
 class AngleGrid:
@@ -152,7 +242,9 @@ class AngleGrid:
         out[p < self.model.p_free] = FREE
         return out
 
-    def scan_update(self, x_m: float, y_m: float, angles_rad, ranges_m, z_max_m: float) -> ScanUpdate:
+    def scan_update(
+        self, x_m: float, y_m: float, angles_rad, ranges_m, z_max_m: float
+    ) -> GridUpdate:
         """The update one scan from (x_m, y_m) makes, without applying it.
 
         angles_rad, ranges_m: (K,) beam directions in the map frame and measured ranges.
@@ -160,6 +252,25 @@ class AngleGrid:
         are skipped. Cells before the end point get the free update in every layer; the end
         cell of a hit gets the occupied update in the layer of its incidence direction.
         """
+        windows = np.ones((1, np.size(angles_rad)), dtype=bool)
+        return self._update(x_m, y_m, angles_rad, ranges_m, z_max_m, windows)
+
+    def panorama_update(
+        self,
+        x_m,
+        y_m,
+        yaw0_rad,
+        angles_rad,
+        ranges_m,
+        z_max_m: float,
+        sensor: PanoramaSensor | None = None,
+    ) -> GridUpdate:
+        """The update of one panorama: the scans of its frames (see PanoramaSensor)."""
+        sensor = sensor or PanoramaSensor()
+        windows = sensor.windows(yaw0_rad, np.asarray(angles_rad, dtype=float))
+        return self._update(x_m, y_m, angles_rad, ranges_m, z_max_m, windows)
+
+    def _update(self, x_m, y_m, angles_rad, ranges_m, z_max_m, windows) -> GridUpdate:
         angles = np.ascontiguousarray(angles_rad, dtype=np.float64)
         ranges = np.ascontiguousarray(ranges_m, dtype=np.float64)
         if angles.shape != ranges.shape or angles.ndim != 1:
@@ -173,29 +284,71 @@ class AngleGrid:
         row_c, col_c = math.floor(gy), math.floor(gx)
         r0, r1 = max(0, row_c - half), min(g.rows, row_c + half + 1)
         c0, c1 = max(0, col_c - half), min(g.cols, col_c + half + 1)
-        codes = np.zeros((self.layers, max(0, r1 - r0), max(0, c1 - c0)), dtype=np.int8)
-        if codes.size:
-            layer_of_beam = incidence_layer(angles, self.layers)
-            _scan_codes(
-                gx, gy, angles, ranges / g.resolution_m, z_max_m / g.resolution_m,
-                g.rows, g.cols, layer_of_beam, codes, r0, c0,
-            )  # fmt: skip
-        return ScanUpdate(g, r0, c0, codes, self.model.occupied, self.model.free)
+        shape = (self.layers, max(0, r1 - r0), max(0, c1 - c0))
+        free_count = np.zeros(shape, dtype=np.int8)
+        occupied_count = np.zeros(shape, dtype=np.int8)
+        if free_count.size:
+            _window_counts(
+                gx,
+                gy,
+                angles,
+                ranges / g.resolution_m,
+                z_max_m / g.resolution_m,
+                g.rows,
+                g.cols,
+                incidence_layer(angles, self.layers),
+                np.ascontiguousarray(windows),
+                r0,
+                c0,
+                free_count,
+                occupied_count,
+            )
+        return GridUpdate(
+            g, r0, c0, free_count, occupied_count, self.model.occupied, self.model.free
+        )
 
-    def apply(self, update: ScanUpdate) -> None:
-        """Add an update's log-odds (own scan or a teammate's patch), clamped."""
+    def apply(self, update: GridUpdate) -> np.ndarray:
+        """Add an update's log-odds (own panorama or a teammate's patch), clamped once.
+
+        Returns bool (rows, cols): the cells whose log-odds changed in some layer (a cell
+        already at the clamp that is seen again does not change).
+        """
         if update.geometry != self.geometry:
             raise ValueError("the update was made on a grid with another geometry")
         if update.layers != self.layers:
             raise ValueError(f"the update has {update.layers} layers, the grid {self.layers}")
-        _apply_codes(
-            self.log_odds, update.codes, update.row0, update.col0,
-            np.float32(update.occupied), np.float32(update.free), np.float32(self.model.clamp),
-        )  # fmt: skip
+        changed = np.zeros(self.geometry.shape, dtype=bool)
+        _apply_counts(
+            self.log_odds,
+            update.free_count,
+            update.occupied_count,
+            update.row0,
+            update.col0,
+            np.float32(update.occupied),
+            np.float32(update.free),
+            np.float32(self.model.clamp),
+            changed,
+        )
+        return changed
 
-    def insert_scan(self, x_m, y_m, angles_rad, ranges_m, z_max_m: float) -> ScanUpdate:
-        """Insert one scan and return the update it made (the robot's next patch)."""
+    def insert_scan(self, x_m, y_m, angles_rad, ranges_m, z_max_m: float) -> GridUpdate:
+        """Insert one scan and return the update it made."""
         update = self.scan_update(x_m, y_m, angles_rad, ranges_m, z_max_m)
+        self.apply(update)
+        return update
+
+    def insert_panorama(
+        self,
+        x_m,
+        y_m,
+        yaw0_rad,
+        angles_rad,
+        ranges_m,
+        z_max_m: float,
+        sensor: PanoramaSensor | None = None,
+    ) -> GridUpdate:
+        """Insert one panorama's planning scan and return its update (the robot's next patch)."""
+        update = self.panorama_update(x_m, y_m, yaw0_rad, angles_rad, ranges_m, z_max_m, sensor)
         self.apply(update)
         return update
 

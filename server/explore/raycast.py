@@ -54,9 +54,14 @@ def traverse_segment(gx0, gy0, gx1, gy1, rows, cols, out_rows, out_cols) -> int:
 
     bounded = rows >= 0
     limit = out_rows.shape[0]
+    # Step count from the end cell itself (floor convention), not from t reaching 1: an end
+    # point on a boundary makes t_max land a rounding error either side of 1.
+    end_col = math.floor(gx1)
+    end_row = math.floor(gy1)
+    steps = abs(end_col - col) + abs(end_row - row)
     n = 0
     entered = False
-    for _ in range(limit + 2):
+    for k in range(steps + 1):
         inside = not bounded or (0 <= row < rows and 0 <= col < cols)
         if inside:
             if n < limit:
@@ -66,16 +71,13 @@ def traverse_segment(gx0, gy0, gx1, gy1, rows, cols, out_rows, out_cols) -> int:
             entered = True
         elif entered:
             break  # the grid is convex: once left, the segment never comes back
-        # An end point exactly on a boundary belongs to the cell above it (floor), so that
-        # boundary is crossed when moving up and not when moving down.
-        if t_max_x < t_max_y:
-            if t_max_x > 1.0 or (t_max_x == 1.0 and step_c < 0):
-                break
+        if k == steps:
+            break
+        # An axis already at its end coordinate is never stepped again.
+        if row == end_row or (col != end_col and t_max_x < t_max_y):
             col += step_c
             t_max_x += t_delta_x
         else:
-            if t_max_y > 1.0 or (t_max_y == 1.0 and step_r < 0):
-                break
             row += step_r
             t_max_y += t_delta_y
     return n

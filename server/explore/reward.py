@@ -18,8 +18,22 @@ UNKNOWN_PROBABILITY = 0.5  # what a beam reads outside the grid
 
 
 @njit(cache=True)
-def _gather(occ, flat, layer, r0, c0, interior, lo, n_cells, cell_dr, cell_dc, cell_flat,
-            stop_tol, p, q_upto):  # fmt: skip
+def _gather(
+    occ,
+    flat,
+    layer,
+    r0,
+    c0,
+    interior,
+    lo,
+    n_cells,
+    cell_dr,
+    cell_dc,
+    cell_flat,
+    stop_tol,
+    p,
+    q_upto,
+):
     """Pass 1 for one pose-beam: first-hit masses p and running products of q.
 
     Returns (n, rho, q_prod): n events kept (n_cells + 1 when the beam ran to its end; then
@@ -49,8 +63,9 @@ def _gather(occ, flat, layer, r0, c0, interior, lo, n_cells, cell_dr, cell_dc, c
 
 
 @njit(cache=True, fastmath={"reassoc", "contract"})
-def _beam_value(p, q_upto, r, n, n_cells, rho, q_prod, lo, n_elem, near, k_near, band, width,
-                kernel_tol):  # fmt: skip
+def _beam_value(
+    p, q_upto, r, n, n_cells, rho, q_prod, lo, n_elem, near, k_near, band, width, kernel_tol
+):
     """Passes 2-3 for one pose-beam: tilted masses, the near group, the band of pairs.
 
     Returns (I, error bound). band: the beam's diagonals, (width, n_elem) flattened.
@@ -106,9 +121,27 @@ POSE_BLOCK = 64
 
 
 @njit(parallel=True, cache=True)
-def _surface(occ, pose_rows, pose_cols, beam_layer, elem_start, cell_dr, cell_dc, cell_flat, near,
-             k_near, band_start, band_width, band_k, max_elements, reach, stop_tol, kernel_tol,
-             rewards, bounds):  # fmt: skip
+def _surface(
+    occ,
+    pose_rows,
+    pose_cols,
+    beam_layer,
+    elem_start,
+    cell_dr,
+    cell_dc,
+    cell_flat,
+    near,
+    k_near,
+    band_start,
+    band_width,
+    band_k,
+    max_elements,
+    reach,
+    stop_tol,
+    kernel_tol,
+    rewards,
+    bounds,
+):
     """Rewards at poses. Within a block of neighbouring poses the beam loop is outermost, so
     one beam's shifted copies read the same cache lines."""
     rows, cols = occ.shape[1], occ.shape[2]
@@ -132,13 +165,37 @@ def _surface(occ, pose_rows, pose_cols, beam_layer, elem_start, cell_dr, cell_dc
                 r0, c0 = pose_rows[i], pose_cols[i]
                 interior = reach <= r0 < rows - reach and reach <= c0 < cols - reach
                 n, rho, q_prod = _gather(
-                    occ, flat, beam_layer[b], r0, c0, interior, lo, n_elem - 1, cell_dr, cell_dc,
-                    cell_flat, stop_tol, p, q_upto,
-                )  # fmt: skip
+                    occ,
+                    flat,
+                    beam_layer[b],
+                    r0,
+                    c0,
+                    interior,
+                    lo,
+                    n_elem - 1,
+                    cell_dr,
+                    cell_dc,
+                    cell_flat,
+                    stop_tol,
+                    p,
+                    q_upto,
+                )
                 value, err = _beam_value(
-                    p, q_upto, r, n, n_elem - 1, rho, q_prod, lo, n_elem, near, k_near, band,
-                    band_width[b], kernel_tol,
-                )  # fmt: skip
+                    p,
+                    q_upto,
+                    r,
+                    n,
+                    n_elem - 1,
+                    rho,
+                    q_prod,
+                    lo,
+                    n_elem,
+                    near,
+                    k_near,
+                    band,
+                    band_width[b],
+                    kernel_tol,
+                )
                 rewards[i] += value
                 bounds[i] += err
 
@@ -158,19 +215,33 @@ def reward_at_cells(prob: np.ndarray, cells: np.ndarray, templates: BeamTemplate
         reach = int(max(np.abs(t.cell_dr).max(initial=0), np.abs(t.cell_dc).max(initial=0))) + 1
         cell_flat = t.cell_dr.astype(np.int64) * occ.shape[2] + t.cell_dc
         _surface(
-            occ, np.ascontiguousarray(cells[:, 0]), np.ascontiguousarray(cells[:, 1]),
-            t.layers_for(prob.shape[0]), t.elem_start, t.cell_dr, t.cell_dc, cell_flat, t.near,
+            occ,
+            np.ascontiguousarray(cells[:, 0]),
+            np.ascontiguousarray(cells[:, 1]),
+            t.layers_for(prob.shape[0]),
+            t.elem_start,
+            t.cell_dr,
+            t.cell_dc,
+            cell_flat,
+            t.near,
             t.k_near,
-            t.band_start, t.band_width, t.band_k, t.max_elements, reach, t.model.stop_tol,
+            t.band_start,
+            t.band_width,
+            t.band_k,
+            t.max_elements,
+            reach,
+            t.model.stop_tol,
             t.model.kernel_tol,
-            rewards, bounds,
-        )  # fmt: skip
+            rewards,
+            bounds,
+        )
     return rewards, bounds
 
 
 @njit(cache=True)
-def _pose_reward(prob, gx, gy, res, angles, layer_of_beam, reach_cells, sigma, z_min, z_max,
-                 kernel_tol, stop_tol):  # fmt: skip
+def _pose_reward(
+    prob, gx, gy, res, angles, layer_of_beam, reach_cells, sigma, z_min, z_max, kernel_tol, stop_tol
+):
     rows, cols = prob.shape[1], prob.shape[2]
     total = 0.0
     bound = 0.0
@@ -194,18 +265,32 @@ def _pose_reward(prob, gx, gy, res, angles, layer_of_beam, reach_cells, sigma, z
     return total, bound
 
 
-def pose_reward(prob, geometry: GridGeometry, x_m: float, y_m: float, beams: int = 360,
-                model: BeamModel | None = None) -> tuple[float, float]:  # fmt: skip
+def pose_reward(
+    prob,
+    geometry: GridGeometry,
+    x_m: float,
+    y_m: float,
+    beams: int = 360,
+    model: BeamModel | None = None,
+) -> tuple[float, float]:
     """Panorama reward (nats) at any point, by direct traversal; (reward, error bound)."""
     model = model or BeamModel()
     angles = 2.0 * math.pi * np.arange(beams) / beams
     g = geometry
     return _pose_reward(
-        prob, (x_m - g.origin_x_m) / g.resolution_m, (y_m - g.origin_y_m) / g.resolution_m,
-        g.resolution_m, angles, incidence_layer(angles, prob.shape[0]),
-        model.z_max_m / g.resolution_m, model.sigma_m, model.z_min_m, model.z_max_m,
-        model.kernel_tol, model.stop_tol,
-    )  # fmt: skip
+        prob,
+        (x_m - g.origin_x_m) / g.resolution_m,
+        (y_m - g.origin_y_m) / g.resolution_m,
+        g.resolution_m,
+        angles,
+        incidence_layer(angles, prob.shape[0]),
+        model.z_max_m / g.resolution_m,
+        model.sigma_m,
+        model.z_min_m,
+        model.z_max_m,
+        model.kernel_tol,
+        model.stop_tol,
+    )
 
 
 class RewardSurface:

@@ -1,0 +1,1 @@
+"""Benchmarks behind `vantage bench`: each measures a target as a ratio taken in one run."""

@@ -1,0 +1,115 @@
+"""The `vantage` command: thin argument parsing that delegates to the modules."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+SHARED_MAPS = Path(__file__).resolve().parent.parent.parent / "shared" / "maps"
+DEFAULT_BENCH_MAP = "small_house"
+
+
+class CliError(Exception):
+    """A user error: printed as one line, exit status 2."""
+
+
+def _point(text: str) -> tuple[float, float]:
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y in metres, got {text!r}") from None
+    return x, y
+
+
+def _resolve_map(text: str):
+    from server.worlds.rosmap import MapError, load_map
+
+    path = Path(text)
+    if not path.suffix and not path.exists():
+        path = SHARED_MAPS / f"{text}.yaml"
+    try:
+        return load_map(path)
+    except MapError as exc:
+        raise CliError(str(exc)) from exc
+
+
+def _log(message: str) -> None:
+    print(message, file=sys.stderr)
+
+
+def _emit(result: dict, as_json: bool) -> None:
+    if as_json:
+        print(json.dumps(result))
+    else:
+        for key, value in result.items():
+            print(f"{key}: {value}")
+
+
+def _bench(args: argparse.Namespace) -> None:
+    from server.bench import engine
+    from server.explore.planners import PlannerOptions
+
+    world = _resolve_map(args.map)
+    start = args.start
+    options = PlannerOptions(candidate_stride=args.candidate_stride)
+    if args.what == "reward":
+        result = engine.bench_reward(
+            world, start, args.known_radius, args.stride, args.beams, args.reference, _log
+        )
+        if "reference_seconds" in result:
+            ref = result.pop("reference_seconds")
+            _log(
+                json.dumps({"reference_seconds": ref, "speedup": round(ref / result["seconds"], 1)})
+            )
+    elif args.what == "kernel":
+        result = engine.bench_kernel(world, start, args.known_radius, args.count, _log)
+    elif args.what == "incremental":
+        result = engine.bench_incremental(world, start, args.panoramas, options, _log)
+    else:
+        result = engine.bench_planner(world, start, args.panoramas, options, args.count, _log)
+    _emit(result, args.json)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="vantage", description=__doc__)
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    bench = commands.add_parser("bench", help="engine benchmarks (see docs/benchmarks.md)")
+    bench.add_argument("what", choices=["reward", "kernel", "incremental", "planner"])
+    bench.add_argument("--map", default=DEFAULT_BENCH_MAP, help="ROS map YAML or a shared map name")
+    bench.add_argument("--start", type=_point, default=(0.33, -0.27), help="X,Y in metres")
+    bench.add_argument("--known-radius", type=float, default=6.0, help="metres (reward, kernel)")
+    bench.add_argument("--stride", type=int, default=1, help="pose stride in cells (reward)")
+    bench.add_argument("--beams", type=int, default=360, help="beams per panorama (reward)")
+    bench.add_argument(
+        "--reference",
+        action="store_true",
+        help="also time the straightforward numba reward surface (reward)",
+    )
+    bench.add_argument("--count", type=int, default=2000, help="beams (kernel), repeats (planner)")
+    bench.add_argument(
+        "--panoramas",
+        type=int,
+        default=12,
+        help="panoramas explored before measuring (incremental, planner)",
+    )
+    bench.add_argument("--candidate-stride", type=int, default=4, help="planner candidate stride")
+    bench.add_argument("--json", action="store_true", help="print one JSON line last")
+    bench.set_defaults(run=_bench)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        args.run(args)
+    except CliError as exc:
+        print(f"vantage: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
