@@ -1,0 +1,143 @@
+"""Goal selection and the baselines on tiny hand-drawn worlds."""
+
+import math
+
+import numpy as np
+import pytest
+
+from server.explore.geometry import GridGeometry
+from server.explore.grid import AngleGrid
+from server.explore.planners import (
+    EXPLORED,
+    NO_FRONTIER,
+    ROBOT_BLOCKED,
+    CsqmiPlanner,
+    FrontierPlanner,
+    PlannerOptions,
+    PlanRequest,
+    evenly_spaced_points,
+    grid_layers,
+    make_planner,
+)
+from server.robots.lidar import ground_truth_scan
+
+RES = 0.05
+# A 6 x 3 m room split by a wall with a door on the right; the robot starts on the left.
+#   ##############
+#   #.....#......#
+#   #.....#......#
+#   #.....   ....#
+#   ##############
+ROOM = GridGeometry(0.0, 0.0, RES, 60, 120)
+
+
+def _room_solid() -> np.ndarray:
+    solid = np.zeros(ROOM.shape, dtype=bool)
+    solid[:2, :] = solid[-2:, :] = True
+    solid[:, :2] = solid[:, -2:] = True
+    solid[:, 60:62] = True
+    solid[8:24, 60:62] = False  # the door, 0.8 m wide
+    return solid
+
+
+ANGLES = 2 * math.pi * np.arange(360) / 360
+
+
+def _observe(grid: AngleGrid, solid: np.ndarray, xy) -> np.ndarray:
+    ranges = ground_truth_scan(solid, ROOM, *xy, ANGLES, 4.5)
+    return grid.apply(grid.panorama_update(*xy, 0.0, ANGLES, ranges, 4.5))
+
+
+def test_angle_planner_goes_through_the_door_to_unseen_space():
+    solid = _room_solid()
+    grid = AngleGrid(ROOM, 4)
+    start = (1.5, 1.5)
+    planner = CsqmiPlanner(PlannerOptions(candidate_stride=2))
+    planner.observe(_observe(grid, solid, start))
+    decision = planner.plan(PlanRequest(grid, start, captures=(start,)))
+    assert decision.termination is None
+    assert decision.planner == "angle"
+    # Every candidate is at least capture_spacing from the panorama just taken.
+    assert math.dist(decision.goal_xy, start) >= 1.0
+    # The record explains the choice: sorted by ratio, the goal's own numbers included.
+    ratios = [c.ratio for c in decision.candidates[: planner.options.top_k]]
+    assert ratios == sorted(ratios, reverse=True)
+    assert any(math.isclose(c.ratio, decision.ratio) for c in decision.candidates)
+    assert decision.cost_m >= planner.options.cost_offset_m
+    # The path starts at the robot and ends at the goal, along traversable cells.
+    assert np.allclose(decision.path_xy[-1], decision.goal_xy)
+    assert math.dist(decision.path_xy[0], start) < 2 * RES
+
+
+def test_other_robots_goals_are_excluded_and_marked():
+    solid = _room_solid()
+    grid = AngleGrid(ROOM, 4)
+    start = (1.5, 1.5)
+    planner = CsqmiPlanner(PlannerOptions(candidate_stride=2))
+    planner.observe(_observe(grid, solid, start))
+    first = planner.plan(PlanRequest(grid, start, captures=(start,)))
+    second = planner.plan(PlanRequest(grid, start, other_goals=(first.goal_xy,), captures=(start,)))
+    assert math.dist(second.goal_xy, first.goal_xy) > planner.options.exclusion_radius_m
+    assert second.excluded_count > 0
+    assert any(c.excluded for c in second.candidates)
+
+
+def test_planner_stops_with_a_reason_when_everything_is_seen():
+    solid = np.zeros((30, 30), dtype=bool)
+    solid[:2, :] = solid[-2:, :] = solid[:, :2] = solid[:, -2:] = True
+    geometry = GridGeometry(0.0, 0.0, RES, 30, 30)
+    grid = AngleGrid(geometry, 1)  # one layer: one panorama sees every wall there is
+    centre = (0.75, 0.75)
+    ranges = ground_truth_scan(solid, geometry, *centre, ANGLES, 4.5)
+    grid.apply(grid.panorama_update(*centre, 0.0, ANGLES, ranges, 4.5))
+    planner = CsqmiPlanner(PlannerOptions(candidate_stride=1, capture_spacing_m=0.0))
+    decision = planner.plan(PlanRequest(grid, centre))
+    assert decision.goal_xy is None
+    assert decision.termination == EXPLORED
+    assert decision.candidate_count > 0
+
+
+def test_a_robot_walled_in_is_reported_blocked():
+    grid = AngleGrid(ROOM, 4)  # nothing known: no traversable cell anywhere
+    decision = CsqmiPlanner().plan(PlanRequest(grid, (1.5, 1.5)))
+    assert decision.termination == ROBOT_BLOCKED
+
+
+def test_occupancy_planner_uses_a_one_layer_grid():
+    assert grid_layers("occupancy") == 1 and grid_layers("angle") == 4
+    solid = _room_solid()
+    grid = AngleGrid(ROOM, 1)
+    planner = make_planner("occupancy", PlannerOptions(candidate_stride=2))
+    planner.observe(_observe(grid, solid, (1.5, 1.5)))
+    assert planner.plan(PlanRequest(grid, (1.5, 1.5))).planner == "occupancy"
+
+
+def test_frontier_planner_picks_the_nearest_frontier_then_stops():
+    solid = _room_solid()
+    grid = AngleGrid(ROOM, 4)
+    planner = FrontierPlanner()
+    xy = (1.5, 1.5)
+    seen = [xy]
+    for _ in range(30):
+        _observe(grid, solid, xy)
+        decision = planner.plan(PlanRequest(grid, xy))
+        if decision.goal_xy is None:
+            break
+        costs = [c.cost_m for c in decision.candidates if not c.excluded]
+        assert decision.cost_m == min(costs)
+        xy = decision.goal_xy
+        seen.append(xy)
+    assert decision.termination == NO_FRONTIER
+    assert any(x > 3.1 for x, _ in seen), "the robot went through the door"
+
+
+def test_evenly_spaced_points_follow_the_path():
+    path = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]])
+    points = evenly_spaced_points(path, 5)
+    assert np.allclose(points, [[0, 0], [1, 0], [2, 0], [2, 1], [2, 2]])
+    assert len(evenly_spaced_points(path, 0)) == 0
+
+
+def test_unknown_planner_name_is_a_clear_error():
+    with pytest.raises(ValueError, match="unknown planner 'greedy'"):
+        make_planner("greedy")
