@@ -1,4 +1,19 @@
-"""Reading ROS map_server maps (YAML + PGM/PNG), as map_server does."""
+"""Reading ROS map_server maps (YAML + PGM/PNG), as map_server does.
+
+The rules, per pixel (image row 0 is the map's top row, so it becomes grid row
+rows - 1):
+- grey = the mean of the colour channels (alpha excluded); p = (255 - grey) / 255,
+  or grey / 255 with ``negate: 1``.
+- trinary: p > occupied_thresh -> 100, p < free_thresh -> 0, else -1.
+- scale: as trinary, but a grey between the thresholds keeps its level as
+  1 + floor(98 * (p - free) / (occupied - free)) (ROS 1 map_server), and a
+  pixel that is not fully opaque is -1.
+- raw: the grey level itself is the value, 0..100, and above 100 is -1 (as
+  Nav2; ROS 1 would wrap 128..255 into negative bytes). negate is ignored.
+- The origin's yaw is read and ignored, as most ROS tools do.
+``OccupancyMap.states`` collapses the values (``states_from_occupancy``);
+simulated worlds treat everything that is not FREE as solid.
+"""
 
 from __future__ import annotations
 
@@ -12,12 +27,13 @@ import yaml
 from PIL import Image, UnidentifiedImageError
 
 from server.explore.geometry import FREE, OCCUPIED, UNKNOWN, GridGeometry
+from server.worlds.errors import WorldError
 
 MODES = ("trinary", "scale", "raw")
 MAX_MAP_PIXELS = 25_000_000
 
 
-class MapError(ValueError):
+class MapError(WorldError):
     """A map file that cannot be read; the message names the file and the problem."""
 
 
@@ -65,14 +81,13 @@ def parse_metadata(text: str, source: str = "map YAML") -> MapMetadata:
     for key in ("image", "resolution", "origin"):
         if key not in doc:
             raise MapError(f"{source}: missing required field '{key}'")
-    try:
-        resolution = float(doc["resolution"])
-        origin = tuple(float(v) for v in doc["origin"])
-        negate = bool(int(doc.get("negate", 0)))
-        occ = float(doc.get("occupied_thresh", 0.65))
-        free = float(doc.get("free_thresh", 0.196))
-    except (TypeError, ValueError) as exc:
-        raise MapError(f"{source}: a numeric field has a bad value ({exc})") from exc
+    resolution = _field(doc, "resolution", float, source)
+    origin = _field(doc, "origin", lambda v: tuple(float(x) for x in v), source)
+    negate = _field(doc, "negate", lambda v: bool(int(v)), source, default=0)
+    occ = _field(doc, "occupied_thresh", float, source, default=0.65)
+    free = _field(doc, "free_thresh", float, source, default=0.196)
+    if not isinstance(doc["image"], str) or not doc["image"].strip():
+        raise MapError(f"{source}: 'image' must name the map's image file")
     if len(origin) != 3 or not all(math.isfinite(v) for v in origin):
         raise MapError(f"{source}: 'origin' must be three finite numbers [x, y, yaw]")
     if not (math.isfinite(resolution) and resolution > 0):
@@ -82,7 +97,15 @@ def parse_metadata(text: str, source: str = "map YAML") -> MapMetadata:
     mode = str(doc.get("mode", "trinary"))
     if mode not in MODES:
         raise MapError(f"{source}: unknown mode '{mode}', expected one of {', '.join(MODES)}")
-    return MapMetadata(str(doc["image"]), resolution, origin, negate, occ, free, mode)
+    return MapMetadata(doc["image"].strip(), resolution, origin, negate, occ, free, mode)
+
+
+def _field(doc: dict, key: str, convert, source: str, default=None):
+    value = doc.get(key, default)
+    try:
+        return convert(value)
+    except (TypeError, ValueError) as exc:
+        raise MapError(f"{source}: field '{key}' has a bad value {value!r} ({exc})") from exc
 
 
 def decode_image(data: bytes, source: str = "map image") -> tuple[np.ndarray, np.ndarray | None]:
@@ -90,7 +113,8 @@ def decode_image(data: bytes, source: str = "map image") -> tuple[np.ndarray, np
     try:
         image = Image.open(io.BytesIO(data))
         if image.width * image.height > MAX_MAP_PIXELS:
-            raise MapError(f"{source}: {image.width}x{image.height} is over {MAX_MAP_PIXELS} pixels")
+            size = f"{image.width}x{image.height}"
+            raise MapError(f"{source}: {size} is over {MAX_MAP_PIXELS} pixels")
         image.load()
     except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as exc:
         if isinstance(exc, MapError):
@@ -110,36 +134,45 @@ def decode_image(data: bytes, source: str = "map image") -> tuple[np.ndarray, np
     return np.round(grey).astype(np.uint8), alpha
 
 
-def occupancy_from_image(grey: np.ndarray, alpha: np.ndarray | None, meta: MapMetadata) -> np.ndarray:
-    """map_server's values (0..100, -1 unknown), image rows as given."""
+def occupancy_from_image(
+    grey: np.ndarray, alpha: np.ndarray | None, meta: MapMetadata
+) -> np.ndarray:
+    """map_server's cell values (0..100, -1 unknown) int8, image rows as given (see module doc)."""
     value = grey.astype(np.float64)
-    p = value / 255.0 if meta.negate else (255.0 - value) / 255.0
-    out = np.full(grey.shape, -1, dtype=np.int16)
     if meta.mode == "raw":
-        return np.clip(value, -1, 100).astype(np.int8) if alpha is None else _mask_alpha(value, alpha)
+        raw = np.full(grey.shape, -1, dtype=np.int8)
+        in_range = value <= 100
+        raw[in_range] = value[in_range].astype(np.int8)
+        return raw
+    p = value / 255.0 if meta.negate else (255.0 - value) / 255.0
+    out = np.full(grey.shape, -1, dtype=np.int8)
     out[p > meta.occupied_thresh] = 100
     out[p < meta.free_thresh] = 0
     if meta.mode == "scale":
         between = (p >= meta.free_thresh) & (p <= meta.occupied_thresh)
-        scaled = 99.0 * (p - meta.free_thresh) / (meta.occupied_thresh - meta.free_thresh)
-        out[between] = np.clip(np.round(scaled[between]), 1, 99)
+        ratio = (p - meta.free_thresh) / (meta.occupied_thresh - meta.free_thresh)
+        # ROS 1 map_server: 1 + 98 * ratio, truncated into the signed byte.
+        out[between] = np.clip(1 + np.floor(98.0 * ratio[between]), 1, 99).astype(np.int8)
         if alpha is not None:
             out[alpha < 255] = -1
-    return out.astype(np.int8)
-
-
-def _mask_alpha(value: np.ndarray, alpha: np.ndarray) -> np.ndarray:
-    out = np.clip(value, -1, 100).astype(np.int8)
-    out[alpha < 255] = -1
     return out
 
 
 def states_from_occupancy(occupancy: np.ndarray, meta: MapMetadata) -> np.ndarray:
-    """Collapse map_server values to FREE / OCCUPIED / UNKNOWN with the YAML thresholds."""
+    """FREE / OCCUPIED / UNKNOWN int8 from map_server's values.
+
+    0 is FREE, 100 OCCUPIED, -1 UNKNOWN. The values in between are a
+    scale-mode grey (by construction between the thresholds: UNKNOWN, not
+    free space) or a raw-mode percentage, read against the YAML's thresholds.
+    """
     states = np.full(occupancy.shape, UNKNOWN, dtype=np.int8)
-    known = occupancy >= 0
-    states[known & (occupancy >= 100 * meta.occupied_thresh)] = OCCUPIED
-    states[known & (occupancy <= 100 * meta.free_thresh)] = FREE
+    states[occupancy == 0] = FREE
+    states[occupancy == 100] = OCCUPIED
+    if meta.mode == "raw":
+        middle = (occupancy > 0) & (occupancy < 100)
+        p = occupancy.astype(np.float64) / 100.0
+        states[middle & (p > meta.occupied_thresh)] = OCCUPIED
+        states[middle & (p < meta.free_thresh)] = FREE
     return states
 
 
@@ -170,6 +203,8 @@ def load_map(yaml_path: str | Path) -> OccupancyMap:
 def write_map(path_yaml: str | Path, states: np.ndarray, geometry: GridGeometry) -> None:
     """Write a trinary map_server pair: <name>.yaml + <name>.pgm (0 occ, 254 free, 205 unknown)."""
     path = Path(path_yaml)
+    if states.shape != geometry.shape:
+        raise ValueError(f"states {states.shape} do not match the geometry's {geometry.shape}")
     grey = np.full(states.shape, 205, dtype=np.uint8)
     grey[states == FREE] = 254
     grey[states == OCCUPIED] = 0
