@@ -1,0 +1,1 @@
+"""Robots: the simulated RGB-D camera, panorama stitching and (later) the robot protocol."""
