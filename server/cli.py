@@ -72,9 +72,71 @@ def _bench(args: argparse.Namespace) -> None:
     _emit(result, args.json)
 
 
+def _load_world(text: str):
+    from server.worlds.errors import WorldError
+    from server.worlds.world import load_world
+
+    path = Path(text)
+    if path.suffix not in (".yaml", ".yml") and not path.exists():
+        shared = SHARED_MAPS / f"{text}.yaml"
+        text = str(shared) if shared.exists() else text
+    try:
+        return load_world(text)
+    except WorldError as exc:
+        raise CliError(str(exc)) from exc
+
+
+def _explore(args: argparse.Namespace) -> None:
+    from server.missions.explore import run_explore
+
+    world = _load_world(args.world)
+    try:
+        summary = run_explore(world, args, _log)
+    except ValueError as exc:  # WorldError, MapError and bad options are all ValueErrors
+        raise CliError(str(exc)) from exc
+    print(summary)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="vantage", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True)
+
+    explore = commands.add_parser("explore", help="run a headless simulated mission")
+    explore.add_argument(
+        "--world",
+        required=True,
+        help="built-in world (hallway, office, lab), shared map name, or YAML",
+    )
+    explore.add_argument(
+        "--planner",
+        default="angle",
+        choices=["angle", "occupancy", "frontier", "augmented-frontier"],
+    )
+    explore.add_argument("--robots", type=int, default=1)
+    explore.add_argument(
+        "--start",
+        type=_point,
+        action="append",
+        help="X,Y in metres, once per robot (default: the world's starts)",
+    )
+    explore.add_argument("--seed", type=int, default=0)
+    explore.add_argument(
+        "--match-panoramas",
+        type=int,
+        help="augmented-frontier: panorama count (default: the angle run's)",
+    )
+    explore.add_argument("--max-panoramas", type=int, help="stop after this many panoramas")
+    images = explore.add_mutually_exclusive_group()
+    images.add_argument(
+        "--panorama-width",
+        type=int,
+        default=2048,
+        help="stitched width in pixels (8229 is paper grade)",
+    )
+    images.add_argument("--no-images", action="store_true", help="skip rendering and stitching")
+    explore.add_argument("--out", required=True, type=Path, help="output folder")
+    explore.add_argument("--quiet", action="store_true", help="no progress bar")
+    explore.set_defaults(run=_explore)
 
     bench = commands.add_parser("bench", help="engine benchmarks (see docs/benchmarks.md)")
     bench.add_argument("what", choices=["reward", "kernel", "incremental", "planner"])

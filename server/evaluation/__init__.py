@@ -1,0 +1,1 @@
+"""Evaluation: coverage and the paper's image-quality metric."""

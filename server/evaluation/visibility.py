@@ -1,0 +1,86 @@
+"""Line of sight on a ground-truth grid, and the area a set of captures covers."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from server.explore.geometry import GridGeometry
+from server.explore.planning import path_costs
+
+
+@njit(cache=True)
+def line_is_clear(solid, gx0, gy0, gx1, gy1) -> bool:
+    """Whether the segment (grid units) crosses no solid cell, end cells included."""
+    rows, cols = solid.shape
+    col = math.floor(gx0)
+    row = math.floor(gy0)
+    end_c = math.floor(gx1)
+    end_r = math.floor(gy1)
+    dx = gx1 - gx0
+    dy = gy1 - gy0
+    step_c = 1 if dx > 0 else -1
+    step_r = 1 if dy > 0 else -1
+    t_max_x = ((col + (dx > 0)) - gx0) / dx if dx != 0 else math.inf
+    t_max_y = ((row + (dy > 0)) - gy0) / dy if dy != 0 else math.inf
+    t_dx = abs(1.0 / dx) if dx != 0 else math.inf
+    t_dy = abs(1.0 / dy) if dy != 0 else math.inf
+    for _ in range(abs(end_c - col) + abs(end_r - row) + 1):
+        if not (0 <= row < rows and 0 <= col < cols) or solid[row, col]:
+            return False
+        if row == end_r and col == end_c:
+            return True
+        if t_max_x < t_max_y:
+            col += step_c
+            t_max_x += t_dx
+        else:
+            row += step_r
+            t_max_y += t_dy
+    return True
+
+
+@njit(parallel=True, cache=True)
+def _covered(solid, targets_r, targets_c, capture_gx, capture_gy, reach_cells, out):
+    for i in prange(targets_r.shape[0]):
+        tx = targets_c[i] + 0.5
+        ty = targets_r[i] + 0.5
+        for k in range(capture_gx.shape[0]):
+            if math.hypot(tx - capture_gx[k], ty - capture_gy[k]) > reach_cells:
+                continue
+            if line_is_clear(solid, capture_gx[k], capture_gy[k], tx, ty):
+                out[i] = True
+                break
+
+
+def reachable_free(solid: np.ndarray, geometry: GridGeometry, start_xy) -> np.ndarray:
+    """bool (rows, cols): free cells connected (8-way) to the start's cell."""
+    row, col = geometry.cell_of_point(*start_xy)
+    if not geometry.contains(row, col) or solid[row, col]:
+        return np.zeros(geometry.shape, dtype=bool)
+    return np.isfinite(path_costs(~solid, (row, col), geometry.resolution_m))
+
+
+def covered_cells(
+    solid, geometry: GridGeometry, captures_xy, reach_m: float, targets
+) -> np.ndarray:
+    """bool (rows, cols): target cells whose centre some capture sees within reach_m."""
+    out = np.zeros(geometry.shape, dtype=bool)
+    cells = np.argwhere(targets)
+    xy = np.asarray(captures_xy, dtype=float).reshape(-1, 2)
+    if len(cells) == 0 or len(xy) == 0:
+        return out
+    hit = np.zeros(len(cells), dtype=bool)
+    g = geometry
+    _covered(
+        np.ascontiguousarray(solid, dtype=np.bool_),
+        cells[:, 0].copy(),
+        cells[:, 1].copy(),
+        (xy[:, 0] - g.origin_x_m) / g.resolution_m,
+        (xy[:, 1] - g.origin_y_m) / g.resolution_m,
+        reach_m / g.resolution_m,
+        hit,
+    )
+    out[cells[hit, 0], cells[hit, 1]] = True
+    return out

@@ -1,0 +1,1 @@
+"""Missions: the loop that drives robots, their planners and their sharing."""

@@ -1,0 +1,91 @@
+"""Files a headless mission writes (SPEC 2.4): captures, metrics, explored map, panoramas."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from server import __version__
+from server.evaluation.visibility import covered_cells, reachable_free
+from server.explore.geometry import FREE
+from server.missions.simulation import MissionResult
+from server.robots.stitch import encode_color_png, encode_depth_png
+from server.worlds.rosmap import write_map
+
+COVERAGE_REACH_M = 4.5
+
+
+def captures_document(result: MissionResult) -> dict:
+    return {
+        "world": result.world.name,
+        "planner": result.options.planner,
+        "seed": result.options.seed,
+        "start": [list(s) for s in result.starts],
+        "captures": [c.to_dict() for c in result.captures],
+        "termination": result.termination,
+    }
+
+
+def run_metrics(result: MissionResult) -> dict:
+    """Run statistics: area, coverage, paths, bytes shared, times."""
+    world = result.world
+    res2 = world.geometry.resolution_m**2
+    reachable = reachable_free(world.solid, world.geometry, result.starts[0])
+    for start in result.starts[1:]:
+        reachable |= reachable_free(world.solid, world.geometry, start)
+    seen = covered_cells(
+        world.solid,
+        world.geometry,
+        [(c.x, c.y) for c in result.captures],
+        COVERAGE_REACH_M,
+        reachable,
+    )
+    known_free = result.team_grid.collapsed() == FREE
+    robot_hours = sum(r.t for r in result.robots) / 3600.0
+    panoramas = len(result.captures)
+    return {
+        "version": __version__,
+        "panoramas": panoramas,
+        "area_covered_m2": round(float(np.count_nonzero(known_free)) * res2, 2),
+        "reachable_free_m2": round(float(np.count_nonzero(reachable)) * res2, 2),
+        "coverage_line_of_sight": round(float(seen.sum() / max(1, reachable.sum())), 4),
+        "path_length_m": [round(r.travelled_m, 2) for r in result.robots],
+        "bytes_shared": result.bytes_shared,
+        "messages_shared": result.messages,
+        "bytes_per_panorama": round(result.bytes_shared / max(1, panoramas), 1),
+        "bytes_per_robot_hour": round(result.bytes_shared / robot_hours, 1) if robot_hours else 0,
+        "sim_seconds": round(result.sim_seconds, 1),
+        "wall_seconds": round(result.wall_seconds, 2),
+        "decisions": len(result.decisions),
+        "termination": result.termination,
+    }
+
+
+def panorama_metadata(result: MissionResult, k: int) -> dict:
+    capture = result.captures[k]
+    meta = {"robot": capture.robot, "index": capture.index, "t": capture.t}
+    panorama = result.panoramas[k]
+    if panorama is not None:
+        meta.update(panorama.metadata())
+    return meta
+
+
+def write_outputs(result: MissionResult, out_dir: Path, extra_metrics: dict | None = None) -> dict:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "captures.json").write_text(json.dumps(captures_document(result), indent=1))
+    metrics = run_metrics(result)
+    metrics.update(extra_metrics or {})
+    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=1))
+    write_map(out_dir / "map.yaml", result.team_grid.collapsed(), result.world.geometry)
+    for k, panorama in enumerate(result.panoramas):
+        if panorama is None:
+            continue
+        capture = result.captures[k]
+        folder = out_dir / "panoramas" / str(capture.robot)
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / f"{capture.index}_color.png").write_bytes(encode_color_png(panorama))
+        (folder / f"{capture.index}_depth.png").write_bytes(encode_depth_png(panorama))
+        (folder / f"{capture.index}.json").write_text(json.dumps(panorama_metadata(result, k)))
+    return metrics
