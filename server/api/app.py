@@ -1,0 +1,66 @@
+"""The app factory: settings in, a FastAPI app with its database, services and routes out."""
+
+from __future__ import annotations
+
+import logging
+from contextlib import asynccontextmanager
+
+from fastapi import Depends, FastAPI
+
+from server import __version__
+from server.api.deps import require_api_key
+from server.api.errors import install_error_handlers
+from server.api.routes import health, missions, panoramas, sockets, worlds
+from server.missions.service import MissionService
+from server.settings import Settings
+from server.storage.blobs import BlobStore
+from server.storage.db import make_engine, migrate, session_factory
+
+log = logging.getLogger("vantage.api")
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """A server on settings.data_dir: migrations applied, interrupted missions paused."""
+    settings = settings or Settings()
+    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    migrate(settings.database_url)
+    engine = make_engine(settings.database_url)
+    sessions = session_factory(engine)
+    blobs = BlobStore(settings.blob_dir)
+    service = MissionService(settings, sessions, blobs)
+    recovered = service.recover()
+    if recovered:
+        log.warning("%d interrupted mission(s) are paused; resume them to continue", recovered)
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI):
+        service.set_address(settings.host, app.state.port or settings.port)
+        viewer = start_viewer(settings) if settings.enable_viser else None
+        try:
+            yield
+        finally:
+            await service.shutdown()
+            if viewer is not None:
+                viewer.stop()
+            engine.dispose()
+
+    app = FastAPI(title="Vantage", version=__version__, lifespan=lifespan)
+    app.state.settings = settings
+    app.state.sessions = sessions
+    app.state.blobs = blobs
+    app.state.service = service
+    app.state.port = None
+    install_error_handlers(app)
+    app.include_router(health.router)
+    protected = [Depends(require_api_key)]
+    for router in (worlds.router, missions.router, panoramas.router):
+        app.include_router(router, dependencies=protected)
+    app.include_router(sockets.router)  # sockets check the key themselves (close 4401)
+    return app
+
+
+def start_viewer(settings: Settings):
+    """Hook for the viser scene (a later issue): same host, settings.viser_port."""
+    import viser
+
+    return viser.ViserServer(host=settings.host, port=settings.viser_port)

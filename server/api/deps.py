@@ -1,0 +1,65 @@
+"""Dependencies the routes share: the database session, the services, the API key check."""
+
+from __future__ import annotations
+
+import hmac
+from collections.abc import Iterator
+from typing import Annotated
+
+from fastapi import Depends, HTTPException, Request, WebSocket
+from sqlalchemy.orm import Session
+
+from server.missions.service import MissionService
+from server.settings import Settings
+from server.storage.blobs import BlobStore
+
+
+def get_session(request: Request) -> Iterator[Session]:
+    with request.app.state.sessions() as session:
+        yield session
+
+
+def get_settings(request: Request) -> Settings:
+    return request.app.state.settings
+
+
+def get_service(request: Request) -> MissionService:
+    return request.app.state.service
+
+
+def get_blobs(request: Request) -> BlobStore:
+    return request.app.state.blobs
+
+
+SessionDep = Annotated[Session, Depends(get_session)]
+SettingsDep = Annotated[Settings, Depends(get_settings)]
+ServiceDep = Annotated[MissionService, Depends(get_service)]
+BlobsDep = Annotated[BlobStore, Depends(get_blobs)]
+
+
+def key_matches(settings: Settings, authorization: str | None, query_key: str | None) -> bool:
+    """True without a configured key, or with `Bearer <key>` (or ?access_token= on sockets)."""
+    if not settings.api_key:
+        return True
+    given = None
+    if authorization and authorization.lower().startswith("bearer "):
+        given = authorization[7:].strip()
+    given = given or query_key
+    return given is not None and hmac.compare_digest(given.encode(), settings.api_key.encode())
+
+
+def require_api_key(request: Request) -> None:
+    if not key_matches(request.app.state.settings, request.headers.get("authorization"), None):
+        raise HTTPException(
+            401,
+            "missing or wrong API key: send 'Authorization: Bearer <key>'",
+            headers={"WWW-Authenticate": "Bearer"},
+        )
+
+
+def websocket_key_ok(websocket: WebSocket) -> bool:
+    return key_matches(
+        websocket.app.state.settings,
+        websocket.headers.get("authorization"),
+        websocket.query_params.get("access_token"),
+    )

@@ -1,0 +1,52 @@
+"""Every error is JSON {"detail": message}; bad input is a 4xx, never a 500."""
+
+from __future__ import annotations
+
+import logging
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+
+from server.missions.states import IllegalTransitionError
+from server.worlds.errors import WorldError
+
+log = logging.getLogger("vantage.api")
+
+
+def _validation_message(exc: RequestValidationError) -> str:
+    parts = []
+    for error in exc.errors()[:5]:
+        loc = ".".join(str(p) for p in error.get("loc", ()) if p != "body")
+        if error.get("type") == "json_invalid":
+            parts.append(f"malformed JSON: {error.get('ctx', {}).get('error', error['msg'])}")
+        else:
+            parts.append(f"{loc or 'body'}: {error['msg']}")
+    return "; ".join(parts) or "invalid request"
+
+
+def install_error_handlers(app: FastAPI) -> None:
+    @app.exception_handler(RequestValidationError)
+    async def _invalid(request: Request, exc: RequestValidationError):
+        errors = [
+            {"loc": list(e.get("loc", ())), "msg": e.get("msg"), "type": e.get("type")}
+            for e in exc.errors()[:20]
+        ]
+        return JSONResponse({"detail": _validation_message(exc), "errors": errors}, 422)
+
+    @app.exception_handler(IllegalTransitionError)
+    async def _conflict(request: Request, exc: IllegalTransitionError):
+        return JSONResponse({"detail": str(exc)}, 409)
+
+    @app.exception_handler(WorldError)
+    async def _world(request: Request, exc: WorldError):
+        return JSONResponse({"detail": str(exc)}, 422)
+
+    @app.exception_handler(LookupError)
+    async def _missing(request: Request, exc: LookupError):
+        return JSONResponse({"detail": str(exc).strip("'\"")}, 404)
+
+    @app.exception_handler(Exception)
+    async def _internal(request: Request, exc: Exception):
+        log.exception("unhandled error on %s %s", request.method, request.url.path)
+        return JSONResponse({"detail": f"internal error: {type(exc).__name__}"}, 500)

@@ -1,0 +1,177 @@
+"""Missions: create, list, read, and the operator's start / pause / resume / stop."""
+
+from __future__ import annotations
+
+import asyncio
+import math
+
+from fastapi import APIRouter, HTTPException
+
+from server.api.deps import ServiceDep, SessionDep, SettingsDep
+from server.api.schemas import MissionCreate
+from server.explore.planners import PlannerOptions
+from server.storage import crud
+from server.storage.models import Mission, Robot
+from server.worlds.errors import WorldError
+from server.worlds.starts import check_starts
+
+router = APIRouter(prefix="/api/missions", tags=["missions"])
+
+
+def _starts(body: MissionCreate, world, radius_m: float) -> list[tuple[float, float]]:
+    given = [r.start for r in body.robots if r.start is not None]
+    defaults = iter(
+        s
+        for s in world.starts
+        if all(math.hypot(s[0] - g[0], s[1] - g[1]) >= 2 * radius_m for g in given)
+    )
+    starts = []
+    for robot in body.robots:
+        start = robot.start if robot.start is not None else next(defaults, None)
+        if start is None:
+            raise WorldError(
+                f"robot '{robot.name}' has no start and world '{world.name}' has only "
+                f"{len(world.starts)} default starts; give a start"
+            )
+        starts.append((float(start[0]), float(start[1])))
+    check_starts(world, starts, radius_m)
+    return starts
+
+
+def mission_public(mission: Mission, counts: dict[int, int], live: dict | None) -> dict:
+    robots = []
+    for r in mission.robots:
+        stored = {
+            "name": r.name,
+            "index": r.index,
+            "kind": r.kind,
+            "state": r.state,
+            "pose": {"x": r.x, "y": r.y, "yaw": r.yaw},
+            "goal": None,
+            "panoramas": counts.get(r.id, 0),
+            "travelled_m": round(r.travelled_m, 3),
+            "start": [r.start_x, r.start_y],
+        }
+        if live and r.name in live:
+            stored.update(live[r.name])
+        robots.append(stored)
+    return {
+        "id": mission.id,
+        "name": mission.name,
+        "world": mission.world,
+        "planner": mission.planner,
+        "status": mission.status,
+        "termination": mission.termination,
+        "panorama_width": mission.panorama_width,
+        "max_panoramas": mission.max_panoramas,
+        "seed": mission.seed,
+        "panorama_count": sum(counts.values()),
+        "bytes_shared": mission.bytes_shared,
+        "robots": robots,
+        "created_at": mission.created_at.isoformat(),
+        "started_at": mission.started_at.isoformat() if mission.started_at else None,
+        "finished_at": mission.finished_at.isoformat() if mission.finished_at else None,
+    }
+
+
+@router.post("", status_code=201)
+def create_mission(
+    body: MissionCreate, session: SessionDep, service: ServiceDep, settings: SettingsDep
+) -> dict:
+    world = service.catalog.get(body.world)
+    options = PlannerOptions()
+    starts = _starts(body, world, options.robot_radius_m)
+    mission = Mission(
+        name=body.name,
+        world=body.world,
+        planner=body.planner,
+        status="created",
+        panorama_width=body.panorama_width or settings.default_panorama_width,
+        max_panoramas=body.max_panoramas,
+        seed=body.seed,
+        parameters={
+            "planner_options": {
+                "robot_radius_m": options.robot_radius_m,
+                "candidate_stride": options.candidate_stride,
+                "cost_offset_m": options.cost_offset_m,
+                "exclusion_radius_m": options.exclusion_radius_m,
+                "capture_spacing_m": options.capture_spacing_m,
+                "min_reward": options.min_reward,
+                "beams": options.beams,
+            },
+            "sim_speed_mps": settings.sim_speed_mps,
+        },
+    )
+    tokens = {}
+    for i, (spec, (x, y)) in enumerate(zip(body.robots, starts, strict=True)):
+        token = crud.new_token()
+        tokens[spec.name] = token
+        mission.robots.append(
+            Robot(
+                index=i,
+                name=spec.name,
+                kind=spec.kind,
+                token_sha256=crud.hash_token(token),
+                start_x=x,
+                start_y=y,
+                x=x,
+                y=y,
+                yaw=0.0,
+                state="offline",
+            )
+        )
+    session.add(mission)
+    session.flush()
+    crud.add_event(
+        session, mission_id=mission.id, kind="status", data={"status": "created", "reason": None}
+    )
+    session.commit()
+    out = mission_public(mission, {}, None)
+    for robot in out["robots"]:
+        # Shown once: the database keeps only the hash. Sim robots get fresh tokens at start.
+        robot["token"] = tokens[robot["name"]]
+    return out
+
+
+@router.get("")
+def list_missions(session: SessionDep, service: ServiceDep) -> list[dict]:
+    return [
+        mission_public(m, crud.panorama_counts(session, mission_id=m.id), service.live_robots(m.id))
+        for m in crud.list_missions(session)
+    ]
+
+
+@router.get("/{mission_id}")
+def get_mission(mission_id: int, session: SessionDep, service: ServiceDep) -> dict:
+    mission = crud.get_mission(session, mission_id=mission_id)
+    if mission is None:
+        raise HTTPException(404, f"no mission {mission_id}")
+    counts = crud.panorama_counts(session, mission_id=mission_id)
+    return mission_public(mission, counts, service.live_robots(mission_id))
+
+
+async def _act(mission_id: int, action: str, service) -> dict:
+    await service.act(mission_id, action)
+    runner = service.runners.get(mission_id)
+    status = runner.status.value if runner else await asyncio.to_thread(service._status, mission_id)
+    return {"id": mission_id, "status": status}
+
+
+@router.post("/{mission_id}/start")
+async def start(mission_id: int, service: ServiceDep) -> dict:
+    return await _act(mission_id, "start", service)
+
+
+@router.post("/{mission_id}/pause")
+async def pause(mission_id: int, service: ServiceDep) -> dict:
+    return await _act(mission_id, "pause", service)
+
+
+@router.post("/{mission_id}/resume")
+async def resume(mission_id: int, service: ServiceDep) -> dict:
+    return await _act(mission_id, "resume", service)
+
+
+@router.post("/{mission_id}/stop")
+async def stop(mission_id: int, service: ServiceDep) -> dict:
+    return await _act(mission_id, "stop", service)

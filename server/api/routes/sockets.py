@@ -1,0 +1,143 @@
+"""WebSockets: the robot protocol (/api/robots/connect) and operator event streams."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+
+from fastapi import APIRouter, WebSocket
+from starlette.websockets import WebSocketDisconnect
+
+from server.api.deps import websocket_key_ok
+from server.robots import protocol
+from server.robots.fleet import RobotLink
+from server.storage import crud
+
+router = APIRouter(prefix="/api", tags=["sockets"])
+CLOSE_UNAUTHORIZED = 4401
+
+
+def _robot_row(sessions, token: str):
+    with sessions() as session:
+        robot = crud.robot_by_token(session, token=token)
+        if robot is None:
+            return None
+        return robot.id, robot.mission_id, robot.mission.status
+
+
+@router.websocket("/robots/connect")
+async def robot_connect(websocket: WebSocket) -> None:
+    app = websocket.app
+    service = app.state.service
+    await websocket.accept()
+    if not websocket_key_ok(websocket):
+        await websocket.close(CLOSE_UNAUTHORIZED, "missing or wrong API key")
+        return
+    link = RobotLink(websocket)
+    runner = robot = None
+    try:
+        hello = protocol.parse_robot_text(await asyncio.wait_for(websocket.receive_text(), 15))
+        if not isinstance(hello, protocol.Hello):
+            raise protocol.ProtocolError("the first message must be hello")
+        if hello.protocol not in protocol.SUPPORTED_VERSIONS:
+            supported = ", ".join(map(str, sorted(protocol.SUPPORTED_VERSIONS)))
+            await link.close(
+                protocol.CLOSE_BAD_VERSION,
+                f"protocol {hello.protocol} unsupported (server speaks {supported})",
+            )
+            return
+        found = await asyncio.to_thread(_robot_row, app.state.sessions, hello.token)
+        if found is None:
+            await link.close(protocol.CLOSE_BAD_TOKEN, "unknown robot token")
+            return
+        robot_id, mission_id, status = found
+        if service.is_final(status):
+            await link.send(protocol.Stop(reason=f"mission is {status}"))
+            await link.close(protocol.CLOSE_NORMAL, f"mission is {status}")
+            return
+        async with service.lock(mission_id):
+            runner = await service.runner(mission_id)
+            robot = await runner.attach(robot_id, link)
+        timeout = 3 * service.settings.heartbeat_seconds
+        while link.open:
+            message = await asyncio.wait_for(websocket.receive(), timeout)
+            if message["type"] == "websocket.disconnect":
+                break
+            if message.get("bytes") is not None:
+                header, payloads = protocol.decode_binary(message["bytes"])
+                if not isinstance(header, protocol.PanoramaUpload):
+                    raise protocol.ProtocolError("robots upload panoramas, not patches")
+                link.control_bytes += len(message["bytes"]) - sum(
+                    len(payloads.get(k, b"")) for k in ("color", "depth")
+                )
+                await runner.on_panorama(robot, link, header, payloads)
+                continue
+            parsed = protocol.parse_robot_text(message.get("text") or "")
+            link.control_bytes += len(message.get("text") or "")
+            if isinstance(parsed, protocol.Pose):
+                runner.on_pose(robot, parsed)
+            elif isinstance(parsed, protocol.Heartbeat):
+                await link.send(parsed)
+            else:
+                raise protocol.ProtocolError(f"unexpected {parsed.type} after hello")
+    except protocol.ProtocolError as exc:
+        await link.send(protocol.Error(message=str(exc)))
+        await link.close(protocol.CLOSE_PROTOCOL_ERROR, str(exc))
+    except TimeoutError:
+        await link.close(protocol.CLOSE_PROTOCOL_ERROR, "no message within 3 heartbeats")
+    except (WebSocketDisconnect, RuntimeError):
+        pass
+    finally:
+        link.state = link.state.CLOSED if not link.open else link.state
+        if runner is not None and robot is not None:
+            await runner.detach(robot, link)
+        await link.close(protocol.CLOSE_NORMAL)
+
+
+@router.websocket("/missions/{mission_id}/events")
+async def mission_events(websocket: WebSocket, mission_id: int) -> None:
+    """Snapshot, stored events after ?after=<id>, then live events, one JSON per message."""
+    app = websocket.app
+    service = app.state.service
+    await websocket.accept()
+    if not websocket_key_ok(websocket):
+        await websocket.close(CLOSE_UNAUTHORIZED, "missing or wrong API key")
+        return
+    if service.bus.count() >= service.settings.max_event_streams:
+        await websocket.close(1013, "too many event streams")
+        return
+    after = int(websocket.query_params.get("after", "0") or 0)
+    queue = service.bus.subscribe(mission_id)
+    try:
+        stored = await asyncio.to_thread(_stored_events, app.state.sessions, mission_id, after)
+        if stored is None:
+            await websocket.close(4404, f"no mission {mission_id}")
+            return
+        last = after
+        for event in stored:
+            await websocket.send_text(json.dumps(event))
+            last = event["id"]
+        while True:
+            event = await queue.get()
+            if event.get("id") is not None and event["id"] <= last:
+                continue
+            await websocket.send_text(json.dumps(event))
+    except (WebSocketDisconnect, RuntimeError):
+        pass
+    finally:
+        service.bus.unsubscribe(mission_id, queue)
+        with contextlib.suppress(Exception):
+            await websocket.close()
+
+
+def _stored_events(sessions, mission_id: int, after: int):
+    with sessions() as session:
+        if crud.get_mission(session, mission_id=mission_id) is None:
+            return None
+        return [
+            crud.event_dict(e)
+            for e in crud.events_after(
+                session, mission_id=mission_id, after_id=after, limit=100_000
+            )
+        ]

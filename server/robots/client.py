@@ -1,0 +1,264 @@
+"""The robot client: connects a robot (simulated or real) to a Vantage server.
+
+A real robot needs only this module and a RobotDriver that drives along a path and
+captures a panorama (see examples/01_remote_robot.py). `kind: sim` robots are this same
+client with SimulatedDriver, run by the server as asyncio tasks, or by `vantage robot --sim`.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Awaitable, Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import websockets
+from websockets.exceptions import ConnectionClosed, InvalidStatus
+
+from server.robots import protocol
+
+log = logging.getLogger("vantage.robot")
+PoseFn = Callable[[float, float, float], Awaitable[None]]
+
+
+@dataclass(frozen=True)
+class CaptureResult:
+    """One stitched panorama and its planning scan (map frame, metres, radians)."""
+
+    x: float
+    y: float
+    yaw: float
+    color_png: bytes
+    depth_png: bytes
+    angles_rad: np.ndarray
+    ranges_m: np.ndarray
+    width: int
+    height: int
+    vertical_fov_deg: float = 45.0
+    camera_height_m: float = 0.5
+    z_max_m: float = 4.5
+
+
+class RobotDriver(ABC):
+    """What a robot must do for the client: go somewhere, then capture a panorama."""
+
+    async def start(self, pose: tuple[float, float, float]) -> None:  # noqa: B027
+        """The server's idea of the robot's pose (a real robot may ignore it)."""
+
+    @abstractmethod
+    async def drive(self, path_xy: list[tuple[float, float]], report_pose: PoseFn) -> None:
+        """Follow the path (metres, map frame); cancelled when the server says hold."""
+
+    @abstractmethod
+    async def capture(self) -> CaptureResult: ...
+
+
+class SimulatedDriver(RobotDriver):
+    """A robot in a simulated world: drives in (path length / speed) * time_scale seconds."""
+
+    def __init__(self, world, panorama_width: int, speed_mps=0.5, time_scale=0.0, seed=0):
+        from server.missions.sensing import SimulatedSensor
+        from server.robots.camera import Camera
+
+        self.camera = Camera()
+        self.sensor = SimulatedSensor(world, self.camera, panorama_width, seed=seed)
+        self.speed_mps = speed_mps
+        self.time_scale = time_scale
+        self.pose = (0.0, 0.0, 0.0)
+
+    async def start(self, pose) -> None:
+        self.pose = tuple(pose)
+
+    async def drive(self, path_xy, report_pose) -> None:
+        x, y, yaw = self.pose
+        stride = max(1, len(path_xy) // 5)  # a handful of pose updates per goal
+        for k, (px, py) in enumerate(path_xy):
+            step = math.hypot(px - x, py - y)
+            if step > 1e-9:
+                yaw = math.atan2(py - y, px - x)
+            if self.time_scale > 0:
+                await asyncio.sleep(step / self.speed_mps * self.time_scale)
+            x, y = px, py
+            self.pose = (x, y, yaw)
+            if k % stride == 0 or k == len(path_xy) - 1:
+                await report_pose(x, y, yaw)
+
+    async def capture(self) -> CaptureResult:
+        return await asyncio.to_thread(self._capture)
+
+    def _capture(self) -> CaptureResult:
+        from server.robots.stitch import encode_color_png, encode_depth_png
+
+        x, y, yaw = self.pose
+        obs = self.sensor.observe(x, y, yaw)
+        p = obs.panorama
+        return CaptureResult(
+            x,
+            y,
+            yaw,
+            encode_color_png(p),
+            encode_depth_png(p),
+            obs.angles_rad,
+            obs.ranges_m,
+            p.width,
+            p.height,
+            p.vertical_fov_deg,
+            p.camera_height_m,
+            self.camera.max_depth_m,
+        )
+
+
+class ClientError(Exception):
+    """The server refused the robot (bad token, unsupported protocol)."""
+
+
+@dataclass
+class RobotClient:
+    """One robot's connection loop: hello, goals, captures, uploads; reconnects on 1012."""
+
+    url: str
+    token: str
+    driver: RobotDriver
+    api_key: str | None = None
+    max_message_bytes: int = 64 * 1024 * 1024
+    reconnect_delay_s: float = 0.2
+    name: str = "robot"
+    next_index: int = 0
+    acked: list[int] = field(default_factory=list)
+    patches_received: int = 0
+    patch_bytes: int = 0
+    teammate_goals: dict[str, tuple[float, float] | None] = field(default_factory=dict)
+    control_bytes_sent: int = 0
+
+    async def run(self) -> str:
+        """Serve until the server stops this robot; returns the stop reason."""
+        delay = self.reconnect_delay_s
+        while True:
+            try:
+                return await self._session()
+            except ConnectionClosed as exc:
+                code = exc.rcvd.code if exc.rcvd else 1006
+                if code == protocol.CLOSE_NORMAL:
+                    return exc.rcvd.reason or "closed"
+                if code in (protocol.CLOSE_BAD_TOKEN, protocol.CLOSE_BAD_VERSION):
+                    raise ClientError(f"server refused the robot: {exc.rcvd.reason}") from None
+                log.info("%s: connection closed (%s), reconnecting", self.name, code)
+            except (TimeoutError, OSError, InvalidStatus) as exc:
+                log.info("%s: cannot reach the server (%s), retrying", self.name, exc)
+            await asyncio.sleep(delay)
+            delay = min(5.0, delay * 2)
+
+    async def _session(self) -> str:
+        headers = {"Authorization": f"Bearer {self.api_key}"} if self.api_key else None
+        async with websockets.connect(
+            self.url,
+            max_size=self.max_message_bytes,
+            additional_headers=headers,
+            open_timeout=10,
+        ) as ws:
+            await self._send(
+                ws,
+                protocol.Hello(
+                    protocol=protocol.PROTOCOL_VERSION, token=self.token, software="vantage-client"
+                ),
+            )
+            first = protocol.parse_server_text(await asyncio.wait_for(ws.recv(), 30))
+            if isinstance(first, protocol.Stop):
+                return first.reason
+            if not isinstance(first, protocol.Welcome):
+                raise ClientError(f"expected welcome, got {first.type}")
+            self.next_index = first.next_index
+            await self.driver.start(first.pose)
+            beat = asyncio.create_task(self._heartbeat(ws, first.heartbeat_seconds))
+            work: asyncio.Task | None = None
+            try:
+                async for raw in ws:
+                    if isinstance(raw, bytes):
+                        _header, payloads = protocol.decode_binary(raw)
+                        self.patches_received += 1
+                        self.patch_bytes += len(payloads.get("patch", b""))
+                        continue
+                    message = protocol.parse_server_text(raw)
+                    if isinstance(message, protocol.Goal | protocol.Hold) and work:
+                        work.cancel()
+                        work = None
+                    if isinstance(message, protocol.Goal):
+                        work = asyncio.create_task(self._goal(ws, message))
+                    elif isinstance(message, protocol.Ack):
+                        self.acked.append(message.index)
+                        self.next_index = max(self.next_index, message.index + 1)
+                    elif isinstance(message, protocol.TeammateGoal):
+                        self.teammate_goals[message.robot] = message.goal
+                    elif isinstance(message, protocol.Stop):
+                        return message.reason
+                    elif isinstance(message, protocol.Error):
+                        log.warning("%s: server error: %s", self.name, message.message)
+            finally:
+                beat.cancel()
+                if work:
+                    work.cancel()
+                    with contextlib.suppress(BaseException):
+                        await work
+        raise ConnectionClosed(ws.close_rcvd, ws.close_sent)
+
+    async def _send(self, ws, message) -> None:
+        text = protocol.encode_text(message)
+        self.control_bytes_sent += len(text)
+        await ws.send(text)
+
+    async def _heartbeat(self, ws, period_s: float) -> None:
+        seq = 0
+        with contextlib.suppress(ConnectionClosed):
+            while True:
+                await asyncio.sleep(period_s)
+                seq += 1
+                await self._send(ws, protocol.Heartbeat(seq=seq))
+
+    async def _goal(self, ws, goal: protocol.Goal) -> None:
+        async def report(x, y, yaw):
+            await self._send(ws, protocol.Pose(x=x, y=y, yaw=yaw))
+
+        try:
+            await self.driver.drive([tuple(p) for p in goal.path], report)
+            c = await self.driver.capture()
+            frame = protocol.panorama_frame(
+                self.next_index,
+                c.x,
+                c.y,
+                c.yaw,
+                c.color_png,
+                c.depth_png,
+                c.angles_rad,
+                c.ranges_m,
+                width=c.width,
+                height=c.height,
+                vertical_fov_deg=c.vertical_fov_deg,
+                camera_height_m=c.camera_height_m,
+                z_max_m=c.z_max_m,
+            )
+            self.control_bytes_sent += len(frame) - len(c.color_png) - len(c.depth_png)
+            await ws.send(frame)
+        except ConnectionClosed:
+            pass
+
+
+async def run_simulated_robot(url, token, world, panorama_width, settings, name="sim") -> str:
+    """A `kind: sim` robot, run by the server in its own event loop."""
+    driver = SimulatedDriver(world, panorama_width, settings.sim_speed_mps, settings.sim_time_scale)
+    client = RobotClient(
+        url,
+        token,
+        driver,
+        api_key=settings.api_key,
+        max_message_bytes=settings.max_ws_message_bytes,
+        name=name,
+    )
+    try:
+        return await client.run()
+    except ClientError as exc:
+        log.warning("%s: %s", name, exc)
+        return str(exc)

@@ -1,0 +1,72 @@
+"""Typed server settings: VANTAGE_* environment variables, overridden by `vantage serve` flags."""
+
+from __future__ import annotations
+
+import ipaddress
+from pathlib import Path
+
+from pydantic import Field, model_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+LOOPBACK_NAMES = {"localhost", "ip6-localhost"}
+
+
+def is_loopback(host: str) -> bool:
+    """True for 127.0.0.0/8, ::1 and localhost; anything else is reachable from outside."""
+    if host.lower() in LOOPBACK_NAMES:
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+class Settings(BaseSettings):
+    """Everything the mission server reads at start. Sizes in bytes, times in seconds."""
+
+    model_config = SettingsConfigDict(env_prefix="VANTAGE_", extra="ignore")
+
+    host: str = "127.0.0.1"
+    port: int = Field(8000, ge=0, le=65535)
+    viser_port: int = Field(8080, ge=0, le=65535)
+    data_dir: Path = Path("./data")
+    api_key: str | None = None
+    """With a key set every /api route but /api/health needs `Authorization: Bearer <key>`."""
+
+    max_map_upload_bytes: int = 32 * 1024 * 1024
+    """Largest accepted map image + YAML upload."""
+    max_map_cells: int = 25_000_000
+    """Largest accepted map grid (rows x cols)."""
+    max_ws_message_bytes: int = 64 * 1024 * 1024
+    """Largest robot WebSocket message (a panorama upload at W = 8229 is about 60 MB)."""
+    max_event_streams: int = 64
+    heartbeat_seconds: float = 10.0
+    """Robots send a heartbeat this often; a robot silent for 3 periods is marked lost."""
+    sim_time_scale: float = 0.0
+    """Simulated robots drive for (path length / speed) * scale real seconds; 0 = instant."""
+    sim_speed_mps: float = 0.5
+    default_panorama_width: int = 1024
+    shutdown_timeout_seconds: float = 10.0
+    enable_viser: bool = False
+    """Hook for the viser scene (a later issue); off until it exists."""
+
+    @model_validator(mode="after")
+    def _refuse_open_host_without_key(self) -> Settings:
+        if not is_loopback(self.host) and not self.api_key:
+            raise ValueError(
+                f"refusing to listen on non-loopback host {self.host!r} without an API key: "
+                "set VANTAGE_API_KEY (clients then send 'Authorization: Bearer <key>')"
+            )
+        return self
+
+    @property
+    def database_path(self) -> Path:
+        return self.data_dir / "vantage.sqlite3"
+
+    @property
+    def blob_dir(self) -> Path:
+        return self.data_dir / "blobs"
+
+    @property
+    def database_url(self) -> str:
+        return f"sqlite:///{self.database_path}"
