@@ -359,7 +359,12 @@ class LiveMission:
 
     # -- robots ---------------------------------------------------------------------------
 
-    async def attach(self, robot_id: int, link: RobotLink) -> RobotRuntime:
+    async def attach(self, robot_id: int, link: RobotLink) -> RobotRuntime | None:
+        """Make link robot_id's connection; None (and the link closed) if the mission is over."""
+        if self.status in FINAL:
+            await link.send(protocol.Stop(reason=f"mission is {self.status.value}"))
+            await link.close(protocol.CLOSE_NORMAL, f"mission is {self.status.value}")
+            return None
         r = self.robots[robot_id]
         if r.link is not None and r.link is not link:
             await r.link.close(protocol.CLOSE_REPLACED, "replaced by a newer connection")

@@ -96,6 +96,9 @@ class MissionService:
         if runner is None:
             runner = LiveMission(self, mission_id)
             await runner.open()
+            if runner.status in FINAL:
+                runner.executor.shutdown(wait=False)
+                return runner
             self.runners[mission_id] = runner
         return runner
 

@@ -59,6 +59,8 @@ async def robot_connect(websocket: WebSocket) -> None:
         async with service.lock(mission_id):
             runner = await service.runner(mission_id)
             robot = await runner.attach(robot_id, link)
+        if robot is None:
+            return
         timeout = 3 * service.settings.heartbeat_seconds
         while link.open:
             message = await asyncio.wait_for(websocket.receive(), timeout)
@@ -118,17 +120,32 @@ async def mission_events(websocket: WebSocket, mission_id: int) -> None:
         for event in stored:
             await websocket.send_text(json.dumps(event))
             last = event["id"]
-        while True:
-            event = await queue.get()
-            if event.get("id") is not None and event["id"] <= last:
-                continue
-            await websocket.send_text(json.dumps(event))
+        # Operators only listen; reading notices their disconnect (and the server's shutdown).
+        closed = asyncio.create_task(_until_disconnect(websocket))
+        try:
+            while not closed.done():
+                getter = asyncio.create_task(queue.get())
+                await asyncio.wait({getter, closed}, return_when=asyncio.FIRST_COMPLETED)
+                if not getter.done():
+                    getter.cancel()
+                    break
+                event = getter.result()
+                if event.get("id") is not None and event["id"] <= last:
+                    continue
+                await websocket.send_text(json.dumps(event))
+        finally:
+            closed.cancel()
     except (WebSocketDisconnect, RuntimeError):
         pass
     finally:
         service.bus.unsubscribe(mission_id, queue)
         with contextlib.suppress(Exception):
             await websocket.close()
+
+
+async def _until_disconnect(websocket: WebSocket) -> None:
+    while (await websocket.receive())["type"] != "websocket.disconnect":
+        pass
 
 
 def _stored_events(sessions, mission_id: int, after: int):

@@ -1,0 +1,106 @@
+"""Bad input is a 4xx with a JSON message, never a 500 (SPEC 2.5)."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+from PIL import Image
+
+GOOD = {
+    "name": "m",
+    "world": "lab",
+    "planner": "angle",
+    "robots": [{"name": "a", "kind": "sim"}],
+    "panorama_width": 256,
+    "max_panoramas": 2,
+}
+MAP_YAML = (
+    "image: room.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n"
+    "occupied_thresh: 0.65\nfree_thresh: 0.196\n"
+)
+
+
+def room_pgm(size: int = 80) -> bytes:
+    grey = np.zeros((size, size), dtype=np.uint8)
+    grey[2:-2, 2:-2] = 254
+    buf = io.BytesIO()
+    Image.fromarray(grey).save(buf, format="PPM")  # greyscale: binary PGM (P5)
+    return buf.getvalue()
+
+
+def assert_message(response, status: int, *words: str) -> None:
+    assert response.status_code == status, response.text
+    detail = response.json()["detail"]
+    assert isinstance(detail, str) and detail
+    for word in words:
+        assert word.lower() in detail.lower(), detail
+
+
+@pytest.mark.parametrize(
+    ("change", "words"),
+    [
+        ({"world": "atlantis"}, ["unknown world", "lab"]),
+        ({"planner": "greedy"}, ["unknown planner"]),
+        ({"planner": "augmented-frontier"}, ["augmented-frontier", "live"]),
+        ({"robots": []}, ["robots"]),
+        ({"robots": [{"name": "a"}, {"name": "a"}]}, ["unique"]),
+        ({"robots": [{"name": "a", "kind": "drone"}]}, ["kind"]),
+        ({"robots": [{"name": "a", "start": [100.0, 100.0]}]}, ["outside the map"]),
+        ({"robots": [{"name": "a", "start": [-2.65, -2.65]}]}, ["start 0"]),
+        ({"panorama_width": 10}, ["panorama_width"]),
+        ({"max_panoramas": 0}, ["max_panoramas"]),
+        ({"surprise": 1}, ["surprise"]),
+    ],
+)
+def test_bad_mission_bodies_are_422(client, change, words):
+    assert_message(client.post("/api/missions", json={**GOOD, **change}), 422, *words)
+
+
+def test_malformed_json_is_422(client):
+    r = client.post(
+        "/api/missions", content=b'{"name": ', headers={"content-type": "application/json"}
+    )
+    assert_message(r, 422, "JSON")
+    r = client.post(
+        "/api/missions", content=b"[1, 2]", headers={"content-type": "application/json"}
+    )
+    assert r.status_code == 422
+
+
+def test_unknown_ids_are_404(client):
+    assert_message(client.get("/api/missions/4242"), 404, "4242")
+    assert_message(client.get("/api/missions/4242/panoramas"), 404)
+    assert_message(client.get("/api/panoramas/4242/color.png"), 404)
+    assert_message(client.get("/api/missions/4242/archive"), 404)
+    assert client.get("/api/missions/abc").status_code == 422
+
+
+def test_map_upload_and_mission_on_it(client):
+    files = {"yaml": ("room.yaml", MAP_YAML), "image": ("room.pgm", room_pgm())}
+    r = client.post("/api/maps", data={"name": "room"}, files=files)
+    assert r.status_code == 201, r.text
+    assert r.json()["id"] >= 1 and r.json()["rows"] == 80
+    worlds = {w["name"]: w for w in client.get("/api/worlds").json()}
+    assert worlds["room"]["kind"] == "uploaded"
+    again = client.post("/api/maps", data={"name": "room"}, files=files)
+    assert_message(again, 409, "exists")
+    mission = client.post("/api/missions", json={**GOOD, "world": "room"})
+    assert mission.status_code == 201, mission.text
+
+
+def test_corrupt_pgm_is_422(client):
+    files = {"yaml": ("x.yaml", MAP_YAML), "image": ("x.pgm", b"P5\n80 80\n255\n" + b"\0" * 10)}
+    assert_message(client.post("/api/maps", data={"name": "broken"}, files=files), 422)
+    files = {"yaml": ("x.yaml", "image: [unclosed"), "image": ("x.pgm", room_pgm())}
+    assert_message(client.post("/api/maps", data={"name": "badyaml"}, files=files), 422)
+    files = {"yaml": ("x.yaml", MAP_YAML), "image": ("x.pgm", room_pgm())}
+    assert_message(client.post("/api/maps", data={"name": "../etc"}, files=files), 422, "name")
+    assert client.post("/api/maps", data={"name": "nofiles"}).status_code == 422
+
+
+def test_oversized_map_is_413(client):
+    big = b"P5\n6000 6000\n255\n" + b"\xfe" * (6000 * 6000)
+    files = {"yaml": ("x.yaml", MAP_YAML), "image": ("x.pgm", big)}
+    assert_message(client.post("/api/maps", data={"name": "huge"}, files=files), 413, "limit")
