@@ -1,0 +1,137 @@
+"""Durability and robot loss: kill -9 mid-mission, restart, resume; a robot that drops."""
+
+from __future__ import annotations
+
+import asyncio
+import time
+
+import httpx
+import websockets
+from conftest import wait_status
+
+from server.robots import protocol
+from server.robots.client import RobotClient, SimulatedDriver
+from server.worlds.world import load_world
+
+SLOW = {"VANTAGE_SIM_TIME_SCALE": "0.5"}
+
+
+def wait_for(predicate, timeout_s=60.0, what="condition"):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def test_kill_9_mid_mission_then_restart_and_resume(start_server, tmp_path):
+    data = tmp_path / "durable"
+    server = start_server(SLOW, data_dir=data)
+    body = {
+        "name": "durable",
+        "world": "lab",
+        "planner": "angle",
+        "panorama_width": 128,
+        "max_panoramas": 7,
+        "robots": [{"name": "a"}, {"name": "b"}],
+    }
+    with httpx.Client(base_url=server.url, timeout=30) as client:
+        mid = client.post("/api/missions", json=body).json()["id"]
+        client.post(f"/api/missions/{mid}/start").raise_for_status()
+        wait_for(
+            lambda: client.get(f"/api/missions/{mid}").json()["panorama_count"] >= 3,
+            what="three panoramas",
+        )
+        acked = client.get(f"/api/missions/{mid}/panoramas").json()
+    server.kill()
+
+    again = start_server(data_dir=data)
+    with httpx.Client(base_url=again.url, timeout=30) as client:
+        mission = client.get(f"/api/missions/{mid}").json()
+        assert mission["status"] == "paused"
+        assert all(r["state"] == "offline" for r in mission["robots"])
+        stored = client.get(f"/api/missions/{mid}/panoramas").json()
+        assert [p["id"] for p in stored[: len(acked)]] == [p["id"] for p in acked]
+        for p in stored:
+            assert client.get(p["color_url"]).status_code == 200
+            assert client.get(p["depth_url"]).status_code == 200
+        assert client.post(f"/api/missions/{mid}/start").status_code == 409
+        assert client.post(f"/api/missions/{mid}/resume").json()["status"] == "running"
+        done = wait_status(client, mid, {"completed"})
+        assert done["panorama_count"] == 7
+        final = client.get(f"/api/missions/{mid}/panoramas").json()
+        per_robot = {}
+        for p in final:
+            per_robot.setdefault(p["robot"], []).append(p["index"])
+        assert all(indices == list(range(len(indices))) for indices in per_robot.values())
+        assert client.get(f"/api/missions/{mid}/archive").status_code == 200
+
+
+def test_dropped_robot_is_lost_and_resumes_on_reconnect(start_server):
+    server = start_server(SLOW)
+    body = {
+        "name": "drop",
+        "world": "lab",
+        "planner": "frontier",
+        "panorama_width": 128,
+        "max_panoramas": 6,
+        "robots": [{"name": "sim1"}, {"name": "field", "kind": "remote"}],
+    }
+    with httpx.Client(base_url=server.url, timeout=30) as client:
+        created = client.post("/api/missions", json=body).json()
+        mid = created["id"]
+        token = next(r["token"] for r in created["robots"] if r["name"] == "field")
+        client.post(f"/api/missions/{mid}/start").raise_for_status()
+        url = f"{server.ws_url}/api/robots/connect"
+
+        async def connect_and_drop():
+            async with websockets.connect(url) as ws:
+                hello = protocol.Hello(protocol=protocol.PROTOCOL_VERSION, token=token)
+                await ws.send(protocol.encode_text(hello))
+                welcome = protocol.parse_server_text(await ws.recv())
+                assert isinstance(welcome, protocol.Welcome) and welcome.robot == "field"
+                while not isinstance(
+                    goal := protocol.parse_server_text(await ws.recv()), protocol.Goal
+                ):
+                    pass
+                return goal
+
+        asyncio.run(connect_and_drop())
+
+        def field_state():
+            robots = client.get(f"/api/missions/{mid}").json()["robots"]
+            return next(r for r in robots if r["name"] == "field")
+
+        lost = wait_for(lambda: field_state()["state"] == "lost" and field_state(), what="lost")
+        assert lost["goal"] is None
+        assert client.get(f"/api/missions/{mid}").json()["status"] == "running"
+
+        driver = SimulatedDriver(load_world("lab"), 128)
+        robot = RobotClient(url, token, driver, name="field")
+        reason = asyncio.run(asyncio.wait_for(robot.run(), 90))
+        assert reason == "panorama budget reached"
+        mission = wait_status(client, mid, {"completed"})
+        field = next(r for r in mission["robots"] if r["name"] == "field")
+        sim = next(r for r in mission["robots"] if r["name"] == "sim1")
+        assert field["panoramas"] == len(robot.acked) >= 1 and sim["panoramas"] >= 1
+
+
+def test_bad_tokens_and_versions_are_refused(server):
+    url = f"{server.ws_url}/api/robots/connect"
+
+    async def attempt(message: str) -> int:
+        async with websockets.connect(url) as ws:
+            await ws.send(message)
+            try:
+                while True:
+                    await asyncio.wait_for(ws.recv(), 10)
+            except websockets.ConnectionClosed as exc:
+                return exc.rcvd.code
+
+    bad_token = protocol.Hello(protocol=1, token="not-a-real-token")
+    assert asyncio.run(attempt(protocol.encode_text(bad_token))) == protocol.CLOSE_BAD_TOKEN
+    future = protocol.Hello(protocol=99, token="whatever-token")
+    assert asyncio.run(attempt(protocol.encode_text(future))) == protocol.CLOSE_BAD_VERSION
+    assert asyncio.run(attempt("{not json")) == protocol.CLOSE_PROTOCOL_ERROR
