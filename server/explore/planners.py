@@ -7,7 +7,6 @@ robot plans when, budgets, operator stops) belongs to the mission layer.
 
 from __future__ import annotations
 
-import math
 import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
@@ -48,6 +47,11 @@ class PlannerOptions:
     centimetres past the last panorama's range.
     min_reward: the planner stops when no candidate is worth at least this much (about
     the reward of 15 beams that each end in unseen space or an unseen side of a wall).
+    refine_reward: once no reachable frontier is left (the free space is mapped), the
+    angle planner keeps capturing new perspectives only while one is worth this much
+    (about 200 beams ending on wall sides not seen yet). While frontiers remain, a frontier
+    pose in a narrow corridor scores no more than a pose that sees old walls anew, so one
+    threshold could not tell "explored" from "refining".
     """
 
     robot_radius_m: float = 0.2
@@ -56,11 +60,12 @@ class PlannerOptions:
     exclusion_radius_m: float = 1.0
     capture_spacing_m: float = 1.0
     min_reward: float = 10.0
+    refine_reward: float = 150.0
     top_k: int = 10
     beams: int = 360
     beam_subset: str = "all"
     model: BeamModel = field(default_factory=BeamModel)
-    frontier_min_size: int = 5
+    frontier_min_size: int = 15
     snap_radius_m: float = 2.0
     start_snap_m: float = 0.5
 
@@ -197,6 +202,20 @@ def _stop(name, request, reason, candidates=(), count=0, excluded=0, seconds=Non
     )
 
 
+def _open_frontiers(grid: AngleGrid, ground: _Ground, request: PlanRequest, o: PlannerOptions):
+    """Reachable frontier goals, with the group sizes, not excluded (see _excluded)."""
+    groups = frontier_groups(grid.collapsed(), o.frontier_min_size)
+    radius = o.snap_radius_m / grid.geometry.resolution_m
+    goals = choose_frontier_goal(groups, ground.traversable, ground.costs, radius)
+    out = []
+    for goal in goals:
+        x, y = grid.geometry.world_from_cell(*goal.goal_cell)
+        # A frontier still there after a panorama at its goal cannot be seen from there.
+        taken = bool(_excluded(np.array([x]), np.array([y]), request, o)[0])
+        out.append((goal, float(x), float(y), groups[goal.group_index].size, taken))
+    return out
+
+
 def _excluded(x: np.ndarray, y: np.ndarray, request: PlanRequest, o: PlannerOptions) -> np.ndarray:
     """bool (n,): candidates near another robot's goal or an earlier panorama."""
     excluded = np.zeros(len(x), dtype=bool)
@@ -260,7 +279,10 @@ class CsqmiPlanner(Planner):
         x, y = g.world_from_cell(cells[:, 0], cells[:, 1])
         excluded = _excluded(x, y, request, o)
         ratio = reward / cost
-        eligible = ~excluded & (reward >= o.min_reward)
+        threshold = o.min_reward
+        if not any(not f[-1] for f in _open_frontiers(grid, ground, request, o)):
+            threshold = max(threshold, o.refine_reward)
+        eligible = ~excluded & (reward >= threshold)
         order = np.argsort(-ratio, kind="stable")
         top = order[: o.top_k]
         if eligible.any():
@@ -315,21 +337,12 @@ class FrontierPlanner(Planner):
         ground = _ground(grid, request.robot_xy, o)
         if ground.start is None:
             return _stop(self.name, request, ROBOT_BLOCKED)
-        groups = frontier_groups(grid.collapsed(), o.frontier_min_size)
-        goals = choose_frontier_goal(
-            groups, ground.traversable, ground.costs, o.snap_radius_m / g.resolution_m
-        )
         records, chosen = [], None
-        for goal in goals:
-            x, y = g.world_from_cell(*goal.goal_cell)
-            taken = any(
-                math.hypot(x - gx, y - gy) <= o.exclusion_radius_m for gx, gy in request.other_goals
-            )
-            size = float(groups[goal.group_index].size)
+        for goal, x, y, size, taken in _open_frontiers(grid, ground, request, o):
             cost = goal.cost_m + o.cost_offset_m
-            records.append(ScoredCandidate(float(x), float(y), size, cost, size / cost, taken))
+            records.append(ScoredCandidate(x, y, float(size), cost, size / cost, taken))
             if chosen is None and not taken:
-                chosen = goal
+                chosen, chosen_size = goal, float(size)
         top = tuple(records[: o.top_k])
         seconds = {"total": time.perf_counter() - t0}
         excluded = sum(r.excluded for r in records)
@@ -337,14 +350,13 @@ class FrontierPlanner(Planner):
             return _stop(self.name, request, NO_FRONTIER, top, len(records), excluded, seconds)
         x, y = g.world_from_cell(*chosen.goal_cell)
         path = _path_xy(grid, ground, chosen.goal_cell)
-        size = float(groups[chosen.group_index].size)
         return Decision(
             self.name,
             request.robot,
             tuple(request.robot_xy),
             (float(x), float(y)),
             path,
-            size,
+            chosen_size,
             chosen.cost_m + o.cost_offset_m,
             top,
             len(records),

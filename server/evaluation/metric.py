@@ -1,0 +1,166 @@
+"""The paper's image-quality metric (3.1, SPEC 1.6): pixels per 10 cm wall segment.
+
+Wall surface: the edges between solid cells and free cells reachable from the starts,
+grouped into straight runs along each grid line and cut into 10 cm segments (a run's last
+piece may be shorter; it is kept when at least half a segment long). A segment is seen from
+a capture when the straight line to its centre crosses no solid cell; its image size is its
+angular extent from the capture times W / (2 pi), and a segment's score is the maximum over
+the captures that see it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+from server.evaluation.visibility import line_is_clear
+from server.explore.geometry import GridGeometry
+
+PAPER_WIDTH_PX = 8229
+DEFAULT_THRESHOLD_PX = 20.0
+SEGMENT_M = 0.1
+HISTOGRAM_EDGES_PX = np.array([0, 5, 10, 15, 20, 30, 40, 60, 80, 120, 160, 240, 1e9])
+
+
+@dataclass(frozen=True)
+class WallSegments:
+    """n wall segments in the map frame (metres): end points, and the normal into free space."""
+
+    p0: np.ndarray  # (n, 2)
+    p1: np.ndarray  # (n, 2)
+    normal: np.ndarray  # (n, 2) unit
+
+    def __len__(self) -> int:
+        return len(self.p0)
+
+    @property
+    def centre(self) -> np.ndarray:
+        return 0.5 * (self.p0 + self.p1)
+
+    @property
+    def length_m(self) -> np.ndarray:
+        return np.hypot(*(self.p1 - self.p0).T)
+
+
+def _runs(mask_1d: np.ndarray) -> list[tuple[int, int]]:
+    padded = np.concatenate([[False], mask_1d, [False]])
+    edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
+    return list(zip(edges[::2], edges[1::2], strict=True))
+
+
+def wall_segments(
+    solid: np.ndarray, geometry: GridGeometry, reachable: np.ndarray, segment_m: float = SEGMENT_M
+) -> WallSegments:
+    """Cut the faces between solid and reachable free cells into segments of segment_m."""
+    g = geometry
+    res = g.resolution_m
+    p0, p1, normal = [], [], []
+    # Faces between rows r (below) and r+1 (above), and between cols c (left) and c+1 (right).
+    below_free = reachable[:-1, :] & solid[1:, :]  # free below, wall above: normal -y
+    above_free = reachable[1:, :] & solid[:-1, :]  # wall below, free above: normal +y
+    left_free = reachable[:, :-1] & solid[:, 1:]  # free left, wall right: normal -x
+    right_free = reachable[:, 1:] & solid[:, :-1]
+    faces = [
+        (below_free, True, (0.0, -1.0)),
+        (above_free, True, (0.0, 1.0)),
+        (left_free, False, (-1.0, 0.0)),
+        (right_free, False, (1.0, 0.0)),
+    ]
+    for mask, horizontal, n in faces:
+        lines = mask if horizontal else mask.T
+        for line, row in enumerate(lines):
+            for start, stop in _runs(row):
+                # Boundary coordinate of this grid line and the run's extent along it.
+                fixed = (g.origin_y_m if horizontal else g.origin_x_m) + (line + 1) * res
+                a0 = (g.origin_x_m if horizontal else g.origin_y_m) + start * res
+                a1 = (g.origin_x_m if horizontal else g.origin_y_m) + stop * res
+                cuts = np.arange(a0, a1 - 0.5 * segment_m + 1e-9, segment_m)
+                for s in cuts:
+                    e = min(s + segment_m, a1)
+                    if horizontal:
+                        p0.append((s, fixed))
+                        p1.append((e, fixed))
+                    else:
+                        p0.append((fixed, s))
+                        p1.append((fixed, e))
+                    normal.append(n)
+    as_array = lambda v: np.asarray(v, dtype=np.float64).reshape(-1, 2)  # noqa: E731
+    return WallSegments(as_array(p0), as_array(p1), as_array(normal))
+
+
+@njit(parallel=True, cache=True)
+def _best_pixels(solid, ox, oy, res, p0, p1, normal, captures, px_per_rad, max_range, out):
+    nudge = 1e-4  # metres into free space, so the line ends in the free cell
+    for i in prange(p0.shape[0]):
+        cx = 0.5 * (p0[i, 0] + p1[i, 0]) + nudge * normal[i, 0]
+        cy = 0.5 * (p0[i, 1] + p1[i, 1]) + nudge * normal[i, 1]
+        best = 0.0
+        for k in range(captures.shape[0]):
+            sx, sy = captures[k, 0], captures[k, 1]
+            # Only the face's front side can be imaged.
+            if (sx - cx) * normal[i, 0] + (sy - cy) * normal[i, 1] <= 0.0:
+                continue
+            if max_range > 0.0 and math.hypot(cx - sx, cy - sy) > max_range:
+                continue
+            a0 = math.atan2(p0[i, 1] - sy, p0[i, 0] - sx)
+            a1 = math.atan2(p1[i, 1] - sy, p1[i, 0] - sx)
+            extent = abs(math.atan2(math.sin(a1 - a0), math.cos(a1 - a0)))
+            pixels = extent * px_per_rad
+            if pixels <= best:
+                continue
+            if line_is_clear(
+                solid, (sx - ox) / res, (sy - oy) / res, (cx - ox) / res, (cy - oy) / res
+            ):
+                best = pixels
+        out[i] = best
+
+
+def segment_pixels(
+    solid: np.ndarray,
+    geometry: GridGeometry,
+    segments: WallSegments,
+    captures_xy,
+    width_px: int = PAPER_WIDTH_PX,
+    max_range_m: float | None = None,
+) -> np.ndarray:
+    """float64 (n,): each segment's best image size in pixels, 0 where no capture sees it."""
+    captures = np.asarray(captures_xy, dtype=np.float64).reshape(-1, 2)
+    out = np.zeros(len(segments))
+    if len(segments) and len(captures):
+        g = geometry
+        _best_pixels(
+            np.ascontiguousarray(solid, dtype=np.bool_),
+            g.origin_x_m,
+            g.origin_y_m,
+            g.resolution_m,
+            segments.p0,
+            segments.p1,
+            segments.normal,
+            captures,
+            width_px / (2.0 * math.pi),
+            max_range_m or 0.0,
+            out,
+        )
+    return out
+
+
+def quality_summary(pixels: np.ndarray, threshold_px: float = DEFAULT_THRESHOLD_PX) -> dict:
+    """Shares under the threshold and the histogram of pixels per decimetre."""
+    seen = pixels > 0
+    n = len(pixels)
+    n_seen = int(seen.sum())
+    low_seen = int(np.count_nonzero(seen & (pixels < threshold_px)))
+    hist, _ = np.histogram(pixels[seen], bins=HISTOGRAM_EDGES_PX)
+    return {
+        "segments": n,
+        "segments_seen": n_seen,
+        "threshold_px": threshold_px,
+        "share_seen_under_threshold": round(low_seen / n_seen, 4) if n_seen else None,
+        "share_all_unseen_or_under": round((n - n_seen + low_seen) / n, 4) if n else None,
+        "median_px_seen": round(float(np.median(pixels[seen])), 2) if n_seen else None,
+        "histogram_edges_px": HISTOGRAM_EDGES_PX[:-1].tolist(),
+        "histogram_counts": hist.tolist(),
+    }
