@@ -51,6 +51,11 @@ def _bench(args: argparse.Namespace) -> None:
     from server.bench import engine
     from server.explore.planners import PlannerOptions
 
+    if args.what == "stitch":
+        from server.robots.timing import measure
+
+        _emit(measure(args.world, repeats=args.repeats), args.json)
+        return
     world = _resolve_map(args.map)
     start = args.start
     options = PlannerOptions(candidate_stride=args.candidate_stride)
@@ -89,11 +94,15 @@ def _load_world(text: str):
 def _explore(args: argparse.Namespace) -> None:
     from server.missions.explore import run_explore
 
+    if args.out.exists() and not args.out.is_dir():
+        raise CliError(f"--out {args.out} is a file, not a folder")
     world = _load_world(args.world)
     try:
         summary = run_explore(world, args, _log)
     except ValueError as exc:  # WorldError, MapError and bad options are all ValueErrors
         raise CliError(str(exc)) from exc
+    except OSError as exc:
+        raise CliError(f"cannot write the outputs to {args.out}: {exc}") from exc
     print(summary)
 
 
@@ -180,7 +189,7 @@ def build_parser() -> argparse.ArgumentParser:
     explore.set_defaults(run=_explore)
 
     bench = commands.add_parser("bench", help="engine benchmarks (see docs/benchmarks.md)")
-    bench.add_argument("what", choices=["reward", "kernel", "incremental", "planner"])
+    bench.add_argument("what", choices=["reward", "kernel", "incremental", "planner", "stitch"])
     bench.add_argument("--map", default=DEFAULT_BENCH_MAP, help="ROS map YAML or a shared map name")
     bench.add_argument("--start", type=_point, default=(0.33, -0.27), help="X,Y in metres")
     bench.add_argument("--known-radius", type=float, default=6.0, help="metres (reward, kernel)")
@@ -199,6 +208,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="panoramas explored before measuring (incremental, planner)",
     )
     bench.add_argument("--candidate-stride", type=int, default=4, help="planner candidate stride")
+    bench.add_argument("--world", default="hallway", help="world for the camera (stitch)")
+    bench.add_argument("--repeats", type=int, default=5, help="timed repeats (stitch)")
     bench.add_argument("--json", action="store_true", help="print one JSON line last")
     bench.set_defaults(run=_bench)
 
@@ -221,8 +232,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _glue_negative_points(argv: list[str]) -> list[str]:
+    """`--start -2,0` as `--start=-2,0`: argparse would take the leading '-' for an option."""
+    out: list[str] = []
+    for arg in argv:
+        if out and out[-1] == "--start" and arg.startswith("-") and "," in arg:
+            out[-1] = f"--start={arg}"
+        else:
+            out.append(arg)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser().parse_args(_glue_negative_points(argv))
     try:
         args.run(args)
     except CliError as exc:
