@@ -3,17 +3,22 @@
 from __future__ import annotations
 
 import json
+import shutil
+import tempfile
 from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
 
 from server import __version__
 from server.explore.geometry import FREE
 from server.explore.grid import AngleGrid
 from server.explore.planners import grid_layers
 from server.robots.protocol import PROTOCOL_VERSION
-from server.robots.stitch import decode_color_png, decode_depth_png
+from server.robots.stitch import decode_depth_png
 from server.storage import crud
-from server.storage.archive import Member, map_files, npy_bytes, zip_stream
-from server.storage.pointcloud import VoxelCloud, back_project
+from server.storage.archive import Member, zip_stream
+from server.storage.pointcloud import VoxelCloud, back_project, decode_rgb_png, pixel_stride
 from server.worlds.rosmap import write_map
 
 ARCHIVE_VERSION = 1
@@ -35,13 +40,8 @@ def mission_archive(service, mission_id: int, voxel_m: float = VOXEL_M) -> Itera
         panoramas = crud.list_panoramas(session, mission_id=mission_id)
         decisions = len(crud.list_decisions(session, mission_id=mission_id))
         session.expunge_all()
-    world = service.catalog.get(mission.world)
-    grid = AngleGrid(world.geometry, grid_layers(mission.planner))
-    for p in panoramas:
-        angles, ranges = crud.scan_arrays(p)
-        grid.apply(grid.panorama_update(p.x, p.y, p.yaw, angles, ranges, p.z_max_m))
-    states = grid.collapsed()
-    res2 = world.geometry.resolution_m**2
+    derived = ensure_derived(service, mission, panoramas, voxel_m)
+    area_m2 = json.loads((derived / "summary.json").read_text())["area_covered_m2"]
     blobs = service.blobs
 
     captures = {
@@ -69,7 +69,7 @@ def mission_archive(service, mission_id: int, voxel_m: float = VOXEL_M) -> Itera
     metrics = {
         "version": __version__,
         "panoramas": len(panoramas),
-        "area_covered_m2": round(float((states == FREE).sum()) * res2, 2),
+        "area_covered_m2": area_m2,
         "path_length_m": [round(r.travelled_m, 2) for r in robots.values()],
         "bytes_shared": mission.bytes_shared,
         "messages_shared": mission.messages_shared,
@@ -79,14 +79,12 @@ def mission_archive(service, mission_id: int, voxel_m: float = VOXEL_M) -> Itera
         "status": mission.status,
         "wall_seconds": wall,
     }
-    maps = map_files(states, world.geometry, write_map)
 
     def members():
         yield Member("captures.json", lambda: [_json(captures)])
         yield Member("metrics.json", lambda: [_json(metrics)])
-        for name, data in sorted(maps.items()):
-            yield Member(f"map/{name}", lambda data=data: [data])
-        yield Member("map/layers.npy", lambda: [npy_bytes(grid.log_odds)])
+        for name in ("map.yaml", "map.pgm", "layers.npy"):
+            yield Member(f"map/{name}", lambda name=name: read_chunks(derived / name))
         for p in panoramas:
             folder = f"panoramas/{robots[p.robot_id].name}/{p.index}"
             meta = {
@@ -107,22 +105,7 @@ def mission_archive(service, mission_id: int, voxel_m: float = VOXEL_M) -> Itera
         yield Member("pointcloud.ply", cloud_chunks, False)
 
     def cloud_chunks():
-        cloud = VoxelCloud(voxel_m)
-        for p in panoramas:
-            color = decode_color_png(blobs.get(p.color_sha256))
-            depth = decode_depth_png(blobs.get(p.depth_sha256))
-            cloud.add(
-                *back_project(
-                    color,
-                    depth,
-                    p.x,
-                    p.y,
-                    p.yaw,
-                    p.meta.get("vertical_fov_deg", 45.0),
-                    p.meta.get("camera_height_m", 0.5),
-                )
-            )
-        yield from cloud.ply_chunks()
+        return read_chunks(derived / "pointcloud.ply")
 
     def manifest(checksums: dict) -> dict:
         return {
@@ -153,3 +136,66 @@ def mission_archive(service, mission_id: int, voxel_m: float = VOXEL_M) -> Itera
         }
 
     return zip_stream(members(), manifest)
+
+
+def read_chunks(path: Path, size: int = 1 << 20) -> Iterator[bytes]:
+    with open(path, "rb") as f:
+        while chunk := f.read(size):
+            yield chunk
+
+
+def derived_dir(service, mission_id: int, panoramas) -> Path:
+    last = panoramas[-1].id if panoramas else 0
+    return service.settings.data_dir / "derived" / f"mission-{mission_id}-{len(panoramas)}-{last}"
+
+
+def ensure_derived(service, mission, panoramas, voxel_m: float = VOXEL_M) -> Path:
+    """The explored map, raw layers and point cloud of these panoramas, built once, on disk.
+
+    Keyed by the panorama count and the last panorama's id, so a cache entry can never be
+    stale; the live mission builds it when the mission ends, so downloads only stream.
+    """
+    folder = derived_dir(service, mission.id, panoramas)
+    if (folder / "summary.json").exists():
+        return folder
+    world = service.catalog.get(mission.world)
+    grid = AngleGrid(world.geometry, grid_layers(mission.planner))
+    for p in panoramas:
+        angles, ranges = crud.scan_arrays(p)
+        grid.apply(grid.panorama_update(p.x, p.y, p.yaw, angles, ranges, p.z_max_m))
+    states = grid.collapsed()
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}-", dir=folder.parent))
+    write_map(tmp / "map.yaml", states, world.geometry)
+    np.save(tmp / "layers.npy", grid.log_odds)
+    cloud = build_cloud(service.blobs, panoramas, voxel_m)
+    with open(tmp / "pointcloud.ply", "wb") as f:
+        for chunk in cloud.ply_chunks():
+            f.write(chunk)
+    area = float((states == FREE).sum()) * world.geometry.resolution_m**2
+    summary = {"area_covered_m2": round(area, 2), "points": len(cloud), "voxel_m": voxel_m}
+    (tmp / "summary.json").write_text(json.dumps(summary))
+    try:
+        tmp.rename(folder)
+    except OSError:  # built concurrently by another request: keep theirs
+        shutil.rmtree(tmp, ignore_errors=True)
+    return folder
+
+
+def build_cloud(blobs, panoramas, voxel_m: float, batch: int = 10) -> VoxelCloud:
+    """Voxel cloud of every panorama; merged `batch` panoramas at a time (fewer sorts),
+    so memory is the cloud plus one batch of points."""
+    cloud = VoxelCloud(voxel_m)
+    points, colors = [], []
+    for k, p in enumerate(panoramas, start=1):
+        color = decode_rgb_png(blobs.get(p.color_sha256))
+        depth = decode_depth_png(blobs.get(p.depth_sha256))
+        stride = pixel_stride(p.width, voxel_m, p.z_max_m)
+        fov, height = p.meta.get("vertical_fov_deg", 45.0), p.meta.get("camera_height_m", 0.5)
+        pts, cols = back_project(color, depth, p.x, p.y, p.yaw, fov, height, stride)
+        points.append(pts)
+        colors.append(cols)
+        if k % batch == 0 or k == len(panoramas):
+            cloud.add(np.concatenate(points), np.concatenate(colors))
+            points, colors = [], []
+    return cloud

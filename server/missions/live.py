@@ -314,7 +314,21 @@ class LiveMission:
                 await r.link.send(protocol.Stop(reason=reason))
                 await r.link.close(protocol.CLOSE_NORMAL, reason)
         await self._cancel_sims()
+        self.executor.submit(self._prebuild_archive)
         self.service.forget(self)
+
+    def _prebuild_archive(self) -> None:
+        """Build the archive's map and point cloud now, so downloads only stream."""
+        from server.missions.export import ensure_derived
+
+        try:
+            with self.service.sessions() as session:
+                mission = crud.get_mission(session, mission_id=self.id)
+                panoramas = crud.list_panoramas(session, mission_id=self.id)
+                session.expunge_all()
+            ensure_derived(self.service, mission, panoramas)
+        except Exception:
+            log.exception("mission %s: could not prebuild its archive", self.id)
 
     async def shutdown(self) -> None:
         """Server shutdown: robots are told to reconnect; everything acknowledged is stored."""

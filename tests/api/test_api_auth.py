@@ -9,7 +9,7 @@ import sys
 import httpx
 import pytest
 import websockets
-from conftest import REPO, wait_status
+from live_server import REPO, wait_status
 from websockets.exceptions import ConnectionClosed
 
 from server.settings import Settings

@@ -10,7 +10,7 @@ import zipfile
 
 import numpy as np
 import websockets
-from conftest import wait_status
+from live_server import wait_status
 from PIL import Image
 
 LAB = {

@@ -7,7 +7,7 @@ import time
 
 import httpx
 import websockets
-from conftest import wait_status
+from live_server import wait_status
 
 from server.robots import protocol
 from server.robots.client import RobotClient, SimulatedDriver
