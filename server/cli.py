@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -143,7 +144,11 @@ def _robot(args: argparse.Namespace) -> None:
         raise CliError("only --sim robots run from the command line; see examples/ for real ones")
     world = _load_world(args.world)
     driver = SimulatedDriver(world, args.panorama_width, time_scale=args.time_scale)
-    client = RobotClient(args.server, args.token, driver, api_key=args.api_key)
+    token = args.token or os.environ.get("VANTAGE_ROBOT_TOKEN")
+    if not token:
+        raise CliError("give --token or set VANTAGE_ROBOT_TOKEN")
+    api_key = args.api_key or os.environ.get("VANTAGE_ROBOT_API_KEY")
+    client = RobotClient(args.server, token, driver, api_key=api_key)
     print(f"stopped: {asyncio.run(client.run())}")
 
 
@@ -223,7 +228,7 @@ def build_parser() -> argparse.ArgumentParser:
     robot = commands.add_parser("robot", help="run one robot against a server")
     robot.add_argument("--sim", action="store_true", help="a simulated robot")
     robot.add_argument("--server", required=True, help="ws://HOST:PORT/api/robots/connect")
-    robot.add_argument("--token", required=True, help="the robot's token from mission creation")
+    robot.add_argument("--token", help="the robot's token (or VANTAGE_ROBOT_TOKEN)")
     robot.add_argument("--world", required=True, help="the mission's world (simulated robots)")
     robot.add_argument("--panorama-width", type=int, default=1024)
     robot.add_argument("--time-scale", type=float, default=0.0, help="sim driving time factor")

@@ -45,6 +45,9 @@ class Settings(BaseSettings):
     sim_time_scale: float = 0.0
     """Simulated robots drive for (path length / speed) * scale real seconds; 0 = instant."""
     sim_speed_mps: float = 0.5
+    sim_robot_processes: bool = False
+    """Run built-in-world sim robots as `vantage robot --sim` processes (own GIL) instead of
+    tasks in the server process."""
     default_panorama_width: int = 1024
     shutdown_timeout_seconds: float = 10.0
     enable_viser: bool = False

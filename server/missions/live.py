@@ -348,7 +348,11 @@ class LiveMission:
             await asyncio.gather(*tasks, return_exceptions=True)
 
     async def _spawn_sims(self) -> None:
-        from server.robots.client import run_simulated_robot
+        from server.robots.client import run_simulated_robot, run_simulated_robot_process
+        from server.worlds.builtin import BUILTIN_WORLDS
+
+        settings = self.service.settings
+        as_process = settings.sim_robot_processes and self.world.name in BUILTIN_WORLDS
 
         for r in self.robots.values():
             if r.kind != "sim" or r.link is not None:
@@ -360,13 +364,15 @@ class LiveMission:
                 self._write_robot, r, "robot_token", {"kind": "sim"}, crud.hash_token(token)
             )
             self.publish(event)
+            runner = run_simulated_robot_process if as_process else run_simulated_robot
+            world = self.world.name if as_process else self.world
             r.sim_task = asyncio.create_task(
-                run_simulated_robot(
+                runner(
                     self.service.robot_url,
                     token,
-                    self.world,
+                    world,
                     self.panorama_width,
-                    self.service.settings,
+                    settings,
                     name=f"{self.id}/{r.name}",
                 )
             )
@@ -494,7 +500,9 @@ class LiveMission:
         """Plan r's next goal and send it, or hold it when there is nothing left for it."""
         if self.status is not S.RUNNING or r.link is None or r.planning:
             return
-        driving = sum(o.state == "driving" for o in self.robots.values() if o is not r)
+        driving = sum(
+            o.state == "driving" or o.planning for o in self.robots.values() if o is not r
+        )
         if self.max_panoramas is not None and len(self.captures) + driving >= self.max_panoramas:
             r.state = "idle"
             await r.link.send(protocol.Hold(reason=BUDGET_REACHED))

@@ -133,6 +133,9 @@ class RobotClient:
     patch_bytes: int = 0
     teammate_goals: dict[str, tuple[float, float] | None] = field(default_factory=dict)
     control_bytes_sent: int = 0
+    """Bytes sent, images excluded (messages, panorama headers and scans)."""
+    control_bytes_received: int = 0
+    """Bytes received: every server message, teammates' patches included."""
 
     async def run(self) -> str:
         """Serve until the server stops this robot; returns the stop reason."""
@@ -177,6 +180,7 @@ class RobotClient:
             work: asyncio.Task | None = None
             try:
                 async for raw in ws:
+                    self.control_bytes_received += len(raw)
                     if isinstance(raw, bytes):
                         _header, payloads = protocol.decode_binary(raw)
                         self.patches_received += 1
@@ -262,3 +266,44 @@ async def run_simulated_robot(url, token, world, panorama_width, settings, name=
     except ClientError as exc:
         log.warning("%s: %s", name, exc)
         return str(exc)
+
+
+async def run_simulated_robot_process(
+    url, token, world_name, panorama_width, settings, name="sim"
+) -> str:
+    """A `kind: sim` robot as a `vantage robot --sim` child process (its own GIL and core)."""
+    import os
+    import sys
+
+    cmd = [
+        sys.executable,
+        "-m",
+        "server.cli",
+        "robot",
+        "--sim",
+        "--server",
+        url,
+        "--world",
+        world_name,
+        "--panorama-width",
+        str(panorama_width),
+        "--time-scale",
+        str(settings.sim_time_scale),
+    ]
+    # The token and key go through the environment, not the command line (ps shows argv).
+    env = {**os.environ, "VANTAGE_ROBOT_TOKEN": token}
+    if settings.api_key:
+        env["VANTAGE_ROBOT_API_KEY"] = settings.api_key
+    process = await asyncio.create_subprocess_exec(
+        *cmd, env=env, stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.DEVNULL
+    )
+    try:
+        out, _ = await process.communicate()
+        return out.decode(errors="replace").strip() or f"exit {process.returncode}"
+    finally:
+        if process.returncode is None:
+            process.terminate()
+            with contextlib.suppress(Exception):
+                await asyncio.wait_for(process.wait(), 5)
+            if process.returncode is None:
+                process.kill()

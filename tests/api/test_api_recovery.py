@@ -135,3 +135,19 @@ def test_bad_tokens_and_versions_are_refused(server):
     future = protocol.Hello(protocol=99, token="whatever-token")
     assert asyncio.run(attempt(protocol.encode_text(future))) == protocol.CLOSE_BAD_VERSION
     assert asyncio.run(attempt("{not json")) == protocol.CLOSE_PROTOCOL_ERROR
+
+
+def test_sim_robots_as_separate_processes(start_server):
+    server = start_server({"VANTAGE_SIM_ROBOT_PROCESSES": "1"})
+    body = {
+        "name": "procs",
+        "world": "lab",
+        "planner": "frontier",
+        "panorama_width": 128,
+        "max_panoramas": 3,
+        "robots": [{"name": "p1"}, {"name": "p2"}],
+    }
+    with httpx.Client(base_url=server.url, timeout=30) as client:
+        mid = client.post("/api/missions", json=body).json()["id"]
+        client.post(f"/api/missions/{mid}/start").raise_for_status()
+        assert wait_status(client, mid, {"completed"})["panorama_count"] == 3
