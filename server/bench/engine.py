@@ -16,7 +16,13 @@ from server.explore.csqmi import BeamModel, beam_csqmi, beam_csqmi_banded, beam_
 from server.explore.geometry import GridGeometry
 from server.explore.grid import AngleGrid
 from server.explore.planners import CsqmiPlanner, PlannerOptions, PlanRequest
-from server.explore.reward import _beam_value, _gather, reward_at_cells
+from server.explore.reward import (
+    _beam_value,
+    _gather,
+    padded_occupancy,
+    reward_at_cells,
+    template_reach,
+)
 from server.robots.lidar import ground_truth_scan
 from server.worlds.rosmap import OccupancyMap
 
@@ -117,61 +123,44 @@ def realistic_beams(world, start_xy, radius_m, count, seed=0):
 
 @njit(cache=True)
 def _template_all(
-    occ,
+    flat,
+    plane,
+    cols,
     samples,
+    pad,
     layers,
     t_elem,
-    t_dr,
-    t_dc,
     t_flat,
     t_near,
     t_knear,
     t_band_start,
     t_band_width,
     t_band,
-    reach,
     kernel_tol,
     stop_tol,
     out,
 ):
-    rows, cols = occ.shape[1], occ.shape[2]
-    flat = occ.ravel()
     size = np.max(np.diff(t_elem))
     p = np.empty(size)
     q = np.empty(size)
     r = np.empty(size)
     for k in range(samples.shape[0]):
-        r0, c0, b = samples[k, 0], samples[k, 1], samples[k, 2]
+        r0, c0, b = samples[k, 0] + pad, samples[k, 1] + pad, samples[k, 2]
         lo = t_elem[b]
-        n_elem = t_elem[b + 1] - lo
-        interior = reach <= r0 < rows - reach and reach <= c0 < cols - reach
-        n, rho, q_prod = _gather(
-            occ,
-            flat,
-            layers[b],
-            r0,
-            c0,
-            interior,
-            lo,
-            n_elem - 1,
-            t_dr,
-            t_dc,
-            t_flat,
-            stop_tol,
-            p,
-            q,
-        )
+        n_cells = t_elem[b + 1] - lo - 1
+        base = layers[b] * plane + r0 * cols + c0
+        n, rho, q_prod = _gather(flat, base, lo, n_cells, t_flat, stop_tol, p, q)
         band = t_band[t_band_start[b] : t_band_start[b + 1]]
         out[k] = _beam_value(
             p,
             q,
             r,
             n,
-            n_elem - 1,
+            n_cells,
             rho,
             q_prod,
             lo,
-            n_elem,
+            n_cells + 1,
             t_near,
             t_knear,
             band,
@@ -182,28 +171,27 @@ def _template_all(
 
 def _time_template(scene, samples, m) -> tuple[np.ndarray, float]:
     t = beam_templates(360, scene.geometry.resolution_m)
-    reach = int(max(np.abs(t.cell_dr).max(), np.abs(t.cell_dc).max())) + 1
-    flat = t.cell_dr.astype(np.int64) * scene.geometry.cols + t.cell_dc
+    pad = template_reach(t) + 1
+    occ = padded_occupancy(scene.prob, pad)
+    _, rows, cols = occ.shape
+    flat = t.cell_dr.astype(np.int64) * cols + t.cell_dc
     out = np.empty(len(samples))
-    args = (
-        scene.prob,
-        samples,
+    args = (occ.ravel(), rows * cols, cols)
+    rest = (
+        pad,
         t.layers_for(4),
         t.elem_start,
-        t.cell_dr,
-        t.cell_dc,
         flat,
         t.near,
         t.k_near,
         t.band_start,
         t.band_width,
         t.band_k,
-        reach,
         m.kernel_tol,
         m.stop_tol,
     )
-    _template_all(*args[:1], samples[:2], *args[2:], out)
-    _, seconds = _timed(_template_all, *args, out)
+    _template_all(*args, samples[:2], *rest, out)
+    _, seconds = _timed(_template_all, *args, samples, *rest, out)
     return out, seconds
 
 

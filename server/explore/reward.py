@@ -18,39 +18,17 @@ UNKNOWN_PROBABILITY = 0.5  # what a beam reads outside the grid
 
 
 @njit(cache=True)
-def _gather(
-    occ,
-    flat,
-    layer,
-    r0,
-    c0,
-    interior,
-    lo,
-    n_cells,
-    cell_dr,
-    cell_dc,
-    cell_flat,
-    stop_tol,
-    p,
-    q_upto,
-):
+def _gather(flat, base, lo, n_cells, cell_flat, stop_tol, p, q_upto):
     """Pass 1 for one pose-beam: first-hit masses p and running products of q.
 
-    Returns (n, rho, q_prod): n events kept (n_cells + 1 when the beam ran to its end; then
-    its e_0 slot is filled). Interior poses read the flat array by precomputed offsets.
+    flat: the padded occupancy grid, raveled; base: the pose's flat index in its layer;
+    cell_flat: the template's cell offsets in that flat array. Returns (n, rho, q_prod): n
+    events kept (n_cells + 1 when the beam ran to its end; then its e_0 slot is filled).
     """
-    rows, cols = occ.shape[1], occ.shape[2]
     rho = 1.0
     q_prod = 1.0
-    base = (layer * rows + r0) * cols + c0
     for i in range(n_cells):
-        if interior:
-            o = np.float64(flat[base + cell_flat[lo + i]])
-        else:
-            rr = r0 + cell_dr[lo + i]
-            cc = c0 + cell_dc[lo + i]
-            inside = 0 <= rr < rows and 0 <= cc < cols
-            o = np.float64(occ[layer, rr, cc]) if inside else UNKNOWN_PROBABILITY
+        o = np.float64(flat[base + cell_flat[lo + i]])
         p[i] = o * rho
         q_prod *= o * o + (1.0 - o) * (1.0 - o)
         q_upto[i] = q_prod
@@ -122,13 +100,13 @@ POSE_BLOCK = 64
 
 @njit(parallel=True, cache=True)
 def _surface(
-    occ,
+    flat,
+    plane,
+    cols,
     pose_rows,
     pose_cols,
     beam_layer,
     elem_start,
-    cell_dr,
-    cell_dc,
     cell_flat,
     near,
     k_near,
@@ -136,16 +114,13 @@ def _surface(
     band_width,
     band_k,
     max_elements,
-    reach,
     stop_tol,
     kernel_tol,
     rewards,
     bounds,
 ):
-    """Rewards at poses. Within a block of neighbouring poses the beam loop is outermost, so
-    one beam's shifted copies read the same cache lines."""
-    rows, cols = occ.shape[1], occ.shape[2]
-    flat = occ.ravel()
+    """Rewards at poses (rows, cols of the padded grid). Within a block of neighbouring
+    poses the beam loop is outermost, so one beam's shifted copies share cache lines."""
     n_poses = pose_rows.shape[0]
     n_blocks = (n_poses + POSE_BLOCK - 1) // POSE_BLOCK
     for blk in prange(n_blocks):
@@ -159,37 +134,21 @@ def _surface(
             bounds[i] = 0.0
         for b in range(beam_layer.shape[0]):
             lo = elem_start[b]
-            n_elem = elem_start[b + 1] - lo
+            n_cells = elem_start[b + 1] - lo - 1
             band = band_k[band_start[b] : band_start[b + 1]]
             for i in range(first, last):
-                r0, c0 = pose_rows[i], pose_cols[i]
-                interior = reach <= r0 < rows - reach and reach <= c0 < cols - reach
-                n, rho, q_prod = _gather(
-                    occ,
-                    flat,
-                    beam_layer[b],
-                    r0,
-                    c0,
-                    interior,
-                    lo,
-                    n_elem - 1,
-                    cell_dr,
-                    cell_dc,
-                    cell_flat,
-                    stop_tol,
-                    p,
-                    q_upto,
-                )
+                base = beam_layer[b] * plane + pose_rows[i] * cols + pose_cols[i]
+                n, rho, q_prod = _gather(flat, base, lo, n_cells, cell_flat, stop_tol, p, q_upto)
                 value, err = _beam_value(
                     p,
                     q_upto,
                     r,
                     n,
-                    n_elem - 1,
+                    n_cells,
                     rho,
                     q_prod,
                     lo,
-                    n_elem,
+                    n_cells + 1,
                     near,
                     k_near,
                     band,
@@ -198,6 +157,22 @@ def _surface(
                 )
                 rewards[i] += value
                 bounds[i] += err
+
+
+def template_reach(templates: BeamTemplates) -> int:
+    """Cells a template beam can reach from its pose, in rows or columns."""
+    t = templates
+    return int(max(np.abs(t.cell_dr).max(initial=0), np.abs(t.cell_dc).max(initial=0)))
+
+
+def padded_occupancy(prob: np.ndarray, pad: int) -> np.ndarray:
+    """float32 (L, rows + 2 pad, cols + 2 pad): the grid with unknown cells around it, so no
+    beam needs a bounds check (outside the grid a beam reads 0.5)."""
+    return np.pad(
+        np.asarray(prob, dtype=np.float32),
+        ((0, 0), (pad, pad), (pad, pad)),
+        constant_values=UNKNOWN_PROBABILITY,
+    )
 
 
 def reward_at_cells(prob: np.ndarray, cells: np.ndarray, templates: BeamTemplates):
@@ -211,17 +186,18 @@ def reward_at_cells(prob: np.ndarray, cells: np.ndarray, templates: BeamTemplate
     bounds = np.empty(len(cells))
     if len(cells):
         t = templates
-        occ = np.ascontiguousarray(prob, dtype=np.float32)
-        reach = int(max(np.abs(t.cell_dr).max(initial=0), np.abs(t.cell_dc).max(initial=0))) + 1
-        cell_flat = t.cell_dr.astype(np.int64) * occ.shape[2] + t.cell_dc
+        pad = template_reach(t) + 1
+        occ = padded_occupancy(prob, pad)
+        _, rows, cols = occ.shape
+        cell_flat = t.cell_dr.astype(np.int64) * cols + t.cell_dc
         _surface(
-            occ,
-            np.ascontiguousarray(cells[:, 0]),
-            np.ascontiguousarray(cells[:, 1]),
+            occ.ravel(),
+            rows * cols,
+            cols,
+            cells[:, 0] + pad,
+            cells[:, 1] + pad,
             t.layers_for(prob.shape[0]),
             t.elem_start,
-            t.cell_dr,
-            t.cell_dc,
             cell_flat,
             t.near,
             t.k_near,
@@ -229,7 +205,6 @@ def reward_at_cells(prob: np.ndarray, cells: np.ndarray, templates: BeamTemplate
             t.band_width,
             t.band_k,
             t.max_elements,
-            reach,
             t.model.stop_tol,
             t.model.kernel_tol,
             rewards,
