@@ -151,3 +151,45 @@ def test_sim_robots_as_separate_processes(start_server):
         mid = client.post("/api/missions", json=body).json()["id"]
         client.post(f"/api/missions/{mid}/start").raise_for_status()
         assert wait_status(client, mid, {"completed"})["panorama_count"] == 3
+
+
+def test_graceful_shutdown_tells_robots_to_reconnect(start_server, tmp_path):
+    data = tmp_path / "graceful"
+    server = start_server(SLOW, data_dir=data)
+    body = {
+        "name": "g",
+        "world": "lab",
+        "planner": "frontier",
+        "panorama_width": 128,
+        "robots": [{"name": "sim1"}, {"name": "field", "kind": "remote"}],
+    }
+    with httpx.Client(base_url=server.url, timeout=30) as client:
+        created = client.post("/api/missions", json=body).json()
+        mid = created["id"]
+        token = next(r["token"] for r in created["robots"] if r["name"] == "field")
+        client.post(f"/api/missions/{mid}/start").raise_for_status()
+        wait_for(
+            lambda: client.get(f"/api/missions/{mid}").json()["panorama_count"] >= 2,
+            what="two panoramas",
+        )
+
+        async def connect_then_stop_server() -> int:
+            async with websockets.connect(f"{server.ws_url}/api/robots/connect") as ws:
+                hello = protocol.Hello(protocol=protocol.PROTOCOL_VERSION, token=token)
+                await ws.send(protocol.encode_text(hello))
+                await ws.recv()  # welcome
+                await asyncio.to_thread(server.stop)  # SIGINT: uvicorn's graceful shutdown
+                try:
+                    while True:
+                        await asyncio.wait_for(ws.recv(), 20)
+                except websockets.ConnectionClosed as exc:
+                    return exc.rcvd.code if exc.rcvd else 1006
+
+        assert asyncio.run(connect_then_stop_server()) == protocol.CLOSE_RECONNECT
+        assert server.proc.returncode is not None
+    again = start_server(data_dir=data)
+    with httpx.Client(base_url=again.url, timeout=30) as client:
+        mission = client.get(f"/api/missions/{mid}").json()
+        assert mission["status"] == "paused"
+        stored = len(client.get(f"/api/missions/{mid}/panoramas").json())
+        assert stored == mission["panorama_count"] >= 2
