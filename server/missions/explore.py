@@ -41,6 +41,8 @@ def run_explore(world: World, args: argparse.Namespace, log: Callable[[str], Non
     extra = {}
     if args.planner == "augmented-frontier":
         count = args.match_panoramas
+        if count is not None and count < 1:
+            raise ValueError(f"--match-panoramas must be >= 1, got {count}")
         if count is None:
             _, angle = _run(world, _options(args, "angle"), "angle run (for the count)", args.quiet)
             count = len(angle.captures)

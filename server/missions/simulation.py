@@ -243,7 +243,10 @@ class SimulatedMission:
                     other.replan = False
                     other.t = max(other.t, robot.t)
                     self._schedule(other, events)
-        if termination == ALL_IDLE:
+        if not self._budget_left():
+            # The budget's last capture skips planning, which can also empty the queue.
+            termination = BUDGET_REACHED
+        elif termination == ALL_IDLE:
             reasons = sorted({r.stopped for r in self.robots if r.stopped})
             termination = "; ".join(reasons) if reasons else ALL_IDLE
         return MissionResult(
