@@ -193,3 +193,38 @@ def test_graceful_shutdown_tells_robots_to_reconnect(start_server, tmp_path):
         assert mission["status"] == "paused"
         stored = len(client.get(f"/api/missions/{mid}/panoramas").json())
         assert stored == mission["panorama_count"] >= 2
+
+
+def test_oversized_and_silent_robots_are_disconnected(start_server):
+    server = start_server(
+        {"VANTAGE_MAX_WS_MESSAGE_BYTES": "200000", "VANTAGE_HEARTBEAT_SECONDS": "0.5"}
+    )
+    body = {
+        "name": "limits",
+        "world": "lab",
+        "planner": "frontier",
+        "panorama_width": 128,
+        "robots": [{"name": "field", "kind": "remote"}],
+    }
+    with httpx.Client(base_url=server.url, timeout=30) as client:
+        created = client.post("/api/missions", json=body).json()
+        mid, token = created["id"], created["robots"][0]["token"]
+
+        async def session(payload: bytes | None) -> int:
+            async with websockets.connect(f"{server.ws_url}/api/robots/connect") as ws:
+                hello = protocol.Hello(protocol=protocol.PROTOCOL_VERSION, token=token)
+                await ws.send(protocol.encode_text(hello))
+                await ws.recv()  # welcome
+                if payload is not None:
+                    await ws.send(payload)
+                try:
+                    while True:
+                        await asyncio.wait_for(ws.recv(), 10)
+                except websockets.ConnectionClosed as exc:
+                    return exc.rcvd.code if exc.rcvd else 1006
+
+        assert asyncio.run(session(b"\0" * 300_000)) == protocol.CLOSE_TOO_BIG
+        # No heartbeat for three periods: the server hangs up and marks the robot lost.
+        assert asyncio.run(session(None)) == protocol.CLOSE_PROTOCOL_ERROR
+        robot = client.get(f"/api/missions/{mid}").json()["robots"][0]
+        assert robot["state"] == "lost"
