@@ -18,7 +18,7 @@ class MissionStatus(StrEnum):
 S = MissionStatus
 
 TRANSITIONS: dict[MissionStatus, frozenset[MissionStatus]] = {
-    S.CREATED: frozenset({S.RUNNING, S.STOPPED}),
+    S.CREATED: frozenset({S.RUNNING, S.STOPPED, S.FAILED}),
     S.RUNNING: frozenset({S.PAUSED, S.STOPPING, S.COMPLETED, S.FAILED}),
     S.PAUSED: frozenset({S.RUNNING, S.STOPPING, S.FAILED}),
     S.STOPPING: frozenset({S.STOPPED, S.FAILED}),

@@ -5,15 +5,18 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import logging
 
 from fastapi import APIRouter, WebSocket
 from starlette.websockets import WebSocketDisconnect
 
 from server.api.deps import websocket_key_ok
+from server.missions.states import MissionStatus
 from server.robots import protocol
 from server.robots.fleet import RobotLink
 from server.storage import crud
 
+log = logging.getLogger("vantage.api")
 router = APIRouter(prefix="/api", tags=["sockets"])
 CLOSE_UNAUTHORIZED = 4401
 
@@ -90,8 +93,11 @@ async def robot_connect(websocket: WebSocket) -> None:
         await link.close(protocol.CLOSE_PROTOCOL_ERROR, "no message within 3 heartbeats")
     except (WebSocketDisconnect, RuntimeError):
         pass
+    except Exception as exc:  # a server bug while handling this robot: the mission fails
+        log.exception("robot connection failed")
+        if runner is not None:
+            await runner.finish(MissionStatus.FAILED, f"internal error: {exc!r}")
     finally:
-        link.state = link.state.CLOSED if not link.open else link.state
         if runner is not None and robot is not None:
             await runner.detach(robot, link)
         await link.close(protocol.CLOSE_NORMAL)
