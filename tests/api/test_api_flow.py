@@ -75,6 +75,10 @@ def test_mission_flow_end_to_end(client, server):
     depth_mm = np.asarray(Image.open(io.BytesIO(depth.content)))
     assert depth_mm.shape == (34, 256) and depth_mm.max() > 500
 
+    decisions = client.get(f"/api/missions/{mid}/decisions").json()
+    assert decisions and all(d["robot"] in ("alpha", "bravo") for d in decisions)
+    assert all("candidates" in d and "goal" in d for d in decisions)
+
     archive = client.get(f"/api/missions/{mid}/archive")
     assert archive.status_code == 200
     zf = zipfile.ZipFile(io.BytesIO(archive.content))

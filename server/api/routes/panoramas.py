@@ -67,3 +67,22 @@ def archive(mission_id: int, service: ServiceDep) -> StreamingResponse:
         media_type="application/zip",
         headers={"Content-Disposition": f'attachment; filename="mission-{mission_id}.zip"'},
     )
+
+
+@router.get("/missions/{mission_id}/decisions")
+def list_decisions(mission_id: int, session: SessionDep) -> list[dict]:
+    """Every planner decision record (SPEC 1.3), oldest first."""
+    mission = crud.get_mission(session, mission_id=mission_id)
+    if mission is None:
+        raise HTTPException(404, f"no mission {mission_id}")
+    names = {r.id: r.name for r in mission.robots}
+    return [
+        {
+            **d.record,
+            "id": d.id,
+            "robot": names[d.robot_id],
+            "robot_index": d.record.get("robot"),
+            "time": d.created_at.isoformat(),
+        }
+        for d in crud.list_decisions(session, mission_id=mission_id)
+    ]
