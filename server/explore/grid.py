@@ -11,6 +11,8 @@ from numba import njit
 from server.explore.geometry import FREE, OCCUPIED, UNKNOWN, GridGeometry
 from server.explore.raycast import traverse_segment
 
+HIT_NUDGE_CELLS = 1e-6
+
 # Per-scan update codes, one per cell and layer.
 CODE_NONE = 0
 CODE_FREE = -1
@@ -130,13 +132,25 @@ def _scan_codes(
         if not (rng > 0.0) or math.isnan(rng):
             continue  # no return, or too close to tell: the beam says nothing
         hit = rng < z_max_cells
-        length = rng if hit else z_max_cells
-        ex = gx + length * math.cos(angles[k])
-        ey = gy + length * math.sin(angles[k])
+        # A hit's end cell is the one just behind the measured surface, and a no-return ends
+        # just short of z_max: an end exactly on a cell edge does not depend on rounding.
+        length = rng + HIT_NUDGE_CELLS if hit else z_max_cells - HIT_NUDGE_CELLS
+        cos_a = math.cos(angles[k])
+        sin_a = math.sin(angles[k])
+        ex = gx + length * cos_a
+        ey = gy + length * sin_a
         n = traverse_segment(gx, gy, ex, ey, rows, cols, out_r, out_c)
         last_in_grid = n > 0 and math.floor(ex) == out_c[n - 1] and math.floor(ey) == out_r[n - 1]
         n_free = n - 1 if (hit and last_in_grid) else n
+        # A slanted beam through a cell corner only touches the cells beside it; those stay
+        # as they are (the line misses a cell's interior when its centre is half the cell's
+        # projected width away). A beam along a grid line keeps the floor convention.
+        slanted = abs(cos_a) > 1e-12 and abs(sin_a) > 1e-12
+        half_width = 0.5 * (abs(cos_a) + abs(sin_a)) - HIT_NUDGE_CELLS if slanted else math.inf
         for i in range(n_free):
+            offset = (out_c[i] + 0.5 - gx) * sin_a - (out_r[i] + 0.5 - gy) * cos_a
+            if i > 0 and abs(offset) >= half_width:  # the sensor's own cell is always crossed
+                continue
             rr = out_r[i] - r0
             cc = out_c[i] - c0
             for layer in range(n_layers):

@@ -355,10 +355,11 @@ def nearest_traversable(
         raise ValueError(f"max_radius_cells must be >= 0, got {max_radius_cells}")
     rows, cols = traversable.shape
     cr, cc = float(cell[0]), float(cell[1])
-    r0 = max(0, math.ceil(cr - max_radius_cells))
-    r1 = min(rows, math.floor(cr + max_radius_cells) + 1)
-    c0 = max(0, math.ceil(cc - max_radius_cells))
-    c1 = min(cols, math.floor(cc + max_radius_cells) + 1)
+    # One cell of slack around the window: the distance test below has the last word.
+    r0 = max(0, math.ceil(cr - max_radius_cells) - 1)
+    r1 = min(rows, math.floor(cr + max_radius_cells) + 2)
+    c0 = max(0, math.ceil(cc - max_radius_cells) - 1)
+    c1 = min(cols, math.floor(cc + max_radius_cells) + 2)
     if r0 >= r1 or c0 >= c1:
         return None
     rr, cc_idx = np.nonzero(traversable[r0:r1, c0:c1])

@@ -35,7 +35,7 @@ def _first_hit(solid, gx, gy, angle, max_cells):
             t = t_max_y
             row += step_r
             t_max_y += t_dy
-        if t > max_cells:
+        if t >= max_cells:  # a return at z_max or beyond is no return, as insertion reads it
             return math.inf
         if not (0 <= row < rows and 0 <= col < cols) or solid[row, col]:
             return t

@@ -10,7 +10,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from server.explore.geometry import FREE, OCCUPIED, UNKNOWN, GridGeometry
-from server.explore.grid import AngleGrid, LogOddsModel, incidence_layer, layer_from_direction
+from server.explore.grid import (
+    HIT_NUDGE_CELLS,
+    AngleGrid,
+    LogOddsModel,
+    incidence_layer,
+    layer_from_direction,
+)
 from server.explore.raycast import segment_cells
 
 FREE_LO = np.float32(-0.4)
@@ -169,8 +175,30 @@ ranges_st = st.one_of(
 )
 
 
+def _clip_length(x0, y0, x1, y1, col, row) -> float:
+    """Length (cell units) of the segment inside the unit cell (Liang-Barsky)."""
+    t0, t1 = 0.0, 1.0
+    dx, dy = x1 - x0, y1 - y0
+    for p, q in ((-dx, x0 - col), (dx, col + 1 - x0), (-dy, y0 - row), (dy, row + 1 - y0)):
+        if p == 0:
+            if q < 0:
+                return 0.0
+            continue
+        t = q / p
+        if p < 0:
+            t0 = max(t0, t)
+        else:
+            t1 = min(t1, t)
+    return max(0.0, t1 - t0) * math.hypot(dx, dy)
+
+
 def oracle_codes(geometry, layers, x, y, angles, ranges, z_max):
-    """(free, occupied) bool (L, rows, cols) by the SPEC 1.1 rules, one beam at a time."""
+    """(free, occupied) bool (L, rows, cols) by the SPEC 1.1 rules, one beam at a time.
+
+    End rules of grid.py: a hit ends just behind the measured surface, a no-return just
+    short of z_max, and a cell the beam only touches at a corner is not crossed (but the
+    sensor's own cell always is).
+    """
     free = np.zeros((layers, *geometry.shape), dtype=bool)
     occupied = np.zeros_like(free)
     gx = (x - geometry.origin_x_m) / geometry.resolution_m
@@ -181,14 +209,21 @@ def oracle_codes(geometry, layers, x, y, angles, ranges, z_max):
             continue
         rng_cells = rng / geometry.resolution_m
         hit = rng_cells < z_cells
-        length = rng_cells if hit else z_cells
+        length = rng_cells + HIT_NUDGE_CELLS if hit else z_cells - HIT_NUDGE_CELLS
         ex, ey = gx + length * math.cos(angle), gy + length * math.sin(angle)
         cells = segment_cells(gx, gy, ex, ey, geometry.rows, geometry.cols)
         end_inside = len(cells) and tuple(cells[-1]) == (math.floor(ey), math.floor(ex))
         if hit and end_inside:
             occupied[incidence_layer(angle, layers), cells[-1][0], cells[-1][1]] = True
             cells = cells[:-1]
-        free[:, cells[:, 0], cells[:, 1]] = True
+        # The sensor's own cell is crossed even when the sensor sits on its corner.
+        crossed = [
+            tuple(rc)
+            for k, rc in enumerate(cells)
+            if k == 0 or _clip_length(gx, gy, ex, ey, rc[1], rc[0]) > 1e-7
+        ]
+        for row, col in crossed:
+            free[:, row, col] = True
     return free & ~occupied, occupied
 
 

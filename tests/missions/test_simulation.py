@@ -188,16 +188,12 @@ def _cell_centre(world, x_m: float, y_m: float) -> tuple[float, float]:
     return float(x), float(y)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="an exact scan ending on a cell boundary or corner frees the wall cell there",
-)
 @pytest.mark.parametrize(
     ("pose", "beam_deg", "wall_xy"),
     [
         # The lab's second start lies on a cell corner; the east wall's face is exactly
-        # z_max away: the lidar calls it a return, the grid a no-return freed to z_max,
-        # and the traversal to that end point enters the wall cell it only touches.
+        # z_max away: lidar and grid must agree that this is no return, and the beam must
+        # stop short of the wall cell it would only touch.
         ((-2.0, 1.5), 0, (2.525, 1.525)),
         # A 45 degree beam from a cell centre (a planner's goal) meets the south wall at a
         # cell corner; float rounding puts the end point in the cell diagonal to the one
@@ -213,7 +209,8 @@ def test_exact_scans_never_free_a_wall_cell(pose, beam_deg, wall_xy):
     row, col = world.geometry.cell_of_point(*wall_xy)
     assert world.solid[row, col]
     obs = SimulatedSensor(world, SimOptions().camera, None).observe(*pose, 0.0)
-    assert obs.ranges_m[beam_deg] == pytest.approx(math.dist(pose, wall_xy), abs=0.04)
+    measured = obs.ranges_m[beam_deg]
+    assert measured == math.inf or measured == pytest.approx(math.dist(pose, wall_xy), abs=0.04)
     grid = AngleGrid(world.geometry, 4)
     grid.apply(grid.panorama_update(*pose, 0.0, obs.angles_rad, obs.ranges_m, 4.5))
     assert grid.log_odds[:, row, col].min() >= 0
