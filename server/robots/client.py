@@ -294,8 +294,13 @@ async def run_simulated_robot_process(
     env = {**os.environ, "VANTAGE_ROBOT_TOKEN": token}
     if settings.api_key:
         env["VANTAGE_ROBOT_API_KEY"] = settings.api_key
+    # Niced: rendering a robot's frames must not take the CPU from the API and the planners.
     process = await asyncio.create_subprocess_exec(
-        *cmd, env=env, stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.DEVNULL
+        *cmd,
+        env=env,
+        stdout=asyncio.subprocess.PIPE,
+        stderr=asyncio.subprocess.DEVNULL,
+        preexec_fn=lambda: os.nice(10),
     )
     try:
         out, _ = await process.communicate()
