@@ -240,9 +240,11 @@ class CsqmiPlanner(Planner):
     an observed update can change them.
     """
 
-    def __init__(self, options: PlannerOptions | None = None):
+    def __init__(self, options: PlannerOptions | None = None, surface: RewardSurface | None = None):
+        """surface: a reward cache to use; planners whose grids are kept identical (a
+        simulation with instant sharing) may share one, each update observed once."""
         super().__init__(options)
-        self._surface: RewardSurface | None = None
+        self._surface: RewardSurface | None = surface
 
     @property
     def name(self) -> str:  # type: ignore[override]

@@ -16,12 +16,14 @@ from server.explore.grid import AngleGrid
 from server.explore.patches import serialize_patch
 from server.explore.planners import (
     AugmentedFrontierPlanner,
+    CsqmiPlanner,
     Decision,
     PlannerOptions,
     PlanRequest,
     grid_layers,
     make_planner,
 )
+from server.explore.reward import RewardSurface
 from server.missions.sensing import Observation, SimulatedSensor
 from server.robots.camera import Camera
 from server.robots.stitch import Panorama
@@ -147,6 +149,15 @@ class SimulatedMission:
             seed=options.seed,
         )
         layers = grid_layers(options.planner)
+        # Sharing is instant here, so every robot's grid equals the team grid at all times
+        # (tests/missions check it) and one reward cache can serve every planner: the same
+        # rewards each robot would compute on its own, computed once.
+        self._shared_surface = None
+        if options.planner in ("angle", "occupancy"):
+            o = options.planner_options
+            self._shared_surface = RewardSurface.for_grid(
+                world.geometry, o.beams, o.model, o.beam_subset
+            )
         self.robots = [
             RobotState(i, xy, AngleGrid(world.geometry, layers), self._planner(), trajectory=[xy])
             for i, xy in enumerate(self.starts)
@@ -160,6 +171,8 @@ class SimulatedMission:
 
     def _planner(self):
         name = self.options.planner
+        if self._shared_surface is not None:
+            return CsqmiPlanner(self.options.planner_options, self._shared_surface)
         # The augmented baseline drives like frontier; its panoramas are placed afterwards.
         return make_planner(
             "frontier" if name == "augmented-frontier" else name, self.options.planner_options
@@ -187,7 +200,9 @@ class SimulatedMission:
             self._broadcast(serialize_patch(update))
             for other in self.robots:
                 if other is not robot:
-                    other.planner.observe(other.grid.apply(update))
+                    changed = other.grid.apply(update)
+                    if self._shared_surface is None:
+                        other.planner.observe(changed)
                     other.replan = other.stopped is not None
         return capture
 
