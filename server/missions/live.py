@@ -4,7 +4,7 @@ One LiveMission per active mission. Grid updates, planning and database writes r
 mission's own worker thread (a one-thread executor, so they are serialised without locks
 and the event loop stays free); the coroutines here only route messages. Every robot's
 grid would equal the team grid, since the server forwards every patch to every robot, so
-the server keeps one grid and one planner per robot (each with its own reward cache).
+the server keeps one grid and one planner (one reward cache) for the team.
 """
 
 from __future__ import annotations
@@ -122,7 +122,9 @@ class LiveMission:
                     r.travelled_m,
                     "offline" if r.state != "stopped" else "stopped",
                 )
-        self.planners = {rid: make_planner(self.planner_name, self.options) for rid in self.robots}
+        # Every robot plans on the same grid, so one planner (one reward cache) serves them
+        # all; the mission's single worker thread serialises its use.
+        self.planner = make_planner(self.planner_name, self.options)
 
     def _event(self, session, kind: str, data: dict):
         return crud.add_event(session, mission_id=self.id, kind=kind, data=data)
@@ -211,14 +213,13 @@ class LiveMission:
             header.x, header.y, header.yaw, angles, ranges, header.z_max_m
         )
         changed = self.grid.apply(update)
-        for planner in self.planners.values():
-            planner.observe(changed)
+        self.planner.observe(changed)
         self.captures.append((header.x, header.y))
         return pano_id, serialize_patch(update), event_data
 
     def _plan_and_store(self, r: RobotRuntime, others) -> tuple[Decision, dict]:
         request = PlanRequest(self.grid, (r.x, r.y), others, tuple(self.captures), r.index)
-        decision = self.planners[r.id].plan(request)
+        decision = self.planner.plan(request)
         record = decision.to_dict()
         with self.service.sessions() as session:
             goal = decision.goal_xy
