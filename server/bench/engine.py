@@ -121,7 +121,7 @@ def realistic_beams(world, start_xy, radius_m, count, seed=0):
     return beams, scene, samples
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _template_all(
     flat,
     plane,
@@ -195,14 +195,14 @@ def _time_template(scene, samples, m) -> tuple[np.ndarray, float]:
     return out, seconds
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _textbook_all(occ, dist, start, sigma, z_min, z_max, out):
     for b in range(start.shape[0] - 1):
         lo, hi = start[b], start[b + 1]
         out[b] = beam_csqmi_textbook(occ[lo:hi], dist[lo:hi], sigma, z_min, z_max)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _banded_all(occ, dist, start, sigma, z_min, z_max, kernel_tol, stop_tol, out):
     for b in range(start.shape[0] - 1):
         lo, hi = start[b], start[b + 1]

@@ -14,7 +14,7 @@ from numba import njit, prange
 from server.explore.raycast import traverse_segment
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _beam(prob, layer, gx, gy, angle, reach, res, sigma, z_min, z_max, out_r, out_c, p, w, mu):
     rows, cols = prob.shape[1], prob.shape[2]
     n = traverse_segment(
@@ -54,7 +54,7 @@ def _beam(prob, layer, gx, gy, angle, reach, res, sigma, z_min, z_max, out_r, ou
     return math.log(norm * sum_w) + math.log(q_all * s_pp) - 2.0 * math.log(s_pw)
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, nogil=True)
 def reference_surface(prob, pose_rows, pose_cols, angles, layers, res, sigma, z_min, z_max):
     """float64 (n,): panorama rewards at cell centres, the straightforward way."""
     reach = z_max / res

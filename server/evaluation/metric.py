@@ -91,7 +91,7 @@ def wall_segments(
     return WallSegments(as_array(p0), as_array(p1), as_array(normal))
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, nogil=True)
 def _best_pixels(solid, ox, oy, res, p0, p1, normal, captures, px_per_rad, max_range, out):
     nudge = 1e-4  # metres into free space, so the line ends in the free cell
     for i in prange(p0.shape[0]):

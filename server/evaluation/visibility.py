@@ -11,7 +11,7 @@ from server.explore.geometry import GridGeometry
 from server.explore.planning import path_costs
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def line_is_clear(solid, gx0, gy0, gx1, gy1) -> bool:
     """Whether the segment (grid units) crosses no solid cell, end cells included."""
     rows, cols = solid.shape
@@ -41,7 +41,7 @@ def line_is_clear(solid, gx0, gy0, gx1, gy1) -> bool:
     return True
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, nogil=True)
 def _covered(solid, targets_r, targets_c, capture_gx, capture_gy, reach_cells, out):
     for i in prange(targets_r.shape[0]):
         tx = targets_c[i] + 0.5

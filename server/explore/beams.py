@@ -68,7 +68,7 @@ class BeamTemplates:
         return np.stack([self.cell_dr[lo:hi], self.cell_dc[lo:hi]], axis=1).astype(np.int64)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _band(mu, near, elem_start, window, inv_4var):
     """Band widths and diagonal-major kernel values of every beam (see BeamTemplates)."""
     n_beams = elem_start.shape[0] - 1

@@ -101,7 +101,7 @@ def beam_csqmi(occ, dist, sigma, z_min, z_max) -> float:
     return float(np.log(r.sum()) + np.log(p @ kp) - 2.0 * np.log(r @ kp))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def beam_csqmi_textbook(occ, dist, sigma, z_min, z_max):
     """The textbook evaluation, term by term as printed (eq. 5-6 with w_0 = p(e_0)^2).
 
@@ -143,7 +143,7 @@ def beam_csqmi_textbook(occ, dist, sigma, z_min, z_max):
     return math.log(norm * sum_w) + math.log(q_all * s_pp) - 2.0 * math.log(s_pw)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def first_hit_masses(occ, p, r, stop_tol):
     """Fill p, r (len >= C + 1) with the event masses; return (n_events, rho, phi).
 
@@ -169,12 +169,12 @@ def first_hit_masses(occ, p, r, stop_tol):
     return n + 1, 0.0, 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def csqmi_from_sums(a, s, c):
     return math.log(a * s / (c * c))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def error_bound(a, s, c, rho, phi, kernel_tol):
     """Upper bound on |I_exact - I_fast| from the dropped masses and kernel pairs.
 
@@ -184,7 +184,7 @@ def error_bound(a, s, c, rho, phi, kernel_tol):
     return phi / a + (2.0 * rho + kernel_tol) / s + 2.0 * (rho + phi + kernel_tol) / c
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _insertion_order(mu, n, order):
     """Indices 0..n-1 sorted by mu; insertion sort, linear on a beam's nearly sorted means."""
     for i in range(n):
@@ -198,7 +198,7 @@ def _insertion_order(mu, n, order):
         order[j + 1] = key
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def beam_csqmi_banded(occ, dist, sigma, z_min, z_max, kernel_tol, stop_tol):
     """Fast CSQMI of one beam at any pose: early stop, and only pairs within the window.
 

@@ -6,7 +6,7 @@ import numpy as np
 from numba import njit, prange
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _lower_envelope_1d(f, out, v, hv, z):
     """Exact 1-D squared-distance transform: out[q] = min_p (q - p)^2 + f[p].
 
@@ -54,7 +54,7 @@ def _lower_envelope_1d(f, out, v, hv, z):
         out[q] = (q - p) * (q - p) + f[p]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _column_distances(mask):
     """Distance in cells down each column to the nearest True cell, +inf if none.
 
@@ -76,7 +76,7 @@ def _column_distances(mask):
     return out
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, nogil=True)
 def _squared_edt(mask):
     rows, cols = mask.shape
     along_cols = _column_distances(mask)

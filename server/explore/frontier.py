@@ -63,7 +63,7 @@ def frontier_cells(collapsed: np.ndarray) -> np.ndarray:
     return (collapsed == FREE) & next_to_unknown
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _label_8_connected(mask):
     """Labels of the 8-connected components of mask, numbered in row-major order
     of their first cell. mask: (rows, cols) bool. Returns ((rows, cols) int64

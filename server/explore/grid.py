@@ -12,6 +12,7 @@ from server.explore.geometry import FREE, OCCUPIED, UNKNOWN, GridGeometry
 from server.explore.raycast import traverse_segment
 
 HIT_NUDGE_CELLS = 1e-6
+CORNER_TOL_CELLS = 1e-9  # rounding of a line through a cell corner, far above float error
 
 # Per-scan update codes, one per cell and layer.
 CODE_NONE = 0
@@ -118,7 +119,7 @@ class PanoramaSensor:
         return np.abs(offset) <= math.radians(self.fov_deg) / 2.0 + 1e-12
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _scan_codes(
     gx, gy, angles, ranges_cells, z_max_cells, rows, cols, layer_of_beam, codes, r0, c0
 ):
@@ -146,7 +147,7 @@ def _scan_codes(
         # as they are (the line misses a cell's interior when its centre is half the cell's
         # projected width away). A beam along a grid line keeps the floor convention.
         slanted = abs(cos_a) > 1e-12 and abs(sin_a) > 1e-12
-        half_width = 0.5 * (abs(cos_a) + abs(sin_a)) - HIT_NUDGE_CELLS if slanted else math.inf
+        half_width = 0.5 * (abs(cos_a) + abs(sin_a)) - CORNER_TOL_CELLS if slanted else math.inf
         for i in range(n_free):
             offset = (out_c[i] + 0.5 - gx) * sin_a - (out_r[i] + 0.5 - gy) * cos_a
             if i > 0 and abs(offset) >= half_width:  # the sensor's own cell is always crossed
@@ -160,7 +161,7 @@ def _scan_codes(
             codes[layer_of_beam[k], out_r[n - 1] - r0, out_c[n - 1] - c0] = 1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _window_counts(
     gx,
     gy,
@@ -204,7 +205,7 @@ def _window_counts(
                         free_count[layer, i, j] += 1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _apply_counts(log_odds, free_count, occupied_count, r0, c0, occupied, free, clamp, changed):
     n_layers, h, w = free_count.shape
     for layer in range(n_layers):
@@ -249,11 +250,15 @@ class AngleGrid:
         return (1.0 / (1.0 + np.exp(-self.log_odds.max(axis=0)))).astype(np.float32)
 
     def collapsed(self) -> np.ndarray:
-        """int8 (rows, cols) of FREE / OCCUPIED / UNKNOWN."""
-        p = self.max_probability()
-        out = np.full(p.shape, UNKNOWN, dtype=np.int8)
-        out[p > self.model.p_occupied] = OCCUPIED
-        out[p < self.model.p_free] = FREE
+        """int8 (rows, cols) of FREE / OCCUPIED / UNKNOWN.
+
+        p = max over layers, thresholded; compared in log-odds (the logistic is monotone).
+        """
+        top = self.log_odds.max(axis=0)
+        m = self.model
+        out = np.full(top.shape, UNKNOWN, dtype=np.int8)
+        out[top > math.log(m.p_occupied / (1.0 - m.p_occupied))] = OCCUPIED
+        out[top < math.log(m.p_free / (1.0 - m.p_free))] = FREE
         return out
 
     def scan_update(

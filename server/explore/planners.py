@@ -167,6 +167,7 @@ class Planner(ABC):
 class _Ground:
     """Where the robot can go: traversable mask, its start cell and path costs."""
 
+    collapsed: np.ndarray
     traversable: np.ndarray
     start: tuple[int, int] | None
     costs: np.ndarray
@@ -175,14 +176,15 @@ class _Ground:
 def _ground(grid: AngleGrid, robot_xy, options: PlannerOptions) -> _Ground:
     g = grid.geometry
     radius_cells = round(options.robot_radius_m / g.resolution_m, 6)
-    traversable = traversable_mask(grid.collapsed(), radius_cells)
+    collapsed = grid.collapsed()
+    traversable = traversable_mask(collapsed, radius_cells)
     row, col = g.cell_of_point(*robot_xy)
     start: tuple[int, int] | None = (row, col)
     if not (g.contains(row, col) and traversable[row, col]):
         start = nearest_traversable(traversable, (row, col), options.start_snap_m / g.resolution_m)
     if start is None:
-        return _Ground(traversable, None, np.full(g.shape, np.inf))
-    return _Ground(traversable, start, path_costs(traversable, start, g.resolution_m))
+        return _Ground(collapsed, traversable, None, np.full(g.shape, np.inf))
+    return _Ground(collapsed, traversable, start, path_costs(traversable, start, g.resolution_m))
 
 
 def _stop(name, request, reason, candidates=(), count=0, excluded=0, seconds=None) -> Decision:
@@ -204,7 +206,7 @@ def _stop(name, request, reason, candidates=(), count=0, excluded=0, seconds=Non
 
 def _open_frontiers(grid: AngleGrid, ground: _Ground, request: PlanRequest, o: PlannerOptions):
     """Reachable frontier goals, with the group sizes, not excluded (see _excluded)."""
-    groups = frontier_groups(grid.collapsed(), o.frontier_min_size)
+    groups = frontier_groups(ground.collapsed, o.frontier_min_size)
     radius = o.snap_radius_m / grid.geometry.resolution_m
     goals = choose_frontier_goal(groups, ground.traversable, ground.costs, radius)
     out = []
@@ -276,7 +278,7 @@ class CsqmiPlanner(Planner):
         t1 = time.perf_counter()
         if len(cells) == 0:
             return _stop(self.name, request, NO_REACHABLE_CANDIDATE, seconds={"ground": t1 - t0})
-        reward = self.surface(grid).evaluate(grid.probabilities(), cells)
+        reward = self.surface(grid).evaluate(grid.probabilities, cells)
         t2 = time.perf_counter()
         x, y = g.world_from_cell(cells[:, 0], cells[:, 1])
         excluded = _excluded(x, y, request, o)

@@ -51,7 +51,7 @@ _OPEN = 1
 _SETTLED = 2
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _padded_state(traversable):
     """(rows + 2) * (cols + 2) flat uint8, _OPEN where traversable, else _BLOCKED;
     and the number of open cells."""
@@ -68,7 +68,7 @@ def _padded_state(traversable):
     return state, n_open
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _offsets(width):
     """Flat steps (4 straight, then 4 diagonal) and, per diagonal, the two straight
     cells it passes between; both must be traversable (no corner cutting)."""
@@ -78,7 +78,7 @@ def _offsets(width):
     return step, side_a, side_b
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _dijkstra(traversable, start_r, start_c, resolution_m):
     """Cost in metres from the start to every cell, (rows, cols) float64, +inf unreached.
 
@@ -145,7 +145,7 @@ def _dijkstra(traversable, start_r, start_c, resolution_m):
     return cost_padded[1:-1, 1:-1]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _octile(u, goal_r, goal_c, width):
     """Octile distance in cells from flat padded cell u: admissible and consistent."""
     dr = abs(u // width - goal_r)
@@ -154,7 +154,7 @@ def _octile(u, goal_r, goal_c, width):
     return (max(dr, dc) - lo) + lo * SQRT2
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _heap_push(keys, nodes, size, key, node):
     """Insert into a binary min-heap of the given size (capacity is the caller's)."""
     i = size
@@ -169,7 +169,7 @@ def _heap_push(keys, nodes, size, key, node):
     nodes[i] = node
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _heap_pop(keys, nodes, size):
     """Remove the minimum of a binary min-heap of the given size; returns (key, node)."""
     top_key = keys[0]
@@ -195,7 +195,7 @@ def _heap_pop(keys, nodes, size):
     return top_key, top_node
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _astar(traversable, start_r, start_c, goal_r, goal_c):
     """A* from start to goal; returns the (n, 2) int64 path, (0, 2) if unreachable.
 

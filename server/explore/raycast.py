@@ -8,13 +8,13 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def max_cells_on_segment(gx0: float, gy0: float, gx1: float, gy1: float) -> int:
     """An upper bound on the number of cells a segment crosses (size of the output buffers)."""
     return int(abs(math.floor(gx1) - math.floor(gx0)) + abs(math.floor(gy1) - math.floor(gy0))) + 1
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def traverse_segment(gx0, gy0, gx1, gy1, rows, cols, out_rows, out_cols) -> int:
     """Cells crossed by the segment (gx0, gy0) -> (gx1, gy1), near to far.
 

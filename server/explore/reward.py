@@ -17,7 +17,7 @@ from server.explore.raycast import max_cells_on_segment, traverse_segment
 UNKNOWN_PROBABILITY = 0.5  # what a beam reads outside the grid
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _gather(flat, base, lo, n_cells, cell_flat, stop_tol, p, q_upto):
     """Pass 1 for one pose-beam: first-hit masses p and running products of q.
 
@@ -40,7 +40,7 @@ def _gather(flat, base, lo, n_cells, cell_flat, stop_tol, p, q_upto):
     return n_cells + 1, rho, q_prod
 
 
-@njit(cache=True, fastmath={"reassoc", "contract"})
+@njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
 def _beam_value(
     p, q_upto, r, n, n_cells, rho, q_prod, lo, n_elem, near, k_near, band, width, kernel_tol
 ):
@@ -98,7 +98,7 @@ def _beam_value(
 POSE_BLOCK = 64
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, nogil=True)
 def _surface(
     flat,
     plane,
@@ -213,7 +213,7 @@ def reward_at_cells(prob: np.ndarray, cells: np.ndarray, templates: BeamTemplate
     return rewards, bounds
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _pose_reward(
     prob, gx, gy, res, angles, layer_of_beam, reach_cells, sigma, z_min, z_max, kernel_tol, stop_tol
 ):
@@ -299,13 +299,18 @@ class RewardSurface:
         self.rewards[near] = np.nan
         return int(stale.sum())
 
-    def evaluate(self, prob: np.ndarray, cells: np.ndarray) -> np.ndarray:
-        """Rewards at cells (n, 2), computing only those not cached."""
+    def evaluate(self, prob, cells: np.ndarray) -> np.ndarray:
+        """Rewards at cells (n, 2), computing only those not cached.
+
+        prob: float32 (L, rows, cols), or a function returning it (called only when some
+        reward is missing, so a fully cached step does not convert the grid).
+        """
         cells = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
         values = self.rewards[cells[:, 0], cells[:, 1]]
         missing = np.isnan(values)
         if missing.any():
-            fresh, _ = reward_at_cells(prob, cells[missing], self.templates)
+            grid_prob = prob() if callable(prob) else prob
+            fresh, _ = reward_at_cells(grid_prob, cells[missing], self.templates)
             self.rewards[cells[missing, 0], cells[missing, 1]] = fresh
             values[missing] = fresh
         return values

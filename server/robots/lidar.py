@@ -10,7 +10,7 @@ from numba import njit, prange
 from server.explore.geometry import GridGeometry
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _first_hit(solid, gx, gy, angle, max_cells):
     """Distance (cells) along the ray to the first solid cell's boundary; inf if none."""
     rows, cols = solid.shape
@@ -41,7 +41,7 @@ def _first_hit(solid, gx, gy, angle, max_cells):
             return t
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, nogil=True)
 def _scan(solid, gx, gy, angles, max_cells, out):
     for k in prange(angles.shape[0]):
         out[k] = _first_hit(solid, gx, gy, angles[k], max_cells)

@@ -215,7 +215,7 @@ def _column_table(theta, frames, intr):
     )
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, nogil=True)
 def _stitch_kernel(colors, depths, intr, idx, u_f, inv_cos, weight, tan_el, edge_px, color, depth):
     _, h_f, w_f, _ = colors.shape
     height, width = depth.shape

@@ -90,7 +90,7 @@ def _hash01(i, j, salt):
     return (h & 0xFFFF) / 65536.0
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, nogil=True)
 def _cast(solid, ox, oy, res, px, py, dir_x, dir_y, t_hit, r_hit, c_hit, face_hit):
     """First solid cell along each column's horizontal ray: t, (row, col) (-1 when the
     ray left the grid) and the face entered (0 E, 1 N, 2 W, 3 S); t = 0 when the
@@ -228,7 +228,7 @@ def _to_u8(v):
     return np.uint8(min(255.0, max(0.0, v + 0.5)))
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, nogil=True)
 def _shade(
     base_color,
     poster_index,

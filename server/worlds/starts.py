@@ -43,7 +43,7 @@ def traversable_of(solid: np.ndarray, robot_radius_m: float, resolution_m: float
     return traversable_mask(collapsed, radius_cells(robot_radius_m, resolution_m))
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def label_regions(mask):
     """4-connected components of mask, (rows, cols) int64 labels (-1 off the mask), in
     row-major order of their first cell, and the number of components."""
