@@ -107,6 +107,44 @@ def _explore(args: argparse.Namespace) -> None:
     print(summary)
 
 
+def _evaluate(args: argparse.Namespace) -> None:
+    from server.evaluation.report import write_evaluation
+
+    try:
+        doc = json.loads(args.captures.read_text())
+    except OSError as exc:
+        raise CliError(f"cannot read {args.captures}: {exc.strerror or exc}") from exc
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise CliError(f"{args.captures} is not valid JSON: {exc}") from exc
+    world = _load_world(args.world)
+    if isinstance(doc, dict) and doc.get("world") not in (None, world.name):
+        _log(f"vantage: note: the captures were made on '{doc['world']}', scored on '{world.name}'")
+    out = args.out if args.out is not None else args.captures.parent
+    if out.exists() and not out.is_dir():
+        raise CliError(f"--out {out} is a file, not a folder")
+    if (
+        args.width <= 0
+        or args.threshold < 0
+        or (args.max_range is not None and args.max_range <= 0)
+    ):
+        raise CliError("--width and --max-range must be positive, --threshold >= 0")
+    try:
+        report = write_evaluation(world, doc, out, args.width, args.threshold, args.max_range)
+    except ValueError as exc:
+        raise CliError(f"{args.captures}: {exc}") from exc
+    except OSError as exc:
+        raise CliError(f"cannot write the report to {out}: {exc}") from exc
+    share = report["share_seen_under_threshold"]
+    share_text = "n/a" if share is None else f"{100 * share:.1f} %"
+    print(
+        f"{report['world']}: {report['panoramas']} panoramas, {report['area_covered_m2']} m2"
+        f" covered, {report['segments_seen']}/{report['segments']} segments seen,"
+        f" {share_text} of seen under {args.threshold:g} px; wrote {out}"
+    )
+    if args.json:
+        print(json.dumps(report))
+
+
 def _serve(args: argparse.Namespace) -> None:
     import uvicorn
     from pydantic import ValidationError
@@ -217,6 +255,18 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--repeats", type=int, default=5, help="timed repeats (stitch)")
     bench.add_argument("--json", action="store_true", help="print one JSON line last")
     bench.set_defaults(run=_bench)
+
+    evaluate = commands.add_parser(
+        "evaluate", help="score a captures.json with the image-quality metric (SPEC 1.6)"
+    )
+    evaluate.add_argument("--world", required=True, help="built-in name, shared map or YAML")
+    evaluate.add_argument("--captures", required=True, type=Path, help="a captures.json (2.4)")
+    evaluate.add_argument("--out", type=Path, help="folder (default: the captures file's)")
+    evaluate.add_argument("--width", type=int, default=8229, help="panorama pixels per 360 deg")
+    evaluate.add_argument("--threshold", type=float, default=20.0, help="pixels per decimetre")
+    evaluate.add_argument("--max-range", type=float, help="metres; default: no limit")
+    evaluate.add_argument("--json", action="store_true", help="also print the report as JSON")
+    evaluate.set_defaults(run=_evaluate)
 
     serve = commands.add_parser("serve", help="run the mission server (SPEC 2.5)")
     serve.add_argument("--host", help="bind address (default 127.0.0.1, VANTAGE_HOST)")

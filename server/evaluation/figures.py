@@ -1,0 +1,121 @@
+"""The report's pictures, drawn with numpy + Pillow: the histogram and a Fig. 4 style map."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+from server.evaluation.metric import WallSegments
+
+COLOR_MAX_PX = 100.0
+"""Pixels per decimetre at the red end of the colour bar; larger values stay red."""
+BACKGROUND = (255, 255, 255)
+INK = (30, 30, 30)
+UNSEEN = (150, 150, 150)
+CAPTURE = (20, 160, 40)
+
+
+def colormap(values: np.ndarray, vmax: float = COLOR_MAX_PX) -> np.ndarray:
+    """uint8 (n, 3): a blue -> cyan -> yellow -> red ramp of values / vmax (clamped)."""
+    t = np.clip(np.asarray(values, dtype=float) / vmax, 0.0, 1.0)
+    stops = np.array([(40, 60, 220), (0, 200, 220), (240, 220, 0), (220, 30, 30)], dtype=float)
+    pos = t * (len(stops) - 1)
+    i = np.minimum(pos.astype(int), len(stops) - 2)
+    frac = (pos - i)[:, None]
+    return np.round(stops[i] * (1 - frac) + stops[i + 1] * frac).astype(np.uint8)
+
+
+def _png(image: Image.Image) -> bytes:
+    buffer = io.BytesIO()
+    image.save(buffer, format="PNG", optimize=False)
+    return buffer.getvalue()
+
+
+def histogram_png(counts, edges_px, threshold_px: float, title: str = "", size=(640, 400)) -> bytes:
+    """Bars of the seen segments per bin of pixels per decimetre; bins under threshold in blue."""
+    width, height = size
+    left, right, top, bottom = 60, 20, 30, 50
+    image = Image.new("RGB", size, BACKGROUND)
+    draw = ImageDraw.Draw(image)
+    counts = np.asarray(counts, dtype=float)
+    peak = max(1.0, float(counts.max()) if len(counts) else 1.0)
+    n = max(1, len(counts))
+    bar_w = (width - left - right) / n
+    for k, count in enumerate(counts):
+        x0 = left + k * bar_w + 2
+        y0 = height - bottom - (height - top - bottom) * count / peak
+        under = edges_px[k] < threshold_px
+        draw.rectangle(
+            [x0, y0, x0 + bar_w - 4, height - bottom],
+            fill=(70, 110, 210) if under else (220, 90, 60),
+        )
+        draw.text((x0, height - bottom + 4), f"{edges_px[k]:g}", fill=INK)
+    draw.line([left, height - bottom, width - right, height - bottom], fill=INK)
+    draw.line([left, top, left, height - bottom], fill=INK)
+    draw.text((left - 50, top - 4), f"{int(peak)}", fill=INK)
+    draw.text((left - 50, height - bottom - 10), "0", fill=INK)
+    draw.text((left, height - 20), "pixels per decimetre (bin start)", fill=INK)
+    draw.text((left, 8), title or "segments per bin (seen only)", fill=INK)
+    return _png(image)
+
+
+def map_png(
+    world,
+    reachable: np.ndarray,
+    segments: WallSegments,
+    pixels: np.ndarray,
+    captures_xy: np.ndarray,
+    paths=(),
+    max_side_px: int = 1400,
+    title: str = "",
+) -> bytes:
+    """The ground truth with walls coloured by best resolution, captures and paths (Fig. 4)."""
+    g = world.geometry
+    scale = max(2, min(12, max_side_px // max(g.rows, g.cols)))  # image pixels per cell
+    base = np.full((g.rows, g.cols, 3), 225, dtype=np.uint8)
+    base[reachable] = 246
+    base[world.solid] = 205
+    grid = Image.fromarray(base[::-1]).resize((g.cols * scale, g.rows * scale), Image.NEAREST)
+    bar_w, margin = 90, 24
+    image = Image.new("RGB", (grid.width + bar_w, max(grid.height, 260) + margin), BACKGROUND)
+    image.paste(grid, (0, margin))
+    draw = ImageDraw.Draw(image)
+
+    def to_image(xy: np.ndarray) -> np.ndarray:
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        px = (xy[:, 0] - g.origin_x_m) / g.resolution_m * scale
+        py = margin + (g.rows - (xy[:, 1] - g.origin_y_m) / g.resolution_m) * scale
+        return np.stack([px, py], axis=1)
+
+    line_w = max(2, scale // 2)
+    a, b = to_image(segments.p0), to_image(segments.p1)
+    colors = colormap(pixels)
+    order = np.argsort(pixels, kind="stable")  # well imaged segments drawn last, on top
+    for i in order:
+        fill = UNSEEN if pixels[i] <= 0 else tuple(int(c) for c in colors[i])
+        draw.line([tuple(a[i]), tuple(b[i])], fill=fill, width=line_w)
+    for path in paths:
+        points = [tuple(p) for p in to_image(path)]
+        if len(points) >= 2:
+            draw.line(points, fill=(60, 140, 60), width=1)
+    r = max(3, scale)
+    for x, y in to_image(captures_xy):
+        draw.ellipse([x - r, y - r, x + r, y + r], outline=CAPTURE, width=2)
+    _colour_bar(draw, grid.width + 20, margin + 10, min(200, grid.height - 20))
+    draw.text((4, 6), title, fill=INK)
+    return _png(image)
+
+
+def _colour_bar(draw: ImageDraw.ImageDraw, x: int, y: int, height: int) -> None:
+    height = max(100, height)
+    values = np.linspace(COLOR_MAX_PX, 0.0, height)
+    for k, color in enumerate(colormap(values)):
+        draw.line([x, y + k, x + 16, y + k], fill=tuple(int(c) for c in color))
+    for v in (0, 20, 50, 100):
+        ty = y + (1 - v / COLOR_MAX_PX) * (height - 1)
+        draw.text((x + 20, ty - 5), f"{v}+" if v == COLOR_MAX_PX else f"{v}", fill=INK)
+    draw.rectangle([x, y + height + 8, x + 16, y + height + 14], fill=UNSEEN)
+    draw.text((x + 20, y + height + 5), "unseen", fill=INK)
+    draw.text((x - 4, y - 14), "px/dm", fill=INK)
