@@ -17,7 +17,7 @@ from server.explore.raycast import max_cells_on_segment, traverse_segment
 UNKNOWN_PROBABILITY = 0.5  # what a beam reads outside the grid
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True)
 def _gather(flat, base, lo, n_cells, cell_flat, stop_tol, p, q_upto):
     """Pass 1 for one pose-beam: first-hit masses p and running products of q.
 
@@ -40,7 +40,7 @@ def _gather(flat, base, lo, n_cells, cell_flat, stop_tol, p, q_upto):
     return n_cells + 1, rho, q_prod
 
 
-@njit(cache=True, nogil=True, fastmath={"reassoc", "contract"})
+@njit(cache=True, fastmath={"reassoc", "contract"})
 def _beam_value(
     p, q_upto, r, n, n_cells, rho, q_prod, lo, n_elem, near, k_near, band, width, kernel_tol
 ):
@@ -98,7 +98,7 @@ def _beam_value(
 POSE_BLOCK = 64
 
 
-@njit(parallel=True, cache=True, nogil=True)
+@njit(parallel=True, cache=True)
 def _surface(
     flat,
     plane,
@@ -213,7 +213,7 @@ def reward_at_cells(prob: np.ndarray, cells: np.ndarray, templates: BeamTemplate
     return rewards, bounds
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True)
 def _pose_reward(
     prob, gx, gy, res, angles, layer_of_beam, reach_cells, sigma, z_min, z_max, kernel_tol, stop_tol
 ):
