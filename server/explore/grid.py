@@ -89,10 +89,6 @@ class GridUpdate:
         return mask
 
 
-# One scan is a panorama of one frame; the name reads better at call sites that mean a scan.
-ScanUpdate = GridUpdate
-
-
 @dataclass(frozen=True)
 class PanoramaSensor:
     """How a panorama's planning scan is inserted: as the scans seen while turning.

@@ -247,6 +247,7 @@ class CsqmiPlanner(Planner):
         simulation with instant sharing) may share one, each update observed once."""
         super().__init__(options)
         self._surface: RewardSurface | None = surface
+        self._name = "angle"  # "occupancy" once it has planned on a one-layer grid
 
     @property
     def name(self) -> str:  # type: ignore[override]

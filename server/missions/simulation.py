@@ -307,7 +307,7 @@ def augment(result: MissionResult, count: int, sensor: SimulatedSensor) -> Missi
         points = AugmentedFrontierPlanner.capture_points(path, int(n))
         arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
         for k, (x, y) in enumerate(points):
-            s = float(np.interp(np.hypot(*(path - (x, y)).T).argmin(), np.arange(len(arc)), arc))
+            s = float(arc[np.hypot(*(path - (x, y)).T).argmin()])  # distance driven to here
             obs = sensor.observe(float(x), float(y), 0.0)
             team.apply(team.panorama_update(x, y, 0.0, obs.angles_rad, obs.ranges_m, z_max))
             t = s / speed + (k + 1) * result.options.capture_seconds
