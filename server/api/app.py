@@ -4,19 +4,23 @@ from __future__ import annotations
 
 import logging
 from contextlib import asynccontextmanager
+from pathlib import Path
 
 from fastapi import Depends, FastAPI
+from fastapi.staticfiles import StaticFiles
 
 from server import __version__
 from server.api.deps import require_api_key
 from server.api.errors import install_error_handlers
-from server.api.routes import health, missions, panoramas, sockets, worlds
+from server.api.routes import console, health, missions, panoramas, sockets, viewer, worlds
 from server.missions.service import MissionService
 from server.settings import Settings
 from server.storage.blobs import BlobStore
 from server.storage.db import make_engine, migrate, session_factory
+from server.viewer.scene import start_viewer
 
 log = logging.getLogger("vantage.api")
+WEB_DIR = Path(__file__).resolve().parents[2] / "web"
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -35,7 +39,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @asynccontextmanager
     async def lifespan(app: FastAPI):
         service.set_address(settings.host, app.state.port or settings.port)
-        viewer = start_viewer(settings) if settings.enable_viser else None
+        viewer = start_viewer(settings, service) if settings.enable_viser else None
+        app.state.viewer = viewer
         try:
             yield
         finally:
@@ -53,14 +58,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     install_error_handlers(app)
     app.include_router(health.router)
     protected = [Depends(require_api_key)]
-    for router in (worlds.router, missions.router, panoramas.router):
+    for router in (worlds.router, missions.router, panoramas.router, console.router, viewer.router):
         app.include_router(router, dependencies=protected)
     app.include_router(sockets.router)  # sockets check the key themselves (close 4401)
+    mount_console(app)
     return app
 
 
-def start_viewer(settings: Settings):
-    """Hook for the viser scene (a later issue): same host, settings.viser_port."""
-    import viser
-
-    return viser.ViserServer(host=settings.host, port=settings.viser_port)
+def mount_console(app: FastAPI) -> None:
+    """The browser console (web/) at /, when the checkout has it."""
+    if WEB_DIR.is_dir():
+        app.mount("/", StaticFiles(directory=WEB_DIR, html=True), name="console")

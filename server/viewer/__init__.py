@@ -1,0 +1,1 @@
+"""The viser scene of the mission server (issue 6): started and stopped with the app's lifespan."""
