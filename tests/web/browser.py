@@ -1,0 +1,61 @@
+"""Shared pieces of the browser tests: chromium, the shared maps, screenshots (artifacts)."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import pytest
+from PIL import Image
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "api"))
+from live_server import REPO  # the real-server helpers of tests/api
+
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
+SHARED_MAPS = REPO.parent / "shared" / "maps"
+ARTIFACTS = Path(os.environ.get("VANTAGE_ARTIFACTS", REPO / "tests" / "web" / "artifacts"))
+DOC_SCREENSHOTS = REPO / "docs" / "screenshots"
+DOC_SCREENSHOT_LIMIT_BYTES = 300_000
+DESKTOP = {"width": 1280, "height": 800}
+TABLET = {"width": 768, "height": 1024}
+
+
+def launch_chromium(playwright):
+    """Debian's chromium, or a skip (outside CI) / failure (in CI) when it is missing."""
+    if not CHROMIUM.exists():
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"{CHROMIUM} is missing in CI: .ci/run should apt-install chromium")
+        pytest.skip(f"browser tests need {CHROMIUM} (apt-get install chromium)")
+    return playwright.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+
+
+def screenshot(page, name: str) -> Path:
+    """Save a screenshot under VANTAGE_ARTIFACTS (default tests/web/artifacts).
+
+    With VANTAGE_UPDATE_SCREENSHOTS=1 it also refreshes docs/screenshots/<name>.png (the
+    README's images), reduced to a 256-colour palette when that keeps it under 300 kB.
+    """
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    path = ARTIFACTS / f"{name}.png"
+    page.screenshot(path=str(path))
+    if os.environ.get("VANTAGE_UPDATE_SCREENSHOTS") == "1":
+        DOC_SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+        target = DOC_SCREENSHOTS / path.name
+        Image.open(path).convert("RGB").quantize(256).save(target, optimize=True)
+    return path
+
+
+def house_map_files() -> tuple[Path, Path]:
+    yaml_path = SHARED_MAPS / "small_house.yaml"
+    image_path = SHARED_MAPS / "small_house.pgm"
+    assert yaml_path.exists() and image_path.exists(), f"missing {SHARED_MAPS}/small_house.*"
+    return yaml_path, image_path

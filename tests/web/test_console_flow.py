@@ -1,0 +1,176 @@
+"""The operator's whole flow in a real browser: upload a map, create, run, pause, resume, stop,
+look at the results and download the archive."""
+
+from __future__ import annotations
+
+import json
+import re
+import zipfile
+
+import httpx
+from browser import screenshot
+from live_server import wait_status
+from playwright.sync_api import expect
+
+MAP_NAME = "house_web"
+
+
+def click_world(page, world: dict, xy: tuple[float, float]) -> None:
+    """Click the map preview at world metres xy (preview: one pixel per cell, row 0 on top)."""
+    canvas = page.locator(".map-canvas")
+    box = canvas.bounding_box()
+    res = world["resolution_m"]
+    width_m, height_m = world["cols"] * res, world["rows"] * res
+    u = (xy[0] - world["origin"][0]) / width_m
+    v = (world["origin"][1] + height_m - xy[1]) / height_m
+    page.mouse.click(box["x"] + u * box["width"], box["y"] + v * box["height"])
+
+
+def upload_house(page, house_map, name: str) -> None:
+    yaml_path, image_path = house_map
+    page.locator("#upload-box summary").click()
+    page.fill("#upload-name", "")
+    page.set_input_files("#upload-yaml", str(yaml_path))
+    page.set_input_files("#upload-image", str(image_path))
+    page.fill("#upload-name", name)
+    page.click("#upload-map")
+    expect(page.locator(".notice.info")).to_contain_text(f"Map {name} uploaded")
+    expect(page.locator("#world-select")).to_have_value(name)
+
+
+def test_operator_flow(page, server, client, house_map, tmp_path):
+    page.goto(server.url)
+    expect(page.locator("#server-state")).to_have_text("Server connected")
+    expect(page.locator("#mission-list")).to_contain_text("No missions yet")
+
+    page.click("#new-mission-link")
+    expect(page.locator("#mission-form")).to_be_visible()
+    upload_house(page, house_map, MAP_NAME)
+    world = next(w for w in client.get("/api/worlds").json() if w["name"] == MAP_NAME)
+    assert (world["rows"], world["cols"]) == (500, 500)
+
+    # Starts picked on the map: the world's first two default starts, which are reachable.
+    starts = [tuple(world["starts"][0]), tuple(world["starts"][1])]
+    expect(page.locator(".map-canvas")).to_be_visible()
+    for index, xy in enumerate(starts):
+        expect(page.locator(f"#robot-{index}-place")).to_have_attribute("aria-pressed", "true")
+        click_world(page, world, xy)
+        x = float(page.input_value(f"#robot-{index}-x"))
+        y = float(page.input_value(f"#robot-{index}-y"))
+        assert abs(x - xy[0]) <= 0.06 and abs(y - xy[1]) <= 0.06, (index, x, y, xy)
+    page.fill("#mission-name", "house tour")
+    page.check("input[name=planner][value=angle]")
+    page.fill("#panorama-width", "256")
+    page.fill("#max-panoramas", "30")
+    screenshot(page, "02-new-mission")
+    page.click("#create-mission")
+
+    expect(page).to_have_url(re.compile(r"#/missions/\d+$"))
+    mission_id = int(page.url.rsplit("/", 1)[1])
+    mission = client.get(f"/api/missions/{mission_id}").json()
+    assert mission["world"] == MAP_NAME and mission["planner"] == "angle"
+    assert mission["panorama_width"] == 256 and mission["max_panoramas"] == 30
+    for robot, xy in zip(mission["robots"], starts, strict=True):
+        assert abs(robot["start"][0] - xy[0]) <= 0.06 and abs(robot["start"][1] - xy[1]) <= 0.06
+    status = page.locator("#mission-status")
+    expect(status).to_have_text("created")
+    expect(page.locator("#action-pause")).to_be_disabled()
+
+    page.click("#action-start")
+    expect(status).to_have_text("running")
+    expect(page.locator("#stream-state")).to_have_text("live")
+    thumbnails = page.locator("#gallery img.thumbnail")
+    expect(thumbnails.nth(1)).to_be_visible(timeout=60_000)
+    expect(page.locator("#figure-panoramas")).not_to_have_text(re.compile(r"^0 "))
+    screenshot(page, "03-running-mission")
+
+    page.click("#action-pause")
+    expect(status).to_have_text("paused")
+    assert client.get(f"/api/missions/{mission_id}").json()["status"] == "paused"
+    page.click("#action-resume")
+    expect(status).to_have_text("running")
+    page.click("#action-stop")
+    expect(status).to_have_text("stopped")
+    expect(page.locator("#mission-termination")).to_have_text("Ended: operator stop")
+    final = wait_status(client, mission_id, {"stopped"})
+    assert final["termination"] == "operator stop"
+
+    # Every stored panorama is in the gallery, and the list shows the mission's end.
+    panoramas = client.get(f"/api/missions/{mission_id}/panoramas").json()
+    expect(thumbnails).to_have_count(len(panoramas))
+    expect(page.locator("#figure-panoramas")).to_have_text(f"{len(panoramas)} / 30")
+    entry = page.locator(f"#mission-list li[data-mission-id='{mission_id}']")
+    expect(entry).to_contain_text("stopped")
+    expect(entry).to_contain_text("operator stop")
+    expect(entry).to_contain_text(f"{len(panoramas)} / 30 panoramas")
+
+    # The full image opens on click, at its real size.
+    thumbnails.first.click()
+    dialog = page.locator("#panorama-dialog")
+    expect(dialog).to_be_visible()
+    natural = page.eval_on_selector("#panorama-dialog img", "img => img.naturalWidth")
+    assert natural == 256
+    page.keyboard.press("Escape")
+    expect(dialog).to_be_hidden()
+
+    # The archive: its size, then the download is a valid zip of this mission.
+    link = page.locator("#archive-link")
+    expect(page.locator("#archive-size")).to_have_text(re.compile(r"\(\d"))
+    with page.expect_download() as download_info:
+        link.click()
+    path = tmp_path / "archive.zip"
+    download_info.value.save_as(path)
+    with zipfile.ZipFile(path) as archive:
+        assert archive.testzip() is None
+        captures = json.loads(archive.read("captures.json"))
+        assert len(captures["captures"]) == len(panoramas)
+        assert captures["termination"] == "operator stop"
+    size = client.get(f"/api/missions/{mission_id}/archive/size").json()
+    if size["exact"]:
+        assert size["bytes"] == path.stat().st_size
+
+    # Decision log: the page shows what the server recorded.
+    page.click("#tab-decisions")
+    decisions = client.get(f"/api/missions/{mission_id}/decisions").json()
+    assert decisions
+    expect(page.locator("#decision-log tbody tr")).to_have_count(len(decisions))
+    newest = decisions[-1]
+    first_row = page.locator("#decision-log tbody tr").first
+    expect(first_row).to_contain_text(newest["robot"])
+    if newest["goal"]:
+        expect(first_row).to_contain_text(f"{newest['goal'][0]:.2f}, {newest['goal'][1]:.2f}")
+    screenshot(page, "04-decision-log")
+
+    page.click("#tab-reward")
+    expect(page.locator("#reward-image")).to_be_visible()
+    natural = page.eval_on_selector("#reward-image", "img => img.naturalWidth")
+    assert natural > 0
+    screenshot(page, "05-reward-surface")
+
+    page.goto(f"{server.url}/#/")
+    expect(page.locator("#mission-list li")).to_have_count(1)
+    screenshot(page, "01-mission-list")
+    assert page.errors == []
+
+
+def test_api_errors_are_shown_in_words(page, server, client, house_map):
+    page.goto(f"{server.url}/#/new")
+    yaml_path, _ = house_map
+    page.locator("#upload-box summary").click()
+    page.fill("#upload-name", "broken")
+    page.set_input_files("#upload-yaml", str(yaml_path))
+    page.set_input_files(
+        "#upload-image",
+        files=[{"name": "x.pgm", "mimeType": "image/x-portable-graymap", "buffer": b"P5 nonsense"}],
+    )
+    page.click("#upload-map")
+    error = page.locator(".notice.error")
+    expect(error).to_contain_text("The map upload failed")
+    expected = httpx.post(
+        f"{server.url}/api/maps",
+        data={"name": "broken"},
+        files={"yaml": yaml_path.read_bytes(), "image": b"P5 nonsense"},
+    )
+    assert expected.status_code == 422
+    expect(error).to_contain_text(expected.json()["detail"])
+    assert all(w["name"] != "broken" for w in client.get("/api/worlds").json())

@@ -1,0 +1,97 @@
+// The decision log: every planner decision (goal, reward, cost, ratio, top candidates).
+
+import { api } from "../api.js";
+import { h, replaceChildren } from "../dom.js";
+import { formatClock, formatNumber } from "../format.js";
+
+const SHOWN_CANDIDATES = 3;
+
+export class DecisionLog {
+  constructor(missionId) {
+    this.missionId = missionId;
+    this.body = h("tbody", {});
+    this.status = h("p", { class: "muted", "aria-live": "polite" }, "Loading decisions…");
+    this.element = h(
+      "div",
+      { class: "decision-panel" },
+      this.status,
+      h(
+        "div",
+        { class: "table-scroll" },
+        h(
+          "table",
+          { class: "decisions", id: "decision-log" },
+          h("caption", { class: "visually-hidden" }, "Planner decisions, newest first"),
+          h(
+            "thead",
+            {},
+            h(
+              "tr",
+              {},
+              ["Time", "Robot", "Goal (m)", "Reward (nats)", "Cost (m)", "Ratio", "Top candidates", "Note"].map(
+                (text) => h("th", { scope: "col" }, text),
+              ),
+            ),
+          ),
+          this.body,
+        ),
+      ),
+    );
+    this.loading = null;
+  }
+
+  /** Fetch the whole log again (coalesces calls made while a fetch is running). */
+  refresh() {
+    if (this.loading) {
+      this.again = true;
+      return this.loading;
+    }
+    this.loading = api
+      .decisions(this.missionId)
+      .then((decisions) => this.render(decisions))
+      .catch((error) => {
+        this.status.textContent = `Could not load the decisions: ${error.message}`;
+      })
+      .finally(() => {
+        this.loading = null;
+        if (this.again) {
+          this.again = false;
+          this.refresh();
+        }
+      });
+    return this.loading;
+  }
+
+  render(decisions) {
+    this.status.textContent =
+      decisions.length === 0
+        ? "No decisions yet: a robot's first panorama is taken where it stands."
+        : `${decisions.length} decisions.`;
+    replaceChildren(this.body, [...decisions].reverse().map(row));
+  }
+}
+
+function row(decision) {
+  const goal = decision.goal ? `${decision.goal[0].toFixed(2)}, ${decision.goal[1].toFixed(2)}` : "none";
+  const candidates = (decision.candidates ?? [])
+    .filter((c) => !c.excluded)
+    .slice(0, SHOWN_CANDIDATES)
+    .map((c) => `(${c.x.toFixed(2)}, ${c.y.toFixed(2)}) ${formatNumber(c.ratio, 1)}`)
+    .join("; ");
+  const counted =
+    decision.candidate_count !== undefined
+      ? ` of ${decision.candidate_count}${decision.excluded_count ? `, ${decision.excluded_count} excluded` : ""}`
+      : "";
+  return h(
+    "tr",
+    { dataset: { decisionId: decision.id } },
+    h("td", {}, formatClock(decision.time)),
+    h("td", {}, decision.robot),
+    h("td", {}, goal),
+    h("td", { class: "number" }, formatNumber(decision.reward, 1)),
+    h("td", { class: "number" }, formatNumber(decision.cost, 2)),
+    h("td", { class: "number" }, formatNumber(decision.ratio, 1)),
+    h("td", { class: "candidates" }, candidates ? `${candidates}${counted}` : counted || "–"),
+    h("td", {}, decision.termination ?? ""),
+  );
+}

@@ -1,0 +1,146 @@
+// The map preview of the new-mission form: shows robot starts and places one on a click.
+
+import { imageSource, paths } from "../api.js";
+import { h } from "../dom.js";
+import { pixelFromWorld, previewFrame, worldFromPixel } from "../map-frame.js";
+
+const CANVAS_TARGET_PX = 640;
+const ROBOT_COLOURS = ["#e4572e", "#2e86ab", "#76b041", "#a23b72", "#f1a208", "#5d2e8c"];
+const ROBOT_RADIUS_M = 0.3;
+
+export function robotColour(index) {
+  return ROBOT_COLOURS[index % ROBOT_COLOURS.length];
+}
+
+/**
+ * new MapPicker({onPick}); .element goes in the page; .load(world) fetches the preview;
+ * .draw(starts, defaults) marks [{label, colour, xy, active}] and the world's default starts.
+ * onPick([x, y]) is called with metres when the map is clicked.
+ */
+export class MapPicker {
+  constructor({ onPick }) {
+    this.onPick = onPick;
+    this.frame = null;
+    this.image = null;
+    this.starts = [];
+    this.defaults = [];
+    this.canvas = h("canvas", {
+      class: "map-canvas",
+      role: "img",
+      "aria-label": "Map preview; click to place the selected robot's start",
+      hidden: true,
+      onclick: (event) => this.clicked(event),
+    });
+    this.note = h("p", { class: "muted map-note" }, "Choose a world to see its map.");
+    this.readout = h("p", { class: "map-readout muted", "aria-live": "polite" });
+    this.element = h(
+      "figure",
+      { class: "map-picker" },
+      this.canvas,
+      h("figcaption", {}, this.note, this.readout),
+    );
+    this.canvas.addEventListener("mousemove", (event) => this.hover(event));
+  }
+
+  async load(world) {
+    this.frame = null;
+    this.image = null;
+    this.canvas.hidden = true;
+    this.world = world;
+    if (!world) return;
+    this.note.textContent = `Loading the map of ${world.name}…`;
+    try {
+      const { url, response } = await imageSource(paths.worldPreview(world.name));
+      const image = await loadImage(url);
+      if (this.world !== world) return;
+      this.image = image;
+      this.frame = previewFrame(
+        world,
+        image.naturalWidth,
+        image.naturalHeight,
+        response.headers.get("X-Pixel-Metres"),
+      );
+      const scale = Math.max(1, Math.ceil(CANVAS_TARGET_PX / Math.max(image.width, image.height)));
+      this.canvas.width = image.naturalWidth * scale;
+      this.canvas.height = image.naturalHeight * scale;
+      this.canvas.hidden = false;
+      const size = `${(world.cols * world.resolution_m).toFixed(1)} × ${(world.rows * world.resolution_m).toFixed(1)} m`;
+      this.note.textContent = `${world.name}: ${size}. Select a robot's “Place on map”, then click the map.`;
+      this.redraw();
+    } catch (error) {
+      if (this.world !== world) return;
+      this.note.textContent =
+        `No map preview (${error.message}). Type starts in metres, ` +
+        "or leave them blank for the world's default starts.";
+    }
+  }
+
+  draw(starts, defaults) {
+    this.starts = starts;
+    this.defaults = defaults;
+    this.redraw();
+  }
+
+  redraw() {
+    if (!this.frame) return;
+    const context = this.canvas.getContext("2d");
+    const scale = this.canvas.width / this.frame.width;
+    context.imageSmoothingEnabled = false;
+    context.drawImage(this.image, 0, 0, this.canvas.width, this.canvas.height);
+    const radiusPx = Math.max(5, (ROBOT_RADIUS_M / this.frame.metresPerPixel) * scale);
+    for (const xy of this.defaults) {
+      const [u, v] = pixelFromWorld(this.frame, xy[0], xy[1]);
+      context.setLineDash([3, 3]);
+      context.strokeStyle = "#555";
+      context.lineWidth = 1.5;
+      circle(context, u * scale, v * scale, radiusPx);
+      context.stroke();
+    }
+    context.setLineDash([]);
+    for (const start of this.starts) {
+      if (!start.xy) continue;
+      const [u, v] = pixelFromWorld(this.frame, start.xy[0], start.xy[1]);
+      context.fillStyle = start.colour;
+      context.strokeStyle = start.active ? "#000" : "#fff";
+      context.lineWidth = start.active ? 3 : 2;
+      circle(context, u * scale, v * scale, radiusPx);
+      context.fill();
+      context.stroke();
+      context.fillStyle = "#111";
+      context.font = `${Math.round(radiusPx * 1.6)}px system-ui, sans-serif`;
+      context.fillText(start.label, u * scale + radiusPx + 3, v * scale + radiusPx / 2);
+    }
+  }
+
+  metresAt(event) {
+    const rect = this.canvas.getBoundingClientRect();
+    const u = ((event.clientX - rect.left) / rect.width) * this.frame.width;
+    const v = ((event.clientY - rect.top) / rect.height) * this.frame.height;
+    return worldFromPixel(this.frame, u, v);
+  }
+
+  clicked(event) {
+    if (!this.frame) return;
+    this.onPick(this.metresAt(event).map((m) => Math.round(m * 100) / 100));
+  }
+
+  hover(event) {
+    if (!this.frame) return;
+    const [x, y] = this.metresAt(event);
+    this.readout.textContent = `x ${x.toFixed(2)} m, y ${y.toFixed(2)} m`;
+  }
+}
+
+function circle(context, x, y, radius) {
+  context.beginPath();
+  context.arc(x, y, radius, 0, 2 * Math.PI);
+}
+
+function loadImage(url) {
+  return new Promise((resolve, reject) => {
+    const image = new Image();
+    image.onload = () => resolve(image);
+    image.onerror = () => reject(new Error("the preview is not an image"));
+    image.src = url;
+  });
+}

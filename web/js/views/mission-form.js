@@ -1,0 +1,360 @@
+// The new-mission form: world (built-in or an uploaded ROS map), planner, robots and their starts.
+
+import { api } from "../api.js";
+import { h, replaceChildren } from "../dom.js";
+import { showError, showInfo } from "../notices.js";
+import { MapPicker, robotColour } from "./map-picker.js";
+
+const PLANNERS = [
+  ["angle", "Angle occupancy (the paper's CSQMI on the angle-enhanced grid)"],
+  ["occupancy", "Occupancy (CSQMI on a one-layer grid)"],
+  ["frontier", "Frontier (nearest frontier, Yamauchi)"],
+];
+const ROBOT_NAMES = ["alpha", "bravo", "charlie", "delta", "echo", "foxtrot", "golf", "hotel"];
+
+/** Builds the form into container; onCreated(mission) runs after a 201. */
+export class MissionForm {
+  constructor(container, { onCreated }) {
+    this.container = container;
+    this.onCreated = onCreated;
+    this.worlds = [];
+    this.robots = [];
+    this.activeRobot = 0;
+    this.picker = new MapPicker({ onPick: (xy) => this.placeActive(xy) });
+    this.build();
+    this.addRobot();
+    this.addRobot();
+    this.activeRobot = 0;
+    this.renderRobots();
+    this.loadWorlds();
+  }
+
+  build() {
+    this.worldSelect = h("select", {
+      id: "world-select",
+      name: "world",
+      required: true,
+      onchange: () => this.worldChanged(),
+    });
+    this.robotRows = h("div", { class: "robot-rows", id: "robot-rows" });
+    this.form = h(
+      "form",
+      { class: "mission-form", id: "mission-form", onsubmit: (event) => this.submit(event) },
+      h(
+        "div",
+        { class: "form-columns" },
+        h(
+          "div",
+          { class: "form-main" },
+          field("Mission name", h("input", {
+            id: "mission-name",
+            name: "name",
+            required: true,
+            maxlength: "200",
+            value: `mission ${new Date().toISOString().slice(0, 16).replace("T", " ")}`,
+          })),
+          h(
+            "fieldset",
+            {},
+            h("legend", {}, "World"),
+            field("World", this.worldSelect),
+            this.uploadBox(),
+          ),
+          h(
+            "fieldset",
+            { class: "planner-choice" },
+            h("legend", {}, "Planner"),
+            PLANNERS.map(([value, text], i) =>
+              h(
+                "label",
+                { class: "inline" },
+                h("input", { type: "radio", name: "planner", value, checked: i === 0 }),
+                ` ${text}`,
+              ),
+            ),
+          ),
+          h(
+            "fieldset",
+            {},
+            h("legend", {}, "Robots"),
+            h(
+              "p",
+              { class: "muted" },
+              "A start left blank takes the world's next default start (dashed circles).",
+            ),
+            this.robotRows,
+            h(
+              "button",
+              { type: "button", class: "ghost", id: "add-robot", onclick: () => this.addRobot() },
+              "Add robot",
+            ),
+          ),
+          h(
+            "fieldset",
+            { class: "capture-fields" },
+            h("legend", {}, "Capture"),
+            field("Panorama width (px)", h("input", {
+              id: "panorama-width",
+              name: "panorama_width",
+              type: "number",
+              min: "64",
+              max: "8229",
+              placeholder: "server default",
+            })),
+            field("Panorama budget", h("input", {
+              id: "max-panoramas",
+              name: "max_panoramas",
+              type: "number",
+              min: "1",
+              placeholder: "until done",
+            })),
+          ),
+          h(
+            "div",
+            { class: "form-actions" },
+            h("button", { type: "submit", class: "primary", id: "create-mission" }, "Create mission"),
+          ),
+        ),
+        h("div", { class: "form-map" }, h("h3", {}, "Starts"), this.picker.element),
+      ),
+    );
+    replaceChildren(
+      this.container,
+      h("section", { class: "panel" }, h("h2", {}, "New mission"), this.form),
+    );
+  }
+
+  uploadBox() {
+    this.uploadName = h("input", { id: "upload-name", autocomplete: "off" });
+    this.uploadYaml = h("input", { id: "upload-yaml", type: "file", accept: ".yaml,.yml" });
+    this.uploadImage = h("input", { id: "upload-image", type: "file", accept: ".pgm,.png,image/*" });
+    this.uploadImage.addEventListener("change", () => {
+      const file = this.uploadYaml.files[0] ?? this.uploadImage.files[0];
+      if (file && !this.uploadName.value) this.uploadName.value = file.name.replace(/\.[^.]+$/, "");
+    });
+    this.uploadYaml.addEventListener("change", () => {
+      const file = this.uploadYaml.files[0];
+      if (file && !this.uploadName.value) this.uploadName.value = file.name.replace(/\.[^.]+$/, "");
+    });
+    return h(
+      "details",
+      { class: "upload", id: "upload-box" },
+      h("summary", {}, "Upload a ROS map (map_server YAML + image)"),
+      field("Map name", this.uploadName),
+      field("YAML file", this.uploadYaml),
+      field("Image file (PGM or PNG)", this.uploadImage),
+      h(
+        "button",
+        { type: "button", id: "upload-map", onclick: () => this.upload() },
+        "Upload map",
+      ),
+    );
+  }
+
+  async loadWorlds(selectName) {
+    try {
+      this.worlds = await api.worlds();
+    } catch (error) {
+      showError("Could not list the worlds", error);
+      return;
+    }
+    const current = selectName ?? this.worldSelect.value;
+    const group = (kind, label) =>
+      h(
+        "optgroup",
+        { label },
+        this.worlds
+          .filter((w) => w.kind === kind)
+          .map((w) => h("option", { value: w.name, selected: w.name === current }, w.name)),
+      );
+    replaceChildren(this.worldSelect, group("builtin", "Built-in"), group("uploaded", "Uploaded maps"));
+    this.worldChanged();
+  }
+
+  get world() {
+    return this.worlds.find((w) => w.name === this.worldSelect.value) ?? null;
+  }
+
+  worldChanged() {
+    this.picker.load(this.world).then(() => this.redrawStarts());
+    this.redrawStarts();
+  }
+
+  async upload() {
+    const name = this.uploadName.value.trim();
+    const yamlFile = this.uploadYaml.files[0];
+    const imageFile = this.uploadImage.files[0];
+    if (!name || !yamlFile || !imageFile) {
+      showError("Upload", new Error("give a map name, a YAML file and an image file"));
+      return;
+    }
+    const button = this.form.querySelector("#upload-map");
+    button.disabled = true;
+    try {
+      const uploaded = await api.uploadMap(name, yamlFile, imageFile);
+      showInfo(`Map ${uploaded.name} uploaded: ${uploaded.cols} × ${uploaded.rows} cells.`);
+      await this.loadWorlds(uploaded.name);
+    } catch (error) {
+      showError("The map upload failed", error);
+    } finally {
+      button.disabled = false;
+    }
+  }
+
+  addRobot() {
+    const index = this.robots.length;
+    const robot = { name: ROBOT_NAMES[index] ?? `robot${index + 1}`, kind: "sim", xy: null };
+    this.robots.push(robot);
+    this.activeRobot = index;
+    this.renderRobots();
+  }
+
+  removeRobot(index) {
+    this.robots.splice(index, 1);
+    this.activeRobot = Math.min(this.activeRobot, this.robots.length - 1);
+    this.renderRobots();
+  }
+
+  placeActive(xy) {
+    const robot = this.robots[this.activeRobot];
+    if (!robot) return;
+    robot.xy = xy;
+    this.renderRobots();
+    const next = this.robots.findIndex((r) => r.xy === null);
+    if (next >= 0) {
+      this.activeRobot = next;
+      this.renderRobots();
+    }
+  }
+
+  renderRobots() {
+    const focusedId = this.robotRows.contains(document.activeElement) ? document.activeElement.id : null;
+    const rows = this.robots.map((robot, index) => this.robotRow(robot, index));
+    replaceChildren(this.robotRows, rows);
+    if (focusedId) this.robotRows.querySelector(`#${focusedId}`)?.focus();
+    this.redrawStarts();
+  }
+
+  robotRow(robot, index) {
+    const id = (what) => `robot-${index}-${what}`;
+    const number = (axis, i) =>
+      h("input", {
+        id: id(axis),
+        type: "number",
+        step: "0.01",
+        inputmode: "decimal",
+        placeholder: "default",
+        value: robot.xy ? String(robot.xy[i]) : "",
+        onchange: (event) => this.typedStart(index, i, event.target.value),
+      });
+    return h(
+      "div",
+      { class: "robot-row", dataset: { index } },
+      h("span", { class: "swatch", style: `background:${robotColour(index)}`, "aria-hidden": "true" }),
+      field("Name", h("input", {
+        id: id("name"),
+        required: true,
+        pattern: "[A-Za-z0-9_.\\-]{1,64}",
+        value: robot.name,
+        onchange: (event) => {
+          robot.name = event.target.value.trim();
+          this.redrawStarts();
+        },
+      })),
+      field("Kind", h(
+        "select",
+        { id: id("kind"), onchange: (event) => { robot.kind = event.target.value; } },
+        h("option", { value: "sim", selected: robot.kind === "sim" }, "sim"),
+        h("option", { value: "remote", selected: robot.kind === "remote" }, "remote"),
+      )),
+      field("x (m)", number("x", 0)),
+      field("y (m)", number("y", 1)),
+      h(
+        "button",
+        {
+          type: "button",
+          class: "ghost place",
+          id: id("place"),
+          "aria-pressed": String(index === this.activeRobot),
+          onclick: () => {
+            this.activeRobot = index;
+            this.renderRobots();
+          },
+        },
+        index === this.activeRobot ? "Placing on map" : "Place on map",
+      ),
+      h(
+        "button",
+        {
+          type: "button",
+          class: "ghost danger",
+          "aria-label": `Remove robot ${robot.name}`,
+          disabled: this.robots.length === 1,
+          onclick: () => this.removeRobot(index),
+        },
+        "Remove",
+      ),
+    );
+  }
+
+  typedStart(index, axis, text) {
+    const robot = this.robots[index];
+    const value = Number.parseFloat(text);
+    if (text.trim() === "" || !Number.isFinite(value)) {
+      robot.xy = null;
+    } else {
+      robot.xy = robot.xy ?? [0, 0];
+      robot.xy[axis] = value;
+      const other = this.robotRows.querySelector(`#robot-${index}-${axis === 0 ? "y" : "x"}`);
+      if (other.value === "") other.value = String(robot.xy[1 - axis]);
+    }
+    this.redrawStarts();
+  }
+
+  redrawStarts() {
+    const starts = this.robots.map((robot, index) => ({
+      label: robot.name,
+      colour: robotColour(index),
+      xy: robot.xy,
+      active: index === this.activeRobot,
+    }));
+    this.picker.draw(starts, this.world?.starts ?? []);
+  }
+
+  requestBody() {
+    const data = new FormData(this.form);
+    const optionalInt = (name) => (data.get(name) ? Number.parseInt(data.get(name), 10) : undefined);
+    return {
+      name: data.get("name").trim(),
+      world: this.worldSelect.value,
+      planner: data.get("planner"),
+      robots: this.robots.map((robot) => ({
+        name: robot.name,
+        kind: robot.kind,
+        ...(robot.xy ? { start: robot.xy } : {}),
+      })),
+      panorama_width: optionalInt("panorama_width"),
+      max_panoramas: optionalInt("max_panoramas"),
+    };
+  }
+
+  async submit(event) {
+    event.preventDefault();
+    const button = this.form.querySelector("#create-mission");
+    button.disabled = true;
+    try {
+      const mission = await api.createMission(this.requestBody());
+      showInfo(`Mission ${mission.name} created.`);
+      this.onCreated(mission);
+    } catch (error) {
+      showError("The mission was not created", error);
+    } finally {
+      button.disabled = false;
+    }
+  }
+}
+
+/** A labelled control: <label for=id>text</label> control. */
+function field(text, control) {
+  return h("div", { class: "field" }, h("label", { for: control.id }, text), control);
+}

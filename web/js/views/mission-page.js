@@ -1,0 +1,316 @@
+// One mission: status, controls, progress, robots, and the tabs with its results, kept live.
+
+import { api } from "../api.js";
+import { h, replaceChildren } from "../dom.js";
+import { MissionEvents, StreamState } from "../events.js";
+import { formatBytes, formatNumber } from "../format.js";
+import { showError, showInfo } from "../notices.js";
+import { ArchiveLink } from "./archive.js";
+import { DecisionLog } from "./decisions.js";
+import { Gallery } from "./gallery.js";
+import { RewardView } from "./reward.js";
+import { areaCovered, elapsedText, FINAL_STATUSES, panoramaProgress, statusBadge } from "./status.js";
+import { tabs } from "./tabs.js";
+import { ViewerPanel } from "./viewer.js";
+
+const ACTIONS = {
+  start: ["created"],
+  pause: ["running"],
+  resume: ["paused"],
+  stop: ["created", "running", "paused"],
+};
+const REFRESH_DELAY_MS = 400;
+
+/** new MissionPage(container, id, {onChange, tokens}); .close() when leaving the page. */
+export class MissionPage {
+  constructor(container, missionId, { onChange, tokens }) {
+    this.container = container;
+    this.id = missionId;
+    this.onChange = onChange;
+    this.tokens = tokens;
+    this.mission = null;
+    this.timers = {};
+    this.gallery = new Gallery();
+    this.decisions = new DecisionLog(missionId);
+    this.viewer = new ViewerPanel();
+    this.archive = new ArchiveLink(missionId);
+    this.visibleTab = "panoramas";
+    this.stream = new MissionEvents(missionId, {
+      onEvent: (event) => this.onEvent(event),
+      onState: (state, detail) => this.onStreamState(state, detail),
+    });
+    this.ticker = setInterval(() => this.renderProgress(), 1000);
+    this.load();
+  }
+
+  async load() {
+    replaceChildren(this.container, h("p", { class: "muted" }, "Loading the mission…"));
+    try {
+      const [mission, panoramas] = await Promise.all([api.mission(this.id), api.panoramas(this.id)]);
+      this.mission = mission;
+      this.build();
+      this.gallery.add(panoramas);
+      this.render();
+      this.archive.refresh();
+      this.stream.open();
+    } catch (error) {
+      replaceChildren(
+        this.container,
+        h("section", { class: "panel" }, h("h2", {}, `Mission ${this.id}`), h("p", { class: "note" }, error.message)),
+      );
+    }
+  }
+
+  build() {
+    const mission = this.mission;
+    this.reward = new RewardView(this.id, mission.planner);
+    this.title = h("h2", { id: "mission-title" });
+    this.badge = h("span", { id: "mission-status", role: "status", "aria-live": "polite" });
+    this.termination = h("p", { class: "termination", id: "mission-termination" });
+    this.buttons = Object.keys(ACTIONS).map((action) =>
+      h(
+        "button",
+        {
+          type: "button",
+          id: `action-${action}`,
+          class: action === "stop" ? "danger" : action === "start" ? "primary" : "",
+          onclick: () => this.act(action),
+        },
+        action[0].toUpperCase() + action.slice(1),
+      ),
+    );
+    this.figures = h("dl", { class: "figures", id: "mission-figures" });
+    this.robotsBody = h("tbody", {});
+    this.streamState = h("span", { class: "stream-state", id: "stream-state" });
+    replaceChildren(
+      this.container,
+      h(
+        "section",
+        { class: "panel mission-head", "aria-labelledby": "mission-title" },
+        h(
+          "div",
+          { class: "mission-title-row" },
+          this.title,
+          this.badge,
+          this.streamState,
+        ),
+        h("p", { class: "muted" }, `World ${mission.world} · planner ${mission.planner} · W = ${mission.panorama_width} px`),
+        this.termination,
+        h(
+          "div",
+          { class: "controls", role: "group", "aria-label": "Mission controls" },
+          this.buttons,
+          this.archive.element,
+        ),
+        this.figures,
+        this.tokenNotice(),
+        h(
+          "div",
+          { class: "table-scroll" },
+          h(
+            "table",
+            { class: "robots", id: "robots-table" },
+            h("caption", { class: "visually-hidden" }, "Robots"),
+            h(
+              "thead",
+              {},
+              h("tr", {}, ["Robot", "Kind", "State", "Pose (x, y, yaw)", "Goal", "Panoramas", "Travelled"].map(
+                (text) => h("th", { scope: "col" }, text),
+              )),
+            ),
+            this.robotsBody,
+          ),
+        ),
+      ),
+      h(
+        "section",
+        { class: "panel results" },
+        tabs(
+          [
+            { id: "panoramas", label: "Panoramas", panel: this.gallery.element },
+            { id: "decisions", label: "Decision log", panel: this.decisions.element },
+            { id: "reward", label: "Reward surface", panel: this.reward.element },
+            { id: "viewer", label: "3D view", panel: this.viewer.element },
+          ],
+          { onShow: (id) => this.showTab(id) },
+        ),
+      ),
+    );
+  }
+
+  tokenNotice() {
+    const remote = (this.tokens ?? []).filter((robot) => robot.kind === "remote");
+    if (remote.length === 0) return null;
+    return h(
+      "div",
+      { class: "note tokens" },
+      h("p", {}, "Robot tokens, shown only now: give each remote robot its token."),
+      h("ul", {}, remote.map((robot) => h("li", {}, `${robot.name}: `, h("code", {}, robot.token)))),
+    );
+  }
+
+  showTab(id) {
+    this.visibleTab = id;
+    if (id === "decisions") this.decisions.refresh();
+    if (id === "reward") this.reward.refresh();
+    if (id === "viewer") this.viewer.show();
+  }
+
+  render() {
+    const mission = this.mission;
+    this.title.textContent = mission.name;
+    replaceChildren(this.badge, statusBadge(mission.status));
+    this.termination.textContent = mission.termination ? `Ended: ${mission.termination}` : "";
+    this.termination.hidden = !mission.termination;
+    for (const button of this.buttons) {
+      const action = button.id.replace("action-", "");
+      button.disabled = !ACTIONS[action].includes(mission.status);
+    }
+    this.renderProgress();
+    replaceChildren(this.robotsBody, mission.robots.map(robotRow));
+  }
+
+  renderProgress() {
+    if (!this.mission || !this.figures) return;
+    const mission = this.mission;
+    const figure = (name, value, id) => h("div", { class: "figure" }, h("dt", {}, name), h("dd", { id }, value));
+    replaceChildren(
+      this.figures,
+      figure("Panoramas", panoramaProgress(mission), "figure-panoramas"),
+      figure("Area covered", areaCovered(mission), "figure-area"),
+      figure("Elapsed", elapsedText(mission), "figure-elapsed"),
+      figure("Shared", formatBytes(mission.bytes_shared), "figure-shared"),
+    );
+  }
+
+  async act(action) {
+    try {
+      const result = await api.act(this.id, action);
+      this.setStatus(result.status, null);
+    } catch (error) {
+      showError(`Could not ${action} the mission`, error);
+    }
+  }
+
+  setStatus(status, reason) {
+    if (!this.mission || this.mission.status === status) return;
+    this.mission.status = status;
+    if (reason) this.mission.termination = reason;
+    this.render();
+    this.onChange(this.mission);
+  }
+
+  onEvent(event) {
+    const data = event.data ?? {};
+    switch (event.type) {
+      case "status":
+        this.setStatus(data.status, data.reason);
+        this.later("mission", () => this.reload());
+        if (FINAL_STATUSES.has(data.status)) this.later("archive", () => this.archive.refresh(), 1500);
+        break;
+      case "panorama":
+        this.addPanorama(data);
+        break;
+      case "decision":
+        if (this.visibleTab === "decisions") this.later("decisions", () => this.decisions.refresh());
+        break;
+      case "pose":
+        this.movedRobot(data);
+        break;
+      default:
+        this.later("mission", () => this.reload());
+    }
+  }
+
+  addPanorama(panorama) {
+    if (this.gallery.ids.has(panorama.id)) return;
+    this.gallery.add([panorama]);
+    const robot = this.mission.robots.find((r) => r.name === panorama.robot);
+    if (robot) {
+      robot.panoramas += 1;
+      robot.pose = { x: panorama.x, y: panorama.y, yaw: panorama.yaw };
+    }
+    this.mission.panorama_count = Math.max(this.mission.panorama_count + 1, this.gallery.ids.size);
+    this.render();
+    this.onChange(this.mission);
+    if (this.visibleTab === "reward") this.later("reward", () => this.reward.refresh(), 1500);
+    this.later("mission", () => this.reload(), 1000);
+  }
+
+  movedRobot(pose) {
+    const robot = this.mission.robots.find((r) => r.name === pose.robot);
+    if (!robot) return;
+    robot.pose = { x: pose.x, y: pose.y, yaw: pose.yaw };
+    this.later("robots", () => replaceChildren(this.robotsBody, this.mission.robots.map(robotRow)), 100);
+  }
+
+  async reload() {
+    try {
+      const mission = await api.mission(this.id);
+      mission.panorama_count = Math.max(mission.panorama_count, this.gallery.ids.size);
+      this.mission = mission;
+      this.render();
+      this.onChange(mission);
+    } catch (error) {
+      showError("Could not refresh the mission", error);
+    }
+  }
+
+  onStreamState(state, detail) {
+    if (!this.streamState) return;
+    const text = {
+      [StreamState.CONNECTING]: "connecting…",
+      [StreamState.LIVE]: "live",
+      [StreamState.WAITING]: `connection lost, retrying in ${Math.round((detail.delayMs ?? 0) / 100) / 10} s`,
+      [StreamState.UNAUTHORIZED]: "needs the API key",
+      [StreamState.CLOSED]: detail.reason ? `closed: ${detail.reason}` : "closed",
+    }[state];
+    this.streamState.textContent = text;
+    this.streamState.dataset.state = state;
+    if (state === StreamState.LIVE && this.wasLost) {
+      this.wasLost = false;
+      showInfo("Live updates are back.");
+      this.reload();
+    }
+    if (state === StreamState.WAITING) this.wasLost = true;
+    if (state === StreamState.UNAUTHORIZED) this.onChange(this.mission, { unauthorized: true });
+  }
+
+  /** Run fn once after delayMs, however often it is asked for meanwhile. */
+  later(name, fn, delayMs = REFRESH_DELAY_MS) {
+    if (this.timers[name]) return;
+    this.timers[name] = setTimeout(() => {
+      delete this.timers[name];
+      fn();
+    }, delayMs);
+  }
+
+  /** Reconnect the event stream (after a new API key). */
+  retryStream() {
+    this.stream.retry();
+  }
+
+  close() {
+    this.stream.close();
+    clearInterval(this.ticker);
+    for (const timer of Object.values(this.timers)) clearTimeout(timer);
+  }
+}
+
+function robotRow(robot) {
+  const pose = robot.pose
+    ? `${formatNumber(robot.pose.x)}, ${formatNumber(robot.pose.y)}, ${((robot.pose.yaw * 180) / Math.PI).toFixed(0)}°`
+    : "–";
+  const goal = robot.goal ? `${formatNumber(robot.goal[0])}, ${formatNumber(robot.goal[1])}` : "–";
+  return h(
+    "tr",
+    { dataset: { robot: robot.name } },
+    h("th", { scope: "row" }, robot.name),
+    h("td", {}, robot.kind),
+    h("td", {}, robot.state),
+    h("td", {}, pose),
+    h("td", {}, goal),
+    h("td", { class: "number" }, String(robot.panoramas)),
+    h("td", { class: "number" }, robot.travelled_m === undefined ? "–" : `${robot.travelled_m.toFixed(1)} m`),
+  );
+}

@@ -1,0 +1,61 @@
+// The reward surface: the server's heat map of candidate rewards on the angle or occupancy grid.
+
+import { imageSource, paths } from "../api.js";
+import { h } from "../dom.js";
+
+export class RewardView {
+  constructor(missionId, planner) {
+    this.missionId = missionId;
+    this.grid = h(
+      "select",
+      { id: "reward-grid", onchange: () => this.refresh() },
+      h("option", { value: "angle", selected: planner !== "occupancy" }, "angle grid"),
+      h("option", { value: "occupancy", selected: planner === "occupancy" }, "occupancy grid"),
+    );
+    this.image = h("img", { class: "reward-image", id: "reward-image", alt: "", hidden: true });
+    this.note = h("p", { class: "muted", "aria-live": "polite" }, "Loading the reward surface…");
+    this.url = null;
+    this.element = h(
+      "div",
+      { class: "reward-panel" },
+      h(
+        "div",
+        { class: "toolbar" },
+        h("label", { for: "reward-grid" }, "Grid"),
+        this.grid,
+        h("button", { type: "button", class: "ghost", onclick: () => this.refresh() }, "Refresh"),
+      ),
+      this.note,
+      this.image,
+    );
+  }
+
+  async refresh() {
+    const grid = this.grid.value;
+    try {
+      const { url, response } = await imageSource(paths.reward(this.missionId, grid));
+      if (this.url) URL.revokeObjectURL(this.url);
+      this.url = url;
+      this.image.src = url;
+      this.image.alt = `Reward surface on the ${grid} grid`;
+      this.image.hidden = false;
+      this.note.textContent = legend(grid, response.headers);
+    } catch (error) {
+      this.image.hidden = true;
+      this.note.textContent = `No reward surface yet: ${error.message}`;
+    }
+  }
+}
+
+function legend(grid, headers) {
+  const max = Number.parseFloat(headers.get("X-Reward-Max"));
+  const candidates = headers.get("X-Reward-Candidates");
+  const panoramas = headers.get("X-Panoramas");
+  const scale = Number.isFinite(max) ? `blue 0 to red ${max.toFixed(0)} nats` : "blue low, red high";
+  const counts = [
+    candidates ? `${candidates} candidate poses` : null,
+    panoramas ? `after ${panoramas} panoramas` : null,
+  ].filter(Boolean);
+  const time = new Date().toLocaleTimeString();
+  return `CSQMI reward on the ${grid} grid (${scale})${counts.length ? `, ${counts.join(", ")}` : ""}; as of ${time}.`;
+}
