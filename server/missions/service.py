@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import logging
 from dataclasses import dataclass, field
+from functools import cached_property
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
@@ -129,6 +130,20 @@ class MissionService:
         if runner is None:
             return None
         return {r.name: r.public() for r in runner.robots.values()}
+
+    @cached_property
+    def knowledge(self):
+        """The viewer's grids and reward maps of these missions, rebuilt from storage."""
+        from server.viewer.knowledge import MissionKnowledge
+
+        return MissionKnowledge(self)
+
+    @cached_property
+    def archive_sizes(self):
+        """Archive sizes for the console's download button (exact once a mission is over)."""
+        from server.viewer.downloads import ArchiveSizes
+
+        return ArchiveSizes(self)
 
     async def shutdown(self) -> None:
         for runner in list(self.runners.values()):

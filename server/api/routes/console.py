@@ -1,7 +1,82 @@
-"""Routes the browser console needs beyond SPEC 2.5 (map previews, reward images, sizes)."""
+"""Routes the browser console needs beyond SPEC 2.5 (map previews, reward images, sizes).
+
+Images share one pixel frame (server/viewer/images.py): row 0 at the top, X-Pixel-Metres
+metres per pixel from the world's origin; docs/viewer.md has the formulas.
+"""
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+import asyncio
+from functools import lru_cache
+from typing import Literal
+
+from fastapi import APIRouter, HTTPException
+from fastapi.responses import Response
+
+from server.api.deps import ServiceDep
+from server.viewer import images
+from server.worlds.errors import WorldError
 
 router = APIRouter(prefix="/api", tags=["console"])
+
+
+@lru_cache(maxsize=32)
+def _preview_png(world) -> bytes:
+    """Worlds are immutable and cached by the catalog, so their previews are too."""
+    return images.png_bytes(images.preview_pixels(world.solid, world.geometry))
+
+
+def _png(data: bytes, geometry, extra: dict | None = None) -> Response:
+    headers = {
+        "X-Pixel-Metres": repr(images.pixel_metres(geometry)),
+        "X-Origin": f"{geometry.origin_x_m!r},{geometry.origin_y_m!r}",
+        "Cache-Control": "no-cache",
+        **(extra or {}),
+    }
+    return Response(data, media_type="image/png", headers=headers)
+
+
+@router.get("/worlds/{name}/preview.png")
+async def world_preview(name: str, service: ServiceDep) -> Response:
+    """The world's ground truth, one pixel per cell (or per k x k cells on large maps)."""
+    try:
+        world = await asyncio.to_thread(service.catalog.get, name)
+    except WorldError as exc:
+        raise HTTPException(404, str(exc)) from None
+    return _png(await asyncio.to_thread(_preview_png, world), world.geometry)
+
+
+def _reward_png(service, mission_id: int, grid: str) -> tuple[bytes, object, dict] | None:
+    reward_map = service.knowledge.reward_map(mission_id, grid)
+    if reward_map is None:
+        return None
+    m = reward_map
+    pixels = images.reward_pixels(m.states, m.geometry, m.cells, m.rewards, m.stride)
+    vmax = float(m.rewards.max()) if len(m.rewards) else 0.0
+    headers = {
+        "X-Reward-Grid": grid,
+        "X-Reward-Max": f"{vmax:.3f}",
+        "X-Reward-Candidates": str(len(m.cells)),
+        "X-Panoramas": str(m.panoramas),
+    }
+    return images.png_bytes(pixels), m.geometry, headers
+
+
+@router.get("/missions/{mission_id}/reward.png")
+async def reward_png(
+    mission_id: int, service: ServiceDep, grid: Literal["angle", "occupancy"] = "angle"
+) -> Response:
+    """Heat map of the CSQMI reward over the team grid's candidate cells (blue 0, red max)."""
+    service.knowledge  # noqa: B018 - create the shared cache on the event loop's thread
+    result = await asyncio.to_thread(_reward_png, service, mission_id, grid)
+    if result is None:
+        raise HTTPException(404, f"mission {mission_id} has no map yet: no panorama is stored")
+    data, geometry, headers = result
+    return _png(data, geometry, headers)
+
+
+@router.get("/missions/{mission_id}/archive/size")
+async def archive_size(mission_id: int, service: ServiceDep) -> dict:
+    """{"bytes": int, "exact": bool}: exact once the mission is over, an estimate before."""
+    sizes = service.archive_sizes
+    return await asyncio.to_thread(sizes.size, mission_id)
