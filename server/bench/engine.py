@@ -17,6 +17,7 @@ from server.explore.geometry import GridGeometry
 from server.explore.grid import AngleGrid
 from server.explore.planners import CsqmiPlanner, PlannerOptions, PlanRequest
 from server.explore.reward import (
+    RewardSurface,
     _beam_value,
     _gather,
     padded_occupancy,
@@ -286,22 +287,26 @@ def bench_incremental(world, start_xy, panoramas, options, log) -> dict:
     t0 = time.perf_counter()
     changed = grid.apply(grid.panorama_update(*xy, 0.0, angles, ranges, z_max))
     invalidated = planner.surface(grid).invalidate(changed)
+    stale_beams = planner.surface(grid).stale_beams
     decision = planner.plan(request)
     incremental = time.perf_counter() - t0
     surface = planner.surface(grid)
     cached = surface.rewards.copy()
-    surface.rewards[:] = np.nan
-    full_decision, full = _timed(planner.plan, request)
-    same = np.allclose(surface.rewards[~np.isnan(cached)], cached[~np.isnan(cached)], rtol=1e-12)
+    fresh = RewardSurface(surface.geometry, surface.templates)
+    full_decision, full = _timed(CsqmiPlanner(options, fresh).plan, request)
+    known = ~np.isnan(cached)
+    same = np.array_equal(fresh.rewards[known], cached[known])
     log(
         f"after {len(captures)} panoramas: {decision.candidate_count} candidates, "
-        f"{invalidated} recomputed; incremental {incremental:.3f} s, full {full:.3f} s; "
+        f"{invalidated} with stale beams ({stale_beams} beams recomputed); "
+        f"incremental {incremental:.3f} s, full {full:.3f} s; "
         f"same rewards: {same}, same goal: {decision.goal_xy == full_decision.goal_xy}"
     )
     return {
         "panoramas": len(captures),
         "candidates": decision.candidate_count,
         "recomputed": invalidated,
+        "recomputed_beams": stale_beams,
         "incremental_seconds": round(incremental, 4),
         "full_seconds": round(full, 4),
         "same_rewards": bool(same),

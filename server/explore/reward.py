@@ -95,32 +95,28 @@ def _beam_value(
     return csqmi_from_sums(a, s, c), error_bound(a, s, c, rho, phi, kernel_tol)
 
 
+@njit(cache=True)
+def _pose_beam(flat, base, lo, n_cells, cell_flat, near, k_near, band, width, tols, p, q_upto, r):
+    """One pose-beam: (I, error bound, cells read). tols: (stop_tol, kernel_tol)."""
+    n, rho, q_prod = _gather(flat, base, lo, n_cells, cell_flat, tols[0], p, q_upto)
+    value, err = _beam_value(
+        p, q_upto, r, n, n_cells, rho, q_prod, lo, n_cells + 1, near, k_near, band, width, tols[1]
+    )
+    return value, err, min(n, n_cells)
+
+
 POSE_BLOCK = 64
 
 
 @njit(parallel=True, cache=True)
-def _surface(
-    flat,
-    plane,
-    cols,
-    pose_rows,
-    pose_cols,
-    beam_layer,
-    elem_start,
-    cell_flat,
-    near,
-    k_near,
-    band_start,
-    band_width,
-    band_k,
-    max_elements,
-    stop_tol,
-    kernel_tol,
-    rewards,
-    bounds,
-):
+def _surface(flat, plane, cols, pose_rows, pose_cols, beam_layer, t, tols, rewards, bounds):
     """Rewards at poses (rows, cols of the padded grid). Within a block of neighbouring
-    poses the beam loop is outermost, so one beam's shifted copies share cache lines."""
+    poses the beam loop is outermost, so one beam's shifted copies share cache lines.
+
+    t: the template arrays (elem_start, cell_flat, near, k_near, band_start, band_width,
+    band_k, max_elements) as packed by `_template_arrays`.
+    """
+    elem_start, cell_flat, near, k_near, band_start, band_width, band_k, max_elements = t
     n_poses = pose_rows.shape[0]
     n_blocks = (n_poses + POSE_BLOCK - 1) // POSE_BLOCK
     for blk in prange(n_blocks):
@@ -138,25 +134,68 @@ def _surface(
             band = band_k[band_start[b] : band_start[b + 1]]
             for i in range(first, last):
                 base = beam_layer[b] * plane + pose_rows[i] * cols + pose_cols[i]
-                n, rho, q_prod = _gather(flat, base, lo, n_cells, cell_flat, stop_tol, p, q_upto)
-                value, err = _beam_value(
-                    p,
-                    q_upto,
-                    r,
-                    n,
-                    n_cells,
-                    rho,
-                    q_prod,
-                    lo,
-                    n_cells + 1,
-                    near,
-                    k_near,
-                    band,
-                    band_width[b],
-                    kernel_tol,
-                )
+                value, err, _ = _pose_beam(
+                    flat, base, lo, n_cells, cell_flat, near, k_near, band, band_width[b],
+                    tols, p, q_upto, r,
+                )  # fmt: skip
                 rewards[i] += value
                 bounds[i] += err
+
+
+@njit(parallel=True, cache=True)
+def _beam_table(flat, plane, cols, pose_rows, pose_cols, slots, beam_layer, t, tols, todo,
+                values, reads):  # fmt: skip
+    """Per-beam values of poses into rows `slots` of (values, reads), only where todo is set
+    (todo is cleared as it goes). reads: how many template cells each beam looked at."""
+    elem_start, cell_flat, near, k_near, band_start, band_width, band_k, max_elements = t
+    n_poses = pose_rows.shape[0]
+    n_blocks = (n_poses + POSE_BLOCK - 1) // POSE_BLOCK
+    for blk in prange(n_blocks):
+        p = np.empty(max_elements)
+        q_upto = np.empty(max_elements)
+        r = np.empty(max_elements)
+        first = blk * POSE_BLOCK
+        last = min(n_poses, first + POSE_BLOCK)
+        for b in range(beam_layer.shape[0]):
+            lo = elem_start[b]
+            n_cells = elem_start[b + 1] - lo - 1
+            band = band_k[band_start[b] : band_start[b + 1]]
+            for i in range(first, last):
+                s = slots[i]
+                if not todo[s, b]:
+                    continue
+                base = beam_layer[b] * plane + pose_rows[i] * cols + pose_cols[i]
+                value, _, n_read = _pose_beam(
+                    flat, base, lo, n_cells, cell_flat, near, k_near, band, band_width[b],
+                    tols, p, q_upto, r,
+                )  # fmt: skip
+                values[s, b] = value
+                reads[s, b] = n_read
+                todo[s, b] = False
+
+
+@njit(parallel=True, cache=True)
+def _mark_dirty(changed, cols, pose_rows, pose_cols, slots, elem_start, cell_flat, reads, dirty):
+    """Flag the beams of cached poses that read a changed cell (changed: padded, raveled)."""
+    for i in prange(pose_rows.shape[0]):
+        s = slots[i]
+        base = pose_rows[i] * cols + pose_cols[i]
+        for b in range(reads.shape[1]):
+            lo = elem_start[b]
+            for k in range(reads[s, b]):
+                if changed[base + cell_flat[lo + k]]:
+                    dirty[s, b] = True
+                    break
+
+
+@njit(cache=True)
+def _sum_rows(values, slots, out):
+    """Sums of rows `slots` in beam order, so they equal `_surface`'s running sums exactly."""
+    for i in range(slots.shape[0]):
+        total = 0.0
+        for b in range(values.shape[1]):
+            total += values[slots[i], b]
+        out[i] = total
 
 
 def template_reach(templates: BeamTemplates) -> int:
@@ -185,18 +224,36 @@ def reward_at_cells(prob: np.ndarray, cells: np.ndarray, templates: BeamTemplate
     rewards = np.empty(len(cells))
     bounds = np.empty(len(cells))
     if len(cells):
-        t = templates
-        pad = template_reach(t) + 1
-        occ = padded_occupancy(prob, pad)
-        _, rows, cols = occ.shape
-        cell_flat = t.cell_dr.astype(np.int64) * cols + t.cell_dc
+        frame = PaddedFrame(prob.shape, templates)
+        occ = padded_occupancy(prob, frame.pad)
+        rows, cols = frame.pose_cells(cells)
         _surface(
             occ.ravel(),
-            rows * cols,
+            frame.plane,
+            frame.cols,
+            rows,
             cols,
-            cells[:, 0] + pad,
-            cells[:, 1] + pad,
-            t.layers_for(prob.shape[0]),
+            templates.layers_for(prob.shape[0]),
+            frame.template_arrays,
+            frame.tols,
+            rewards,
+            bounds,
+        )
+    return rewards, bounds
+
+
+class PaddedFrame:
+    """Flat offsets of a template in a grid padded by the templates' reach on every side."""
+
+    def __init__(self, shape: tuple[int, ...], templates: BeamTemplates):
+        t = templates
+        self.pad = template_reach(t) + 1
+        self.rows = shape[-2] + 2 * self.pad
+        self.cols = shape[-1] + 2 * self.pad
+        self.plane = self.rows * self.cols
+        cell_flat = t.cell_dr.astype(np.int64) * self.cols + t.cell_dc
+        self.cell_flat = cell_flat
+        self.template_arrays = (
             t.elem_start,
             cell_flat,
             t.near,
@@ -205,12 +262,11 @@ def reward_at_cells(prob: np.ndarray, cells: np.ndarray, templates: BeamTemplate
             t.band_width,
             t.band_k,
             t.max_elements,
-            t.model.stop_tol,
-            t.model.kernel_tol,
-            rewards,
-            bounds,
         )
-    return rewards, bounds
+        self.tols = np.array([t.model.stop_tol, t.model.kernel_tol])
+
+    def pose_cells(self, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return cells[:, 0] + self.pad, cells[:, 1] + self.pad
 
 
 @njit(cache=True)
@@ -269,10 +325,13 @@ def pose_reward(
 
 
 class RewardSurface:
-    """Rewards cached per cell; a map change invalidates only the poses it can affect.
+    """Rewards cached per cell, and per beam; a map change recomputes only what it can affect.
 
-    A pose's beams reach cells whose centres lie within z_max + res of it, so after an
-    update only poses within that distance of a changed cell are recomputed.
+    A pose's reward is the sum of its beams' values (in beam order), and a beam's value
+    depends only on the cells it read before it stopped. So after an update, the beams of
+    cached poses within z_max + res of a changed cell are checked cell by cell, and only the
+    beams that read a changed cell are recomputed. The sums are taken in the same order as
+    `reward_at_cells`, so the cached rewards equal a full recomputation exactly.
     """
 
     def __init__(self, geometry: GridGeometry, templates: BeamTemplates):
@@ -281,6 +340,15 @@ class RewardSurface:
         self.geometry = geometry
         self.templates = templates
         self.rewards = np.full(geometry.shape, np.nan)
+        self._frame = PaddedFrame(geometry.shape, templates)
+        self._slot = np.full(geometry.shape, -1, dtype=np.int64)
+        beams = templates.beam_count
+        self._values = np.empty((0, beams))
+        self._reads = np.empty((0, beams), dtype=np.int16)
+        self._dirty = np.empty((0, beams), dtype=bool)
+        self._used = 0
+        self.stale_beams = 0
+        """Beams waiting to be recomputed, after the last invalidate."""
 
     @classmethod
     def for_grid(cls, geometry: GridGeometry, beams=360, model=None, subset="all"):
@@ -290,17 +358,40 @@ class RewardSurface:
     def reach_m(self) -> float:
         return self.templates.model.z_max_m + self.geometry.resolution_m
 
+    @property
+    def cache_bytes(self) -> int:
+        return self._values.nbytes + self._reads.nbytes + self._dirty.nbytes + self._slot.nbytes
+
+    def beam_state(self, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For cached cells (n, 2): (cells each beam read, whether the beam is stale), (n, K)."""
+        slots = self._slot[cells[:, 0], cells[:, 1]]
+        if (slots < 0).any():
+            raise KeyError("beam_state asks for cells that were never evaluated")
+        return self._reads[slots].copy(), self._dirty[slots].copy()
+
     def invalidate(self, changed: np.ndarray) -> int:
-        """Forget rewards within reach of the changed cells (bool (rows, cols)); returns count."""
+        """Forget the beams that read a changed cell (bool (rows, cols)); returns the number of
+        cached poses that lost a beam. Poses never evaluated are skipped."""
         if not changed.any():
             return 0
         near = distance_to_mask_cells(changed) * self.geometry.resolution_m <= self.reach_m
-        stale = near & ~np.isnan(self.rewards)
-        self.rewards[near] = np.nan
+        cells = np.argwhere(near & (self._slot >= 0))
+        if not len(cells):
+            return 0
+        slots = self._slot[cells[:, 0], cells[:, 1]]
+        f = self._frame
+        mask = np.pad(changed.astype(np.uint8), f.pad)
+        rows, cols = f.pose_cells(cells)
+        elem_start = self.templates.elem_start
+        _mark_dirty(mask.ravel(), f.cols, rows, cols, slots, elem_start, f.cell_flat, self._reads,
+                    self._dirty)  # fmt: skip
+        stale = self._dirty[slots].any(axis=1)
+        self.rewards[cells[stale, 0], cells[stale, 1]] = np.nan
+        self.stale_beams = int(self._dirty[: self._used].sum())
         return int(stale.sum())
 
     def evaluate(self, prob, cells: np.ndarray) -> np.ndarray:
-        """Rewards at cells (n, 2), computing only those not cached.
+        """Rewards at cells (n, 2), computing only the beams not cached.
 
         prob: float32 (L, rows, cols), or a function returning it (called only when some
         reward is missing, so a fully cached step does not convert the grid).
@@ -309,8 +400,49 @@ class RewardSurface:
         values = self.rewards[cells[:, 0], cells[:, 1]]
         missing = np.isnan(values)
         if missing.any():
+            todo = np.unique(cells[missing], axis=0)
+            slots = self._slots_for(todo)
             grid_prob = prob() if callable(prob) else prob
-            fresh, _ = reward_at_cells(grid_prob, cells[missing], self.templates)
-            self.rewards[cells[missing, 0], cells[missing, 1]] = fresh
-            values[missing] = fresh
+            f = self._frame
+            rows, cols = f.pose_cells(todo)
+            _beam_table(
+                padded_occupancy(grid_prob, f.pad).ravel(),
+                f.plane,
+                f.cols,
+                rows,
+                cols,
+                slots,
+                self.templates.layers_for(grid_prob.shape[0]),
+                f.template_arrays,
+                f.tols,
+                self._dirty,
+                self._values,
+                self._reads,
+            )
+            fresh = np.empty(len(todo))
+            _sum_rows(self._values, slots, fresh)
+            self.rewards[todo[:, 0], todo[:, 1]] = fresh
+            values = self.rewards[cells[:, 0], cells[:, 1]]
         return values
+
+    def _slots_for(self, cells: np.ndarray) -> np.ndarray:
+        """Rows of the beam table for cells, adding rows (every beam to do) for new ones."""
+        slots = self._slot[cells[:, 0], cells[:, 1]]
+        new = slots < 0
+        count = int(new.sum())
+        if count:
+            if self._used + count > len(self._values):
+                self._grow(self._used + count)
+            slots[new] = np.arange(self._used, self._used + count)
+            self._slot[cells[new, 0], cells[new, 1]] = slots[new]
+            self._dirty[slots[new]] = True
+            self._used += count
+        return slots
+
+    def _grow(self, needed: int) -> None:
+        size = max(needed, 2 * len(self._values), 256)
+        for name in ("_values", "_reads", "_dirty"):
+            old = getattr(self, name)
+            grown = np.zeros((size, old.shape[1]), dtype=old.dtype)
+            grown[: len(old)] = old
+            setattr(self, name, grown)

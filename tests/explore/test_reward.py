@@ -8,7 +8,6 @@ import math
 import numpy as np
 import pytest
 
-import server.explore.reward as reward_module
 from server.explore.beams import beam_templates, independent_beams
 from server.explore.csqmi import BeamModel, beam_csqmi
 from server.explore.geometry import GridGeometry
@@ -275,9 +274,10 @@ def test_unknown_subsets_are_refused():
 # --- the incremental reward surface -----------------------------------------------------------
 
 
-def test_the_surface_recomputes_exactly_the_poses_within_reach(monkeypatch):
+def test_the_surface_recomputes_only_the_beams_that_read_changed_cells():
     """A 2 m x 12 m corridor; a scan at its West end can only change poses within
-    z_max + res of the cells it touched, and the others keep their cached values."""
+    z_max + res of the cells it touched, and of those only the beams that read a changed
+    cell. Every cached reward then equals a full recomputation exactly."""
     geometry = GridGeometry(0.0, 0.0, RES, rows=40, cols=240)
     corridor = (0.0, 0.0, 12.0, 2.0)
     grid = AngleGrid(geometry)
@@ -297,30 +297,48 @@ def test_the_surface_recomputes_exactly_the_poses_within_reach(monkeypatch):
     near = gap * RES <= MODEL.z_max_m + RES
     assert 0 < near.sum() < len(poses)
 
-    assert surface.invalidate(changed) == near.sum()
+    stale_count = surface.invalidate(changed)
     cached = surface.rewards[poses[:, 0], poses[:, 1]]
-    assert np.isnan(cached[near]).all()
-    np.testing.assert_array_equal(cached[~near], before[~near])  # untouched
+    stale = np.isnan(cached)
+    assert stale_count == stale.sum() > 0
+    assert not (stale & ~near).any()  # nothing out of reach is touched
+    np.testing.assert_array_equal(cached[~stale], before[~stale])
+    # Beams pointing away from the West end read no changed cell and are kept.
+    assert 0 < surface.stale_beams < 360 * stale.sum()
 
-    recomputed = []
-    original = reward_module.reward_at_cells
-
-    def counting(prob, cells, templates):
-        recomputed.append(len(cells))
-        return original(prob, cells, templates)
-
-    monkeypatch.setattr(reward_module, "reward_at_cells", counting)
     prob = grid.probabilities()
     after = surface.evaluate(prob, poses)
-    assert recomputed == [near.sum()]
-
-    full, _ = original(prob, poses, surface.templates)
-    np.testing.assert_allclose(after, full, rtol=0, atol=1e-12)
-    assert not np.allclose(after[near], before[near])  # the scan did change nearby rewards
-
-    surface.evaluate(prob, poses)  # nothing stale: nothing recomputed
-    assert recomputed == [near.sum()]
+    full, _ = reward_at_cells(prob, poses, surface.templates)
+    np.testing.assert_array_equal(after, full)
+    assert not np.allclose(after[stale], before[stale])  # the scan did change nearby rewards
     assert surface.invalidate(np.zeros(geometry.shape, dtype=bool)) == 0
+
+
+def test_the_beam_check_matches_a_brute_force_oracle():
+    """Which beams go stale after a change, against walking every template beam in Python:
+    a beam is stale exactly when one of the cells it read changed."""
+    geometry = GridGeometry(0.0, 0.0, RES, rows=60, cols=60)
+    rng = np.random.default_rng(3)
+    prob = rng.choice([0.0067, 0.5, 0.9933], size=(4, 60, 60)).astype(np.float32)
+    surface = RewardSurface.for_grid(geometry, beams=72)
+    poses = rng.integers(0, 60, size=(40, 2))
+    poses = np.unique(poses, axis=0)
+    surface.evaluate(prob, poses)
+    changed = np.zeros((60, 60), dtype=bool)
+    changed[rng.integers(0, 60, 12), rng.integers(0, 60, 12)] = True
+    reads, _ = surface.beam_state(poses)
+    surface.invalidate(changed)
+    _, dirty = surface.beam_state(poses)
+    t = surface.templates
+    expected = np.zeros_like(dirty)
+    for i, (r0, c0) in enumerate(poses):
+        for b in range(t.beam_count):
+            cells = t.beam_cells(b)[: reads[i, b]]
+            rr, cc = r0 + cells[:, 0], c0 + cells[:, 1]
+            inside = (rr >= 0) & (rr < 60) & (cc >= 0) & (cc < 60)
+            expected[i, b] = changed[rr[inside], cc[inside]].any()
+    np.testing.assert_array_equal(dirty, expected)
+    assert expected.any() and not expected.all()
 
 
 def test_the_surface_refuses_templates_of_another_resolution():
