@@ -119,3 +119,115 @@ def _colour_bar(draw: ImageDraw.ImageDraw, x: int, y: int, height: int) -> None:
     draw.rectangle([x, y + height + 8, x + 16, y + height + 14], fill=UNSEEN)
     draw.text((x + 20, y + height + 5), "unseen", fill=INK)
     draw.text((x - 4, y - 14), "px/dm", fill=INK)
+
+
+SERIES_COLORS = ((220, 60, 50), (240, 160, 30), (40, 110, 210), (60, 170, 80), (140, 80, 180))
+
+
+def overlaid_histogram_png(
+    series, edges_px, threshold_px: float, title: str = "", size=(720, 400)
+) -> bytes:
+    """Several histograms of pixels per decimetre on one axis, as in Fig. 4's lower right.
+
+    series: [(label, shares per bin)], shares of each run's seen segments; bins side by
+    side within each bin's slot, the bins under threshold on a shaded background.
+    """
+    width, height = size
+    left, right, top, bottom = 60, 20, 50, 50
+    image = Image.new("RGB", size, BACKGROUND)
+    draw = ImageDraw.Draw(image)
+    n_bins = max(1, len(edges_px))
+    peak = max([1e-9, *(float(np.max(s)) for _, s in series if len(s))])
+    slot = (width - left - right) / n_bins
+    bar_w = max(1.0, (slot - 6) / max(1, len(series)))
+    plot_h = height - top - bottom
+    under = sum(1 for e in edges_px if e < threshold_px)
+    draw.rectangle([left, top, left + under * slot, height - bottom], fill=(232, 238, 250))
+    for j, (_, shares) in enumerate(series):
+        color = SERIES_COLORS[j % len(SERIES_COLORS)]
+        for k, share in enumerate(shares):
+            x0 = left + k * slot + 3 + j * bar_w
+            y0 = height - bottom - plot_h * float(share) / peak
+            draw.rectangle([x0, y0, x0 + bar_w - 1, height - bottom], fill=color)
+    for k, edge in enumerate(edges_px):
+        draw.text((left + k * slot + 3, height - bottom + 4), f"{edge:g}", fill=INK)
+    draw.line([left, height - bottom, width - right, height - bottom], fill=INK)
+    draw.line([left, top, left, height - bottom], fill=INK)
+    draw.text((4, top - 4), f"{100 * peak:.0f} %", fill=INK)
+    draw.text((4, height - bottom - 10), "0 %", fill=INK)
+    draw.text((left, height - 20), "pixels per decimetre (bin start); share of seen", fill=INK)
+    draw.text((left, 6), title, fill=INK)
+    x = left
+    for j, (label, _) in enumerate(series):
+        draw.rectangle([x, 26, x + 12, 38], fill=SERIES_COLORS[j % len(SERIES_COLORS)])
+        draw.text((x + 16, 26), label, fill=INK)
+        x += 22 + 7 * len(label)
+    return _png(image)
+
+
+def efficiency_png(panels, size=(400, 320)) -> bytes:
+    """Blind-spot share against panoramas captured, one panel per world.
+
+    panels: [(title, [(label, [(panoramas, share), ...] per seed)])]; each seed is a small
+    dot, the mean over seeds a large one, colours in series order.
+    """
+    w, h = size
+    left, right, top, bottom = 50, 12, 44, 40
+    image = Image.new("RGB", (w * max(1, len(panels)), h), BACKGROUND)
+    draw = ImageDraw.Draw(image)
+    for p, (title, series) in enumerate(panels):
+        ox = p * w
+        points = [pt for _, pts in series for pt in pts]
+        x_max = max([1.0, *(pt[0] for pt in points)]) * 1.1
+        y_max = max([0.01, *(pt[1] for pt in points)]) * 1.15
+
+        def at(n, share, ox=ox, x_max=x_max, y_max=y_max):
+            return (
+                ox + left + (w - left - right) * n / x_max,
+                h - bottom - (h - top - bottom) * share / y_max,
+            )
+
+        draw.line([ox + left, h - bottom, ox + w - right, h - bottom], fill=INK)
+        draw.line([ox + left, top, ox + left, h - bottom], fill=INK)
+        draw.text((ox + 4, top - 4), f"{100 * y_max:.0f}%", fill=INK)
+        draw.text((ox + 4, h - bottom - 10), "0", fill=INK)
+        draw.text((ox + w - right - 30, h - bottom + 4), f"{x_max:.0f}", fill=INK)
+        draw.text((ox + left, h - bottom + 18), "panoramas; y: seen under 20 px", fill=INK)
+        draw.text((ox + left, 6), title, fill=INK)
+        for j, (_, pts) in enumerate(series):
+            color = SERIES_COLORS[j % len(SERIES_COLORS)]
+            for n, share in pts:
+                x, y = at(n, share)
+                draw.ellipse([x - 2, y - 2, x + 2, y + 2], fill=color)
+            if pts:
+                x, y = at(*np.mean(pts, axis=0))
+                draw.ellipse([x - 6, y - 6, x + 6, y + 6], outline=color, width=3)
+        x = ox + left
+        for j, (label, _) in enumerate(series):
+            draw.rectangle([x, 24, x + 8, 32], fill=SERIES_COLORS[j % len(SERIES_COLORS)])
+            draw.text((x + 10, 22), label, fill=INK)
+            x += 16 + 6 * len(label)
+    return _png(image)
+
+
+def side_by_side_png(pngs, titles=(), max_width_px: int = 2400) -> bytes:
+    """PNG images in one row, scaled to a common height so the row fits max_width_px."""
+    images = [Image.open(io.BytesIO(data)).convert("RGB") for data in pngs]
+    height = min(im.height for im in images)
+    images = [im.resize((max(1, im.width * height // im.height), height)) for im in images]
+    total = sum(im.width for im in images)
+    if total > max_width_px:
+        f = max_width_px / total
+        images = [
+            im.resize((max(1, int(im.width * f)), max(1, int(im.height * f)))) for im in images
+        ]
+    row = Image.new("RGB", (sum(im.width for im in images), max(im.height for im in images) + 18))
+    row.paste(BACKGROUND, (0, 0, row.width, row.height))
+    draw = ImageDraw.Draw(row)
+    x = 0
+    for k, im in enumerate(images):
+        row.paste(im, (x, 18))
+        if k < len(titles):
+            draw.text((x + 4, 2), titles[k], fill=INK)
+        x += im.width
+    return _png(row)

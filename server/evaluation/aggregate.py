@@ -1,0 +1,196 @@
+"""Benchmark runs summarised over seeds: means, spreads, the paper's figures and the targets."""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+
+import numpy as np
+
+from server.evaluation.report import PAPER_FIGURES
+
+PLANNER_ORDER = ("angle", "occupancy", "frontier", "augmented-frontier")
+PLANNER_LABEL = {
+    "angle": "angle-aware",
+    "occupancy": "occupancy CSQMI",
+    "frontier": "frontier",
+    "augmented-frontier": "augmented frontier",
+}
+PLANNER_SHORT = {
+    "angle": "angle",
+    "occupancy": "occupancy",
+    "frontier": "frontier",
+    "augmented-frontier": "aug. frontier",
+}
+# docs/results.md's targets: angle-aware's share of seen segments under 20 px, averaged
+# over seeds, at most this share of frontier's and below augmented frontier's; on the
+# paper's hallway also at most the paper's own 11.4 %.
+TARGET_RATIO_TO_FRONTIER = 0.7
+TARGET_HALLWAY_SHARE = 0.114
+
+
+def spread(values) -> dict | None:
+    """n, mean, sample standard deviation (0 for one value), min and max; None if empty."""
+    v = np.asarray([x for x in values if x is not None], dtype=float)
+    if not len(v):
+        return None
+    sd = float(v.std(ddof=1)) if len(v) > 1 else 0.0
+    return {
+        "n": len(v),
+        "mean": float(v.mean()),
+        "sd": sd,
+        "min": float(v.min()),
+        "max": float(v.max()),
+    }
+
+
+def histogram_shares(counts) -> np.ndarray:
+    """A histogram of seen segments as shares of the seen segments (all zeros if none)."""
+    counts = np.asarray(counts, dtype=float)
+    total = counts.sum()
+    return counts / total if total > 0 else counts
+
+
+def group_runs(summaries: list[dict]) -> dict:
+    """{(world, robots): {planner: [run summaries sorted by seed]}}, failed runs included."""
+    groups: dict = defaultdict(lambda: defaultdict(list))
+    for s in summaries:
+        groups[(s["world"], s["robots"])][s["planner"]].append(s)
+    for planners in groups.values():
+        for runs in planners.values():
+            runs.sort(key=lambda s: s["seed"])
+    return groups
+
+
+def matched_counts(summaries: list[dict]) -> list[dict]:
+    """Per augmented run: its panoramas, the angle run's of the same world and seed, and
+    whether they agree (SPEC 1.5: augmented frontier matches the angle-aware count)."""
+    angle = {
+        (s["world"], s["robots"], s["seed"]): s.get("panoramas")
+        for s in summaries
+        if s["planner"] == "angle" and "error" not in s
+    }
+    rows = []
+    for s in summaries:
+        if s["planner"] != "augmented-frontier" or "error" in s:
+            continue
+        want = angle.get((s["world"], s["robots"], s["seed"]))
+        rows.append(
+            {
+                "world": s["world"],
+                "seed": s["seed"],
+                "augmented": s["panoramas"],
+                "angle": want,
+                "ok": want is not None and s["panoramas"] == want,
+            }
+        )
+    return rows
+
+
+def _saved_per_extra_panorama(row: dict, frontier: dict | None) -> float | None:
+    """Percentage points of blind-spot share saved per panorama beyond frontier's."""
+    if frontier is None or row["planner"] == "frontier":
+        return None
+    extra = row["panoramas"]["mean"] - frontier["panoramas"]["mean"]
+    if extra <= 0 or row["share_seen"] is None or frontier["share_seen"] is None:
+        return None
+    return 100.0 * (frontier["share_seen"]["mean"] - row["share_seen"]["mean"]) / extra
+
+
+def aggregate(summaries: list[dict]) -> list[dict]:
+    """One row per world and planner, in world order of first appearance and planner order."""
+    rows = []
+    for (world, robots), planners in group_runs(summaries).items():
+        world_rows = {}
+        for planner in sorted(planners, key=PLANNER_ORDER.index):
+            runs = planners[planner]
+            ok = [s for s in runs if "error" not in s]
+            hist = [histogram_shares(s["histogram_counts"]) for s in ok]
+            row = {
+                "world": world,
+                "robots": robots,
+                "planner": planner,
+                "seeds": [s["seed"] for s in ok],
+                "failed": [{"seed": s["seed"], "error": s["error"]} for s in runs if s not in ok],
+                "capped": sum(s["termination"] == "panorama budget reached" for s in ok),
+                "panoramas": spread(s["panoramas"] for s in ok),
+                "area_known_m2": spread(s["area_known_m2"] for s in ok),
+                "reachable_free_m2": spread(s["reachable_free_m2"] for s in ok),
+                "share_seen": spread(s["share_seen_under_threshold"] for s in ok),
+                "share_all": spread(s["share_all_unseen_or_under"] for s in ok),
+                "well_imaged_per_panorama": spread(s["well_imaged_per_panorama"] for s in ok),
+                "path_length_m": spread(s["path_length_m"] for s in ok),
+                "wall_seconds": spread(s["wall_seconds"] for s in ok),
+                "histogram_edges_px": ok[0]["histogram_edges_px"] if ok else [],
+                "histogram_share_mean": np.mean(hist, axis=0).tolist() if hist else [],
+            }
+            world_rows[planner] = row
+        frontier = world_rows.get("frontier")
+        for row in world_rows.values():
+            if row["panoramas"] is None:
+                row["saved_pp_per_extra_panorama"] = None
+                continue
+            row["saved_pp_per_extra_panorama"] = _saved_per_extra_panorama(row, frontier)
+            rows.append(row)
+        rows.extend(r for r in world_rows.values() if r["panoramas"] is None)
+    return rows
+
+
+def _mean(rows: dict, planner: str) -> float | None:
+    row = rows.get(planner)
+    return row["share_seen"]["mean"] if row and row["share_seen"] else None
+
+
+def targets(rows: list[dict]) -> list[dict]:
+    """Per world with an angle-aware row: the targets, each met, missed or not measurable."""
+    by_world: dict = defaultdict(dict)
+    for row in rows:
+        by_world[(row["world"], row["robots"])][row["planner"]] = row
+    checks = []
+    for (world, robots), planners in by_world.items():
+        angle = _mean(planners, "angle")
+        if angle is None:
+            continue
+        frontier = _mean(planners, "frontier")
+        augmented = _mean(planners, "augmented-frontier")
+        n = planners["angle"]["share_seen"]["n"]
+        items = []
+        if world == "hallway":
+            items.append(("angle <= 11.4 % of seen", angle, TARGET_HALLWAY_SHARE, angle <= 0.114))
+        if frontier is not None:
+            bound = TARGET_RATIO_TO_FRONTIER * frontier
+            items.append(("angle <= 0.7 x frontier", angle, bound, angle <= bound))
+        if augmented is not None:
+            items.append(("angle < augmented frontier", angle, augmented, angle < augmented))
+        for name, value, bound, met in items:
+            checks.append(
+                {
+                    "world": world,
+                    "robots": robots,
+                    "target": name,
+                    "value": value,
+                    "bound": bound,
+                    "met": bool(met),
+                    "seeds": n,
+                }
+            )
+    return checks
+
+
+def paper_rows(world: str, robots: int) -> dict:
+    """The paper's figures for a world (SPEC 1.6), when it is one the paper used and the
+    team size matches; {} otherwise."""
+    paper = PAPER_FIGURES.get(world, {})
+    if paper.get("robots", 1) != robots:
+        return {}
+    return {k: v for k, v in paper.items() if k != "robots"}
+
+
+def fmt_spread(value: dict | None, scale: float = 1.0, digits: int = 1) -> str:
+    """ "mean ± sd" (the sd only for two or more seeds); "-" when missing."""
+    if value is None or value["mean"] is None or math.isnan(value["mean"]):
+        return "-"
+    text = f"{scale * value['mean']:.{digits}f}"
+    if value["n"] > 1:
+        text += f" ± {scale * value['sd']:.{digits}f}"
+    return text
