@@ -24,16 +24,16 @@ def browser():
         browser.close()
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def server(tmp_path_factory) -> ServerProcess:
-    """One server per module, with its viser view on a free port."""
+    """One server for the browser tests (start-up takes seconds), viser on a free port."""
     env = {**SERVER_ENV, "VANTAGE_VISER_PORT": str(free_port())}
     server = ServerProcess(tmp_path_factory.mktemp("web-server"), env).start()
     yield server
     server.stop()
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def client(server):
     with httpx.Client(base_url=server.url, timeout=60) as c:
         yield c

@@ -41,7 +41,8 @@ def upload_house(page, house_map, name: str) -> None:
 def test_operator_flow(page, server, client, house_map, tmp_path):
     page.goto(server.url)
     expect(page.locator("#server-state")).to_have_text("Server connected")
-    expect(page.locator("#mission-list")).to_contain_text("No missions yet")
+    before = client.get("/api/missions").json()
+    expect(page.locator("#mission-list li[data-mission-id]")).to_have_count(len(before))
 
     page.click("#new-mission-link")
     expect(page.locator("#mission-form")).to_be_visible()
@@ -148,7 +149,8 @@ def test_operator_flow(page, server, client, house_map, tmp_path):
     screenshot(page, "05-reward-surface")
 
     page.goto(f"{server.url}/#/")
-    expect(page.locator("#mission-list li")).to_have_count(1)
+    missions = client.get("/api/missions").json()
+    expect(page.locator("#mission-list li[data-mission-id]")).to_have_count(len(missions))
     screenshot(page, "01-mission-list")
     assert page.errors == []
 

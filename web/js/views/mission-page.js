@@ -47,6 +47,7 @@ export class MissionPage {
     replaceChildren(this.container, h("p", { class: "muted" }, "Loading the mission…"));
     try {
       const [mission, panoramas] = await Promise.all([api.mission(this.id), api.panoramas(this.id)]);
+      if (this.closed) return; // the operator left (or the page was rebuilt) meanwhile
       this.mission = mission;
       this.build();
       this.gallery.add(panoramas);
@@ -54,6 +55,7 @@ export class MissionPage {
       this.archive.refresh();
       this.stream.open();
     } catch (error) {
+      if (this.closed) return;
       replaceChildren(
         this.container,
         h("section", { class: "panel" }, h("h2", {}, `Mission ${this.id}`), h("p", { class: "note" }, error.message)),
@@ -247,6 +249,7 @@ export class MissionPage {
   async reload() {
     try {
       const mission = await api.mission(this.id);
+      if (this.closed) return;
       mission.panorama_count = Math.max(mission.panorama_count, this.gallery.ids.size);
       this.mission = mission;
       this.render();
@@ -291,6 +294,7 @@ export class MissionPage {
   }
 
   close() {
+    this.closed = true;
     this.stream.close();
     clearInterval(this.ticker);
     for (const timer of Object.values(this.timers)) clearTimeout(timer);

@@ -1,0 +1,63 @@
+"""With VANTAGE_API_KEY set, the page asks for the key on a 401, remembers it, and sends it on
+HTTP (Authorization: Bearer) and on the event socket (?access_token=)."""
+
+from __future__ import annotations
+
+import httpx
+import pytest
+from live_server import ServerProcess
+from playwright.sync_api import expect
+
+KEY = "console-test-key"
+
+
+@pytest.fixture(scope="module")
+def keyed_server(tmp_path_factory):
+    server = ServerProcess(tmp_path_factory.mktemp("keyed"), {"VANTAGE_API_KEY": KEY}).start()
+    yield server
+    server.stop()
+
+
+def test_key_is_asked_for_remembered_and_used(browser, keyed_server):
+    headers = {"Authorization": f"Bearer {KEY}"}
+    body = {"name": "keyed", "world": "lab", "planner": "angle", "robots": [{"name": "alpha"}]}
+    created = httpx.post(f"{keyed_server.url}/api/missions", json=body, headers=headers)
+    assert created.status_code == 201
+    mission_id = created.json()["id"]
+
+    context = browser.new_context()
+    page = context.new_page()
+    try:
+        page.goto(f"{keyed_server.url}/#/missions/{mission_id}")
+        dialog = page.locator("#key-dialog")
+        expect(dialog).to_be_visible()
+        expect(dialog).to_contain_text("missing or wrong API key")
+        page.fill("#key-input", "wrong-key")
+        page.click("#key-dialog button[type=submit]")
+        expect(dialog).to_be_visible()  # the retry got a 401 too: asked again
+
+        page.fill("#key-input", KEY)
+        page.check("#key-remember")
+        page.click("#key-dialog button[type=submit]")
+        expect(dialog).to_be_hidden()
+        expect(page.locator("#mission-title")).to_have_text("keyed")
+        expect(page.locator("#stream-state")).to_have_text("live")  # ?access_token= accepted
+        expect(page.locator(f"#mission-list li[data-mission-id='{mission_id}']")).to_be_visible()
+        assert page.evaluate("() => localStorage.getItem('vantage.apiKey')") == KEY
+
+        # A new page of the same browser profile already has the key.
+        second = context.new_page()
+        second.goto(f"{keyed_server.url}/#/missions/{mission_id}")
+        expect(second.locator("#mission-title")).to_have_text("keyed")
+        expect(second.locator("#key-dialog")).to_be_hidden()
+
+        # Actions and images go through the key too.
+        second.click("#action-start")
+        expect(second.locator("#mission-status")).to_have_text("running")
+        expect(second.locator("#gallery img.thumbnail").first).to_be_visible(timeout=60_000)
+        width = second.eval_on_selector("#gallery img.thumbnail", "img => img.naturalWidth")
+        assert width > 0
+        second.click("#action-stop")
+        expect(second.locator("#mission-status")).to_have_text("stopped")
+    finally:
+        context.close()
