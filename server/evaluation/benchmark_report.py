@@ -4,6 +4,7 @@ figures beside ours, panorama efficiency, targets) and its figures."""
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 from server.evaluation.aggregate import (
@@ -186,13 +187,15 @@ def write_benchmark_report(
         "runs": summaries,
     }
     (root / "report.json").write_text(json.dumps(doc, indent=1))
-    link = Path("figures") if figures == root / "figures" else figures.resolve()
+    link = Path(os.path.relpath(figures.resolve(), root.resolve()))
+    run_seconds = sum(s.get("wall_seconds", 0.0) for s in summaries)
     md = [
         "# Vantage benchmark",
         "",
         f"Command: `{meta.get('command', '')}`  ",
         f"Wall time: {meta.get('wall_seconds', 0):.0f} s with {meta.get('jobs')} processes; "
-        f"{len(summaries)} runs ({sum(bool(s.get('reused')) for s in summaries)} reused).",
+        f"{len(summaries)} runs ({sum(bool(s.get('reused')) for s in summaries)} reused from "
+        f"earlier invocations), {run_seconds:.0f} s of run wall time in all.",
         "",
         "Means ± sample standard deviation over seeds. Seed 0 starts at the world's default "
         f"starts; seed k >= 1 moves every start by up to {meta.get('start_jitter_m')} m. "
