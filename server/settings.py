@@ -29,6 +29,8 @@ class Settings(BaseSettings):
     host: str = "127.0.0.1"
     port: int = Field(8000, ge=0, le=65535)
     viser_port: int = Field(8080, ge=0, le=65535)
+    """The viser scene's port on the same host; taken -> the next free one (GET /api/viewer
+    reports the bound port); 0 -> any free port."""
     data_dir: Path = Path("./data")
     api_key: str | None = None
     """With a key set every /api route but /api/health needs `Authorization: Bearer <key>`."""
@@ -50,8 +52,8 @@ class Settings(BaseSettings):
     tasks in the server process."""
     default_panorama_width: int = 1024
     shutdown_timeout_seconds: float = 10.0
-    enable_viser: bool = False
-    """Hook for the viser scene (a later issue); off until it exists."""
+    enable_viser: bool = True
+    """Serve the viser scene of the missions (docs/viewer.md) next to the API."""
 
     @model_validator(mode="after")
     def _refuse_open_host_without_key(self) -> Settings:

@@ -95,6 +95,7 @@ def planner_options(mission) -> PlannerOptions:
         robot_radius_m=stored.get("robot_radius_m", defaults.robot_radius_m),
         candidate_stride=stored.get("candidate_stride", defaults.candidate_stride),
         beams=stored.get("beams", defaults.beams),
+        exclusion_radius_m=stored.get("exclusion_radius_m", defaults.exclusion_radius_m),
     )
 
 

@@ -1,0 +1,319 @@
+"""The scene nodes of one mission: built from snapshots, updated in place, clouds added once.
+
+Node names (a flat catalogue, so tests and the console can name them):
+/map/explored, /map/reward (images on the ground), /map/angle_marks (line segments),
+/goals/candidates (batched mesh), /robots/poses (batched mesh), /robots/labels/<name>,
+/robots/paths (line segments), /captures (batched mesh, one instance per panorama),
+/clouds/<robot>/<index> (one point cloud per panorama, positioned at its capture point).
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+
+import numpy as np
+
+from server.viewer import images, layers
+from server.viewer.clouds import CloudCache
+from server.viewer.snapshot import MissionSnapshot, RobotView
+
+LAYERS = ("explored", "reward", "angle_marks", "candidates", "robots", "paths", "captures")
+GROUND_Z_M = {"explored": 0.0, "reward": 0.003}
+CAPTURE_MESH = layers.cylinder_mesh(0.09, 0.5)
+CANDIDATE_MESH = layers.cylinder_mesh(0.07, 0.06, sides=8)
+ROBOT_MESH = layers.arrow_mesh()
+
+
+class MissionDrawing:
+    """Draws one mission at a time into a viser scene; every method is thread-safe."""
+
+    def __init__(
+        self,
+        scene,
+        clouds: CloudCache,
+        on_capture: Callable[[int], None] = lambda i: None,
+        on_candidate: Callable[[dict], None] = lambda c: None,
+        point_size_m: float | None = None,
+    ):
+        self.scene = scene
+        self.clouds = clouds
+        self.on_capture = on_capture
+        self.on_candidate = on_candidate
+        self.point_size_m = point_size_m or clouds.options.voxel_m
+        self.visible = {name: name != "reward" for name in LAYERS}
+        self.show_clouds = True
+        self.cloud_hidden: set[int] = set()
+        self.mission_id: int | None = None
+        self.snapshot: MissionSnapshot | None = None
+        self._nodes: dict[str, object] = {}
+        self._clouds: dict[int, object] = {}
+        self._robot_ids: dict[int, int] = {}
+        self._lock = threading.RLock()
+
+    # -- nodes ----------------------------------------------------------------------------
+
+    def node_names(self) -> list[str]:
+        with self._lock:
+            return sorted([*self._nodes, *(self._cloud_name(p) for p in self._cloud_panos())])
+
+    def _cloud_panos(self):
+        by_id = {p.id: p for p in (self.snapshot.panoramas if self.snapshot else ())}
+        return [by_id[i] for i in self._clouds if i in by_id]
+
+    def _cloud_name(self, panorama) -> str:
+        robot = self.snapshot.robot_names.get(self._robot_index(panorama), "robot")
+        return f"/clouds/{robot}/{panorama.index}"
+
+    def _robot_index(self, panorama) -> int:
+        return self._robot_ids.get(panorama.robot_id, 0)
+
+    def _put(self, name: str, handle) -> None:
+        self._nodes[name] = handle
+
+    def _drop(self, name: str) -> None:
+        handle = self._nodes.pop(name, None)
+        if handle is not None:
+            handle.remove()
+
+    def clear(self) -> None:
+        with self._lock:
+            for name in list(self._nodes):
+                self._drop(name)
+            for handle in self._clouds.values():
+                handle.remove()
+            self._clouds.clear()
+            self.cloud_hidden.clear()
+            self.mission_id, self.snapshot = None, None
+
+    # -- drawing --------------------------------------------------------------------------
+
+    def show(self, snapshot: MissionSnapshot) -> None:
+        """Draw a snapshot; a new mission clears the old one, clouds stay until then."""
+        with self._lock:
+            if snapshot.id != self.mission_id:
+                self.clear()
+                self.mission_id = snapshot.id
+            previous, self.snapshot = self.snapshot, snapshot
+            self._robot_ids = snapshot.robot_index
+            grew = previous is None or len(previous.panoramas) != len(snapshot.panoramas)
+            if grew or "/map/explored" not in self._nodes:
+                self._draw_ground(snapshot)
+                self._draw_captures(snapshot)
+            if previous is None or previous.decisions != snapshot.decisions:
+                self._draw_decisions(snapshot)
+            self._draw_robots(snapshot.robots)
+
+    def _image(self, name: str, rgb: np.ndarray, geometry) -> None:
+        g = geometry
+        cx, cy = layers.map_center(g)
+        key = name.rsplit("/", 1)[1]
+        self._put(
+            name,
+            self.scene.add_image(
+                name,
+                images.image_from_cells(rgb, 1, 0, np.max),
+                g.cols * g.resolution_m,
+                g.rows * g.resolution_m,
+                format="png",
+                cast_shadow=False,
+                receive_shadow=False,
+                position=(cx, cy, GROUND_Z_M[key]),
+                visible=self.visible[key],
+            ),
+        )
+
+    def _draw_ground(self, s: MissionSnapshot) -> None:
+        grey = images.explored_grey(s.grid.collapsed())
+        self._image("/map/explored", np.repeat(grey[..., None], 3, axis=2), s.grid.geometry)
+        segments, colors = layers.angle_marks(s.grid)
+        self._drop("/map/angle_marks")
+        if len(segments):
+            self._put(
+                "/map/angle_marks",
+                self.scene.add_line_segments(
+                    "/map/angle_marks",
+                    segments,
+                    colors,
+                    thickness=0.012,
+                    visible=self.visible["angle_marks"],
+                ),
+            )
+
+    def show_reward(self, reward_map) -> None:
+        """The reward heat map (server.viewer.knowledge.RewardMap) as the /map/reward image."""
+        with self._lock:
+            if reward_map is None or reward_map.mission_id != self.mission_id:
+                return
+            m = reward_map
+            vmax = float(m.rewards.max()) if len(m.rewards) else 1.0
+            rgb = images.reward_cells_rgb(m.states, m.cells, m.rewards, m.stride, vmax)
+            self._image("/map/reward", rgb, m.geometry)
+
+    def _draw_captures(self, s: MissionSnapshot) -> None:
+        self._drop("/captures")
+        if not s.panoramas:
+            return
+        xy = np.array([(p.x, p.y, 0.0) for p in s.panoramas], dtype=np.float32)
+        colors = np.array([layers.robot_color(self._robot_index(p)) for p in s.panoramas])
+        handle = self.scene.add_batched_meshes_simple(
+            "/captures",
+            *CAPTURE_MESH,
+            batched_wxyzs=np.tile([1.0, 0, 0, 0], (len(xy), 1)),
+            batched_positions=xy,
+            batched_colors=colors,
+            lod="off",
+            visible=self.visible["captures"],
+        )
+
+        @handle.on_click
+        def _(event) -> None:
+            if event.instance_index is not None:
+                self.on_capture(int(event.instance_index))
+
+        self._put("/captures", handle)
+
+    def _draw_decisions(self, s: MissionSnapshot) -> None:
+        marks = layers.candidate_marks(list(s.decisions), s.exclusion_radius_m)
+        self._drop("/goals/candidates")
+        if len(marks.positions):
+            handle = self.scene.add_batched_meshes_simple(
+                "/goals/candidates",
+                *CANDIDATE_MESH,
+                batched_wxyzs=np.tile([1.0, 0, 0, 0], (len(marks.positions), 1)),
+                batched_positions=marks.positions,
+                batched_scales=marks.scales,
+                batched_colors=marks.colors,
+                lod="off",
+                visible=self.visible["candidates"],
+            )
+
+            @handle.on_click
+            def _(event) -> None:
+                if event.instance_index is not None:
+                    self.on_candidate(marks.info[int(event.instance_index)])
+
+            self._put("/goals/candidates", handle)
+        index = {r.name: r.index for r in s.robots}
+        segments, colors = layers.robot_paths(list(s.decisions), index)
+        self._drop("/robots/paths")
+        if len(segments):
+            self._put(
+                "/robots/paths",
+                self.scene.add_line_segments(
+                    "/robots/paths",
+                    segments,
+                    colors,
+                    thickness=0.03,
+                    visible=self.visible["paths"],
+                ),
+            )
+
+    def _draw_robots(self, robots: tuple[RobotView, ...]) -> None:
+        positions = np.array([(r.x, r.y, 0.0) for r in robots], dtype=np.float32)
+        wxyzs = layers.yaw_wxyz([r.yaw for r in robots])
+        handle = self._nodes.get("/robots/poses")
+        if handle is not None and len(handle.batched_positions) == len(robots):
+            handle.batched_positions, handle.batched_wxyzs = positions, wxyzs
+        else:
+            self._put(
+                "/robots/poses",
+                self.scene.add_batched_meshes_simple(
+                    "/robots/poses",
+                    *ROBOT_MESH,
+                    batched_wxyzs=wxyzs,
+                    batched_positions=positions,
+                    batched_colors=np.array([layers.robot_color(r.index) for r in robots]),
+                    lod="off",
+                    visible=self.visible["robots"],
+                ),
+            )
+        for r in robots:
+            name = f"/robots/labels/{r.name}"
+            label = self._nodes.get(name)
+            if label is None:
+                label = self.scene.add_label(
+                    name, r.name, position=(r.x, r.y, 0.6), visible=self.visible["robots"]
+                )
+                self._put(name, label)
+            else:
+                label.position = (r.x, r.y, 0.6)
+
+    def show_poses(self, robots: tuple[RobotView, ...]) -> None:
+        with self._lock:
+            if self.snapshot is not None and robots:
+                self._draw_robots(robots)
+
+    # -- clouds ---------------------------------------------------------------------------
+
+    def missing_clouds(self) -> list:
+        with self._lock:
+            if self.snapshot is None:
+                return []
+            return [p for p in self.snapshot.panoramas if p.id not in self._clouds]
+
+    def add_cloud(self, panorama) -> bool:
+        """Build (or reuse) one panorama's cloud and add its node; False if the mission moved on."""
+        points, colors = self.clouds.get(panorama)
+        with self._lock:
+            s = self.snapshot
+            if s is None or panorama.id in self._clouds or panorama not in s.panoramas:
+                return False
+            origin = np.array([panorama.x, panorama.y, 0.0], dtype=np.float32)
+            self._clouds[panorama.id] = self.scene.add_point_cloud(
+                self._cloud_name(panorama),
+                points - origin,
+                colors,
+                point_size=self.point_size_m,
+                point_shape="square",
+                point_shading="flat",
+                precision="float16",
+                position=tuple(origin),
+                visible=self.show_clouds and panorama.id not in self.cloud_hidden,
+            )
+            return True
+
+    def cloud_count(self) -> int:
+        with self._lock:
+            return len(self._clouds)
+
+    def cloud_visible(self, panorama_id: int) -> bool:
+        with self._lock:
+            handle = self._clouds.get(panorama_id)
+            return bool(handle is not None and handle.visible)
+
+    def set_cloud(self, panorama_id: int, visible: bool) -> None:
+        with self._lock:
+            (self.cloud_hidden.discard if visible else self.cloud_hidden.add)(panorama_id)
+            handle = self._clouds.get(panorama_id)
+            if handle is not None:
+                handle.visible = self.show_clouds and visible
+
+    def set_all_clouds(self, visible: bool) -> None:
+        with self._lock:
+            self.show_clouds = visible
+            if visible:
+                self.cloud_hidden.clear()
+            for handle in self._clouds.values():
+                handle.visible = visible
+
+    def set_layer(self, layer: str, visible: bool) -> None:
+        if layer not in self.visible:
+            raise ValueError(f"unknown layer {layer!r}; choose one of {', '.join(LAYERS)}")
+        with self._lock:
+            self.visible[layer] = visible
+            for name, handle in self._nodes.items():
+                if _layer_of(name) == layer:
+                    handle.visible = visible
+
+
+def _layer_of(name: str) -> str:
+    if name.startswith("/map/"):
+        return name.split("/")[2]
+    if name.startswith("/goals/"):
+        return "candidates"
+    if name == "/robots/paths":
+        return "paths"
+    if name.startswith("/robots/"):
+        return "robots"
+    return name.strip("/")

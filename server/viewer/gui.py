@@ -1,0 +1,140 @@
+"""The viewer's control panel: mission selector, operator actions, layers, selection, archive."""
+
+from __future__ import annotations
+
+import html
+
+import numpy as np
+from PIL import Image
+
+from server.storage.pointcloud import decode_rgb_png
+
+GROUND_CHOICES = {
+    "explored map": None,
+    "reward (angle grid)": "angle",
+    "reward (occupancy grid)": "occupancy",
+}
+LAYER_LABELS = {
+    "angle_marks": "Angle marks (E red, N green, W blue, S yellow)",
+    "candidates": "Candidate goals",
+    "robots": "Robots",
+    "paths": "Paths",
+    "captures": "Capture points",
+}
+ACTIONS = ("start", "pause", "resume", "stop")
+NO_MISSION = "(no missions yet)"
+GUI_IMAGE_MAX_WIDTH = 1600
+
+
+def mission_label(mission_id: int, name: str, status: str) -> str:
+    return f"#{mission_id} {name} ({status})"
+
+
+def mission_id_of(label: str) -> int | None:
+    if not label.startswith("#"):
+        return None
+    return int(label[1:].split(" ", 1)[0])
+
+
+class ControlPanel:
+    """GUI elements of the shared panel; `viewer` is the server.viewer.scene.Viewer."""
+
+    def __init__(self, gui, viewer):
+        self.gui = gui
+        self.viewer = viewer
+        self._labels: tuple[str, ...] = ()
+        self._selected_panorama = None
+        with gui.add_folder("Mission"):
+            self.mission = gui.add_dropdown("Mission", (NO_MISSION,))
+            self.summary = gui.add_markdown("No mission selected.")
+            self.actions = gui.add_button_group("Operator", [a.title() for a in ACTIONS])
+            self.message = gui.add_markdown("")
+            self.archive = gui.add_markdown("")
+        with gui.add_folder("Layers"):
+            self.ground = gui.add_dropdown("Ground", tuple(GROUND_CHOICES))
+            self.toggles = {
+                layer: gui.add_checkbox(label, initial_value=True)
+                for layer, label in LAYER_LABELS.items()
+            }
+            self.all_clouds = gui.add_checkbox("Panorama clouds", initial_value=True)
+        with gui.add_folder("Selection"):
+            self.selection = gui.add_markdown("Click a capture point or a candidate goal.")
+            self.panorama_image = gui.add_image(
+                np.zeros((8, 32, 3), dtype=np.uint8), label="Panorama", visible=False
+            )
+            self.this_cloud = gui.add_checkbox("This panorama's cloud", True, visible=False)
+        self._wire()
+
+    def _wire(self) -> None:
+        v = self.viewer
+
+        @self.mission.on_update
+        def _(_) -> None:
+            v.select(mission_id_of(self.mission.value))
+
+        @self.actions.on_click
+        def _(_) -> None:
+            self.message.content = v.act(self.actions.value.lower())
+
+        @self.ground.on_update
+        def _(_) -> None:
+            v.set_ground(GROUND_CHOICES[self.ground.value])
+
+        for layer, checkbox in self.toggles.items():
+            checkbox.on_update(lambda _, layer=layer, box=checkbox: v.set_layer(layer, box.value))
+
+        @self.all_clouds.on_update
+        def _(_) -> None:
+            v.drawing.set_all_clouds(self.all_clouds.value)
+            if self._selected_panorama is not None:
+                self.this_cloud.value = self.all_clouds.value
+
+        @self.this_cloud.on_update
+        def _(_) -> None:
+            if self._selected_panorama is not None:
+                v.drawing.set_cloud(self._selected_panorama.id, self.this_cloud.value)
+
+    def set_missions(self, missions: list[tuple[int, str, str]], selected: int | None) -> None:
+        labels = tuple(mission_label(*m) for m in missions) or (NO_MISSION,)
+        if labels != self._labels:
+            self._labels = labels
+            self.mission.options = labels
+        current = next((lab for lab in labels if mission_id_of(lab) == selected), labels[0])
+        if self.mission.value != current:
+            self.mission.value = current
+
+    def show_mission(self, snapshot, api_url: str, archive: dict | None) -> None:
+        s = snapshot
+        robots = ", ".join(f"{r.name} {r.state}" for r in s.robots)
+        self.summary.content = (
+            f"**{html.escape(s.name)}** on `{s.world}`: {s.status}, "
+            f"{len(s.panoramas)} panoramas, {len(s.decisions)} decisions.  \nRobots: {robots}"
+        )
+        size = ""
+        if archive is not None:
+            size = f" ({archive['bytes'] / 1e6:.1f} MB{'' if archive['exact'] else ', estimate'})"
+        self.archive.content = f"[Download archive]({api_url}/api/missions/{s.id}/archive){size}"
+
+    def show_candidate(self, info: dict) -> None:
+        self._selected_panorama = None
+        self.panorama_image.visible = self.this_cloud.visible = False
+        self.selection.content = (
+            f"**Candidate** of {html.escape(info['robot'])} (decision {info.get('decision')}): "
+            f"{info['status']}  \nreward {info['reward']:.1f} nats, cost {info['cost']:.2f} m, "
+            f"ratio {info['ratio']:.1f}  \nat ({info['x']:.2f}, {info['y']:.2f})"
+        )
+
+    def show_panorama(self, panorama, robot: str, color_png: bytes, cloud_visible: bool) -> None:
+        self._selected_panorama = panorama
+        image = Image.fromarray(decode_rgb_png(color_png))
+        if image.width > GUI_IMAGE_MAX_WIDTH:
+            height = round(image.height * GUI_IMAGE_MAX_WIDTH / image.width)
+            image = image.resize((GUI_IMAGE_MAX_WIDTH, height))
+        self.panorama_image.image = np.asarray(image)
+        self.panorama_image.visible = True
+        self.this_cloud.value = cloud_visible
+        self.this_cloud.visible = True
+        self.selection.content = (
+            f"**Panorama** {html.escape(robot)} #{panorama.index}: ({panorama.x:.2f}, "
+            f"{panorama.y:.2f}), yaw {panorama.yaw:.2f} rad, {panorama.width}x{panorama.height}"
+        )

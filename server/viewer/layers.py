@@ -1,0 +1,192 @@
+"""The scene's layers as plain arrays (map frame, metres, z up): no viser, no database.
+
+Each builder returns what one batched scene node needs, so the scene stays a handful of
+nodes whatever the mission's size: one image per ground layer, one line-segment node for
+every angle mark, one batched mesh per kind of marker.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from server.explore.geometry import OCCUPIED, GridGeometry
+from server.explore.grid import AngleGrid
+
+ROBOT_COLORS = np.array(
+    [(230, 80, 60), (50, 130, 230), (60, 180, 90), (240, 170, 30), (160, 90, 210),
+     (30, 190, 190), (220, 90, 170), (130, 130, 60)],
+    dtype=np.uint8,
+)  # fmt: skip
+DIRECTION_COLORS = np.array(
+    [(230, 60, 50), (60, 190, 70), (50, 110, 235), (245, 200, 30)], dtype=np.uint8
+)
+"""Seen from the east, north, west, south (the angle layers' order, SPEC 1.1)."""
+MARK_INSET = 0.12
+"""Edge marks stop this share of a cell short of its corners, so neighbours stay apart."""
+MARK_Z_M = 0.01
+
+
+def robot_color(index: int) -> np.ndarray:
+    return ROBOT_COLORS[index % len(ROBOT_COLORS)]
+
+
+def map_center(geometry: GridGeometry) -> tuple[float, float]:
+    g = geometry
+    return (g.origin_x_m + g.cols * g.resolution_m / 2, g.origin_y_m + g.rows * g.resolution_m / 2)
+
+
+def angle_marks(grid: AngleGrid) -> tuple[np.ndarray, np.ndarray]:
+    """One coloured mark on each side of an occupied cell that has been seen from that side.
+
+    A layer counts as seen when its own probability is above the collapse's occupied
+    threshold. Returns segments float32 (n, 2, 3) and colours uint8 (n, 2, 3).
+    """
+    g = grid.geometry
+    threshold = math.log(grid.model.p_occupied / (1.0 - grid.model.p_occupied))
+    occupied = grid.collapsed() == OCCUPIED
+    if grid.layers != 4:
+        raise ValueError("angle marks need the 4-layer angle grid")
+    half, inset = g.resolution_m / 2, g.resolution_m * (0.5 - MARK_INSET)
+    # Per layer: the side's outward normal (E, N, W, S) and the direction along it.
+    normals = np.array([(1, 0), (0, 1), (-1, 0), (0, -1)], dtype=float)
+    segments, colors = [], []
+    for k in range(4):
+        rows, cols = np.nonzero(occupied & (grid.log_odds[k] > threshold))
+        x, y = g.world_from_cell(rows, cols)
+        n = normals[k]
+        t = np.array([-n[1], n[0]])
+        mid = np.stack([x + n[0] * half * 0.8, y + n[1] * half * 0.8], axis=1)
+        seg = np.empty((len(rows), 2, 3), dtype=np.float32)
+        seg[:, 0, :2] = mid - t * inset
+        seg[:, 1, :2] = mid + t * inset
+        seg[:, :, 2] = MARK_Z_M
+        segments.append(seg)
+        colors.append(np.broadcast_to(DIRECTION_COLORS[k], seg.shape).copy())
+    return np.concatenate(segments), np.concatenate(colors)
+
+
+@dataclass(frozen=True)
+class CandidateMarks:
+    """The latest decision's candidates of every robot, ready for one batched mesh each."""
+
+    positions: np.ndarray  # float32 (n, 3)
+    colors: np.ndarray  # uint8 (n, 3)
+    scales: np.ndarray  # float32 (n,)
+    info: tuple[dict, ...]  # per instance: robot, reward, cost, ratio, status
+
+
+CANDIDATE_STYLE = {
+    "chosen": ((255, 255, 255), 2.2),
+    "held": ((20, 20, 20), 1.4),
+    "near panorama": ((140, 140, 140), 1.0),
+    "candidate": ((255, 215, 90), 1.0),
+}
+"""Colour and size of each candidate status; a chosen goal is also ringed in robot colour."""
+
+
+def candidate_status(candidate: dict, goal, other_goals, exclusion_radius_m: float) -> str:
+    """chosen, held (another robot's goal is within the radius), near panorama, candidate."""
+    x, y = candidate["x"], candidate["y"]
+    if goal is not None and math.hypot(x - goal[0], y - goal[1]) < 1e-6:
+        return "chosen"
+    if not candidate.get("excluded"):
+        return "candidate"
+    if any(math.hypot(x - gx, y - gy) <= exclusion_radius_m + 1e-9 for gx, gy in other_goals):
+        return "held"
+    return "near panorama"
+
+
+def candidate_marks(decisions: list[dict], exclusion_radius_m: float) -> CandidateMarks:
+    """decisions: records in order, each with "robot" (name), "goal", "candidates".
+
+    For each robot its latest decision is shown; a candidate it excluded counts as held by
+    another robot when that robot's goal, as of its own latest earlier decision, is near.
+    """
+    latest: dict[str, int] = {}
+    for i, d in enumerate(decisions):
+        latest[d["robot"]] = i
+    positions, colors, scales, info = [], [], [], []
+    for robot, i in sorted(latest.items(), key=lambda kv: kv[1]):
+        d = decisions[i]
+        others = {}
+        for earlier in decisions[:i]:
+            if earlier["robot"] != robot:
+                others[earlier["robot"]] = earlier.get("goal")
+        other_goals = [g for g in others.values() if g is not None]
+        for c in d.get("candidates", ()):
+            status = candidate_status(c, d.get("goal"), other_goals, exclusion_radius_m)
+            color, scale = CANDIDATE_STYLE[status]
+            positions.append((c["x"], c["y"], 0.0))
+            colors.append(color)
+            scales.append(scale)
+            info.append({"robot": robot, "decision": d.get("id"), "status": status, **c})
+    return CandidateMarks(
+        np.asarray(positions, dtype=np.float32).reshape(-1, 3),
+        np.asarray(colors, dtype=np.uint8).reshape(-1, 3),
+        np.asarray(scales, dtype=np.float32),
+        tuple(info),
+    )
+
+
+def robot_paths(decisions: list[dict], robot_index: dict[str, int]):
+    """Planned paths of every decision as segments (n, 2, 3) and robot colours (n, 2, 3)."""
+    segments, colors = [], []
+    for d in decisions:
+        path = np.asarray(d.get("path") or [], dtype=np.float32).reshape(-1, 2)
+        if len(path) < 2:
+            continue
+        seg = np.zeros((len(path) - 1, 2, 3), dtype=np.float32)
+        seg[:, 0, :2], seg[:, 1, :2] = path[:-1], path[1:]
+        seg[:, :, 2] = 0.02
+        segments.append(seg)
+        color = robot_color(robot_index.get(d["robot"], 0))
+        colors.append(np.broadcast_to(color, seg.shape).copy())
+    if not segments:
+        return np.zeros((0, 2, 3), np.float32), np.zeros((0, 2, 3), np.uint8)
+    return np.concatenate(segments), np.concatenate(colors)
+
+
+def yaw_wxyz(yaw_rad: np.ndarray) -> np.ndarray:
+    """float32 (n, 4) quaternions (w, x, y, z) of rotations about +z."""
+    yaw = np.asarray(yaw_rad, dtype=float).reshape(-1)
+    out = np.zeros((len(yaw), 4), dtype=np.float32)
+    out[:, 0], out[:, 3] = np.cos(yaw / 2), np.sin(yaw / 2)
+    return out
+
+
+def cylinder_mesh(radius_m: float, height_m: float, sides: int = 12):
+    """An upright cylinder on z = 0: vertices (2 sides + 2, 3), faces (4 sides, 3)."""
+    a = 2 * math.pi * np.arange(sides) / sides
+    ring = np.stack([radius_m * np.cos(a), radius_m * np.sin(a)], axis=1)
+    bottom = np.column_stack([ring, np.zeros(sides)])
+    top = np.column_stack([ring, np.full(sides, height_m)])
+    vertices = np.vstack([bottom, top, [(0, 0, 0), (0, 0, height_m)]]).astype(np.float32)
+    i = np.arange(sides)
+    j = (i + 1) % sides
+    c0, c1 = 2 * sides, 2 * sides + 1
+    faces = np.vstack(
+        [
+            np.column_stack([i, j, sides + j]),
+            np.column_stack([i, sides + j, sides + i]),
+            np.column_stack([np.full(sides, c1), sides + i, sides + j]),
+            np.column_stack([np.full(sides, c0), j, i]),
+        ]
+    )
+    return vertices, faces.astype(np.uint32)
+
+
+def arrow_mesh(length_m: float = 0.45, width_m: float = 0.3, height_m: float = 0.12):
+    """A flat wedge pointing along +x (a robot's heading): vertices (6, 3), faces (8, 3)."""
+    tip, back, side = length_m * 0.6, -length_m * 0.4, width_m / 2
+    outline = np.array([(tip, 0.0), (back, side), (back, -side)])
+    vertices = np.vstack(
+        [np.column_stack([outline, np.zeros(3)]), np.column_stack([outline, np.full(3, height_m)])]
+    ).astype(np.float32)
+    faces = np.array(
+        [(0, 2, 1), (3, 4, 5), (0, 1, 4), (0, 4, 3), (1, 2, 5), (1, 5, 4), (2, 0, 3), (2, 3, 5)],
+        dtype=np.uint32,
+    )
+    return vertices, faces

@@ -1,0 +1,163 @@
+"""The viser scene of a real server: its nodes after a mission, its wire traffic, its GUI."""
+
+from __future__ import annotations
+
+import asyncio
+import time
+
+import httpx
+import msgspec.msgpack
+import numpy as np
+import pytest
+import viser
+import websockets
+import zstandard
+from live_server import wait_status
+
+from server.viewer.layers import DIRECTION_COLORS
+
+LAB = {
+    "name": "scene",
+    "world": "lab",
+    "planner": "angle",
+    "robots": [{"name": "a", "kind": "sim"}, {"name": "b", "kind": "sim"}],
+    "panorama_width": 256,
+    "max_panoramas": 4,
+}
+
+
+@pytest.fixture(scope="module")
+def mission(live, client) -> dict:
+    created = client.post("/api/missions", json=LAB).json()
+    assert client.post(f"/api/missions/{created['id']}/start").status_code == 200
+    done = wait_status(client, created["id"], {"completed"})
+    live.viewer.select(done["id"])
+    assert live.viewer.wait_idle(60)
+    return done
+
+
+def cloud_names(client, mission_id: int) -> set[str]:
+    panoramas = client.get(f"/api/missions/{mission_id}/panoramas").json()
+    return {f"/clouds/{p['robot']}/{p['index']}" for p in panoramas}
+
+
+def test_viewer_port_serves_the_viser_client(live, client):
+    info = client.get("/api/viewer").json()
+    assert info == {"enabled": True, "port": live.viewer.port}
+    assert info["port"] not in (0, live.port)
+    page = httpx.get(f"http://127.0.0.1:{info['port']}/", timeout=10)
+    assert page.status_code == 200 and "text/html" in page.headers["content-type"]
+
+
+def test_scene_shows_the_mission(live, client, mission):
+    drawing = live.viewer.drawing
+    clouds = cloud_names(client, mission["id"])
+    assert len(clouds) == 4
+    fixed = {
+        "/captures",
+        "/goals/candidates",
+        "/map/angle_marks",
+        "/map/explored",
+        "/robots/labels/a",
+        "/robots/labels/b",
+        "/robots/paths",
+        "/robots/poses",
+    }
+    assert set(drawing.node_names()) == fixed | clouds
+    nodes = drawing._nodes
+    assert len(nodes["/captures"].batched_positions) == 4
+    assert len(nodes["/robots/poses"].batched_positions) == 2
+    decisions = client.get(f"/api/missions/{mission['id']}/decisions").json()
+    latest = {d["robot"]: d for d in decisions}
+    shown = sum(len(d["candidates"]) for d in latest.values())
+    assert len(nodes["/goals/candidates"].batched_positions) == shown
+    marks = nodes["/map/angle_marks"]
+    colors = {tuple(c) for c in np.asarray(marks.colors)[:, 0]}
+    assert colors <= {tuple(c) for c in DIRECTION_COLORS} and len(colors) == 4
+    for handle in drawing._clouds.values():
+        assert 500 < len(handle.points) < 20_000
+
+
+async def scene_messages(port: int, action, settle_s: float = 1.0) -> tuple[list, list]:
+    """(backlog, after): (type, name, visible) of the messages a real client receives
+    before and after `action` runs."""
+    decompress = zstandard.ZstdDecompressor()
+    subprotocol = f"viser-v{viser.__version__}"
+    backlog, after = [], []
+    async with websockets.connect(
+        f"ws://127.0.0.1:{port}", subprotocols=[subprotocol], max_size=None
+    ) as ws:
+
+        async def read(into: list, seconds: float) -> None:
+            deadline = time.monotonic() + seconds
+            while (left := deadline - time.monotonic()) > 0:
+                try:
+                    raw = await asyncio.wait_for(ws.recv(), left)
+                except TimeoutError:
+                    return
+                size = int.from_bytes(raw[8:16], "little")
+                inner = decompress.decompress(raw[16 : 16 + size])
+                for m in msgspec.msgpack.decode(inner)["messages"]:
+                    into.append((m["type"], m.get("name"), m.get("visible")))
+
+        await read(backlog, settle_s)
+        await asyncio.to_thread(action)
+        await read(after, settle_s)
+    return backlog, after
+
+
+def test_updates_change_visibility_and_never_resend_clouds(live, client, mission):
+    clouds = cloud_names(client, mission["id"])
+    viewer = live.viewer
+
+    def hide_clouds_and_show_reward():
+        viewer.drawing.set_all_clouds(False)
+        viewer.set_ground("angle")
+        deadline = time.monotonic() + 30
+        while "/map/reward" not in viewer.drawing.node_names() and time.monotonic() < deadline:
+            time.sleep(0.05)
+
+    backlog, after = asyncio.run(scene_messages(viewer.port, hide_clouds_and_show_reward))
+    sent = [name for kind, name, _ in backlog if kind == "PointCloudMessage"]
+    assert sorted(sent) == sorted(clouds)  # each cloud once, to a newly connected client
+    assert not [m for m in after if m[0] == "PointCloudMessage"]
+    hidden = {name for kind, name, visible in after if kind == "SetSceneNodeVisibilityMessage"}
+    assert clouds <= hidden
+    assert ("ImageMessage", "/map/reward", None) in [(k, n, None) for k, n, _ in after]
+    viewer.set_ground(None)
+    viewer.drawing.set_all_clouds(True)
+
+
+def test_clicks_show_a_panorama_and_a_candidate(live, client, mission):
+    viewer, panel = live.viewer, live.viewer.panel
+    viewer._capture_clicked(0)
+    first = viewer.drawing.snapshot.panoramas[0]
+    assert panel.panorama_image.visible
+    assert panel.panorama_image.image.shape[:2] == (first.height, first.width)
+    assert f"#{first.index}" in panel.selection.content
+    panel.this_cloud.value = False  # as if the operator unticked it
+    viewer.drawing.set_cloud(first.id, panel.this_cloud.value)
+    assert not viewer.drawing.cloud_visible(first.id)
+    viewer.drawing.set_cloud(first.id, True)
+    decisions = client.get(f"/api/missions/{mission['id']}/decisions").json()
+    chosen = next(d for d in reversed(decisions) if d["goal"])
+    candidate = next(c for c in chosen["candidates"] if [c["x"], c["y"]] == chosen["goal"])
+    viewer._candidate_clicked({**candidate, "robot": chosen["robot"], "status": "chosen"})
+    assert "chosen" in panel.selection.content and f"{candidate['reward']:.1f}" in (
+        panel.selection.content
+    )
+
+
+def test_operator_actions_and_mission_switch(live, client, mission):
+    viewer = live.viewer
+    assert "Cannot start" in viewer.act("start")  # completed missions stay completed
+    fresh = client.post("/api/missions", json={**LAB, "name": "fresh"}).json()
+    viewer.select(fresh["id"])
+    assert viewer.wait_idle(30)
+    names = viewer.drawing.node_names()
+    assert not [n for n in names if n.startswith("/clouds/")] and "/captures" not in names
+    assert viewer.act("stop") == "Stop: done."
+    assert client.get(f"/api/missions/{fresh['id']}").json()["status"] == "stopped"
+    viewer.select(mission["id"])
+    assert viewer.wait_idle(30)
+    assert cloud_names(client, mission["id"]) <= set(viewer.drawing.node_names())
