@@ -175,17 +175,68 @@ def _beam_table(flat, plane, cols, pose_rows, pose_cols, slots, beam_layer, t, t
 
 
 @njit(parallel=True, cache=True)
-def _mark_dirty(changed, cols, pose_rows, pose_cols, slots, elem_start, cell_flat, reads, dirty):
-    """Flag the beams of cached poses that read a changed cell (changed: padded, raveled)."""
+def _mark_dirty(changed, tiles, pose_rows, pose_cols, slots, crossings, reads, dirty):
+    """Flag the beams of cached poses that read a changed cell.
+
+    changed: int64 (m, 2) changed cells, grouped by square tile; tiles: (tile size, tile
+    columns, CSR starts of each tile's cells); crossings: (reach, CSR starts per offset,
+    beam, element) listing which template beams cross each cell offset and at which element.
+    Per pose only the changed cells within reach are visited, through their tiles.
+    """
+    size, tile_cols, tile_start = tiles
+    reach, cross_start, cross_beam, cross_k = crossings
+    width = 2 * reach + 1
+    tile_rows = (tile_start.shape[0] - 1) // tile_cols
     for i in prange(pose_rows.shape[0]):
         s = slots[i]
-        base = pose_rows[i] * cols + pose_cols[i]
-        for b in range(reads.shape[1]):
-            lo = elem_start[b]
-            for k in range(reads[s, b]):
-                if changed[base + cell_flat[lo + k]]:
-                    dirty[s, b] = True
-                    break
+        pr, pc = pose_rows[i], pose_cols[i]
+        for tr in range(max(0, (pr - reach) // size), min(tile_rows, (pr + reach) // size + 1)):
+            for tc in range(max(0, (pc - reach) // size), min(tile_cols, (pc + reach) // size + 1)):
+                key = tr * tile_cols + tc
+                for j in range(tile_start[key], tile_start[key + 1]):
+                    dr = changed[j, 0] - pr
+                    dc = changed[j, 1] - pc
+                    if abs(dr) > reach or abs(dc) > reach:
+                        continue
+                    o = (dr + reach) * width + dc + reach
+                    for e in range(cross_start[o], cross_start[o + 1]):
+                        b = cross_beam[e]
+                        if cross_k[e] < reads[s, b]:
+                            dirty[s, b] = True
+
+
+TILE_CELLS = 16
+
+
+def changed_tiles(changed: np.ndarray) -> tuple[np.ndarray, tuple[int, int, np.ndarray]]:
+    """The changed cells of a bool (rows, cols) mask grouped by tile, for `_mark_dirty`."""
+    cells = np.argwhere(changed)
+    tile_cols = -(-changed.shape[1] // TILE_CELLS)
+    tile_rows = -(-changed.shape[0] // TILE_CELLS)
+    key = (cells[:, 0] // TILE_CELLS) * tile_cols + cells[:, 1] // TILE_CELLS
+    order = np.argsort(key, kind="stable")
+    start = np.searchsorted(key[order], np.arange(tile_rows * tile_cols + 1))
+    return np.ascontiguousarray(cells[order]), (TILE_CELLS, tile_cols, start.astype(np.int64))
+
+
+def beam_crossings(templates: BeamTemplates) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """For every cell offset within the templates' reach: the beams crossing it and where.
+
+    Returns (reach, start, beam, element): offset (dr, dc) owns entries start[o] ..
+    start[o + 1] - 1 with o = (dr + reach) * (2 reach + 1) + dc + reach; element is the
+    cell's index along that beam.
+    """
+    t = templates
+    reach = template_reach(t)
+    width = 2 * reach + 1
+    beam = np.repeat(np.arange(t.beam_count), np.diff(t.elem_start))
+    element = np.arange(t.elem_start[-1]) - t.elem_start[beam]
+    is_cell = element < np.diff(t.elem_start)[beam] - 1  # not the beam's e_0 slot
+    offset = (t.cell_dr.astype(np.int64) + reach) * width + t.cell_dc + reach
+    beam, element, offset = beam[is_cell], element[is_cell], offset[is_cell]
+    order = np.argsort(offset, kind="stable")
+    start = np.searchsorted(offset[order], np.arange(width * width + 1))
+    return reach, start.astype(np.int64), beam[order], element[order]
 
 
 @njit(cache=True)
@@ -347,6 +398,7 @@ class RewardSurface:
         self._reads = np.empty((0, beams), dtype=np.int16)
         self._dirty = np.empty((0, beams), dtype=bool)
         self._used = 0
+        self._crossings = beam_crossings(templates)
         self.stale_beams = 0
         """Beams waiting to be recomputed, after the last invalidate."""
 
@@ -379,12 +431,9 @@ class RewardSurface:
         if not len(cells):
             return 0
         slots = self._slot[cells[:, 0], cells[:, 1]]
-        f = self._frame
-        mask = np.pad(changed.astype(np.uint8), f.pad)
-        rows, cols = f.pose_cells(cells)
-        elem_start = self.templates.elem_start
-        _mark_dirty(mask.ravel(), f.cols, rows, cols, slots, elem_start, f.cell_flat, self._reads,
-                    self._dirty)  # fmt: skip
+        changed_cells, tiles = changed_tiles(changed)
+        _mark_dirty(changed_cells, tiles, cells[:, 0], cells[:, 1], slots, self._crossings,
+                    self._reads, self._dirty)  # fmt: skip
         stale = self._dirty[slots].any(axis=1)
         self.rewards[cells[stale, 0], cells[stale, 1]] = np.nan
         self.stale_beams = int(self._dirty[: self._used].sum())
