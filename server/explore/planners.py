@@ -12,6 +12,7 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from server.explore.csqmi import BeamModel
 from server.explore.frontier import choose_frontier_goal, frontier_groups
@@ -220,12 +221,26 @@ def _open_frontiers(grid: AngleGrid, ground: _Ground, request: PlanRequest, o: P
 
 def _excluded(x: np.ndarray, y: np.ndarray, request: PlanRequest, o: PlannerOptions) -> np.ndarray:
     """bool (n,): candidates near another robot's goal or an earlier panorama."""
+    goals = np.asarray(request.other_goals, dtype=np.float64).reshape(-1, 2)
+    captures = np.asarray(request.captures, dtype=np.float64).reshape(-1, 2)
     excluded = np.zeros(len(x), dtype=bool)
-    for gx, gy in request.other_goals:
-        excluded |= np.hypot(x - gx, y - gy) <= o.exclusion_radius_m
-    for cx, cy in request.captures:
-        excluded |= np.hypot(x - cx, y - cy) < o.capture_spacing_m
+    _mark_near(x, y, goals, o.exclusion_radius_m, True, excluded)
+    _mark_near(x, y, captures, o.capture_spacing_m, False, excluded)
     return excluded
+
+
+@njit(cache=True)
+def _mark_near(x, y, points, radius, inclusive, out):
+    """out[i] |= point i lies within radius of one of points (or at it, when inclusive)."""
+    r2 = radius * radius
+    for i in range(x.shape[0]):
+        if out[i]:
+            continue
+        for k in range(points.shape[0]):
+            d2 = (x[i] - points[k, 0]) ** 2 + (y[i] - points[k, 1]) ** 2
+            if d2 < r2 or (inclusive and d2 == r2):
+                out[i] = True
+                break
 
 
 def _path_xy(grid: AngleGrid, ground: _Ground, goal: tuple[int, int]) -> np.ndarray:

@@ -15,6 +15,7 @@ from server.explore.planners import (
     FrontierPlanner,
     PlannerOptions,
     PlanRequest,
+    _excluded,
     evenly_spaced_points,
     grid_layers,
     make_planner,
@@ -141,3 +142,21 @@ def test_evenly_spaced_points_follow_the_path():
 def test_unknown_planner_name_is_a_clear_error():
     with pytest.raises(ValueError, match="unknown planner 'greedy'"):
         make_planner("greedy")
+
+
+def test_exclusion_matches_a_distance_oracle():
+    """Candidates within the exclusion radius of another robot's goal (inclusive) or closer
+    than the capture spacing to a panorama are excluded, and no others."""
+    rng = np.random.default_rng(5)
+    x, y = rng.uniform(0, 10, 4000), rng.uniform(0, 10, 4000)
+    goals = tuple(map(tuple, rng.uniform(0, 10, (3, 2))))
+    captures = tuple(map(tuple, rng.uniform(0, 10, (40, 2))))
+    options = PlannerOptions()
+    request = PlanRequest(AngleGrid(GridGeometry(0, 0, 0.1, 100, 100)), (0.0, 0.0), goals, captures)
+    expected = np.zeros(len(x), dtype=bool)
+    for gx, gy in goals:
+        expected |= np.hypot(x - gx, y - gy) <= options.exclusion_radius_m
+    for cx, cy in captures:
+        expected |= np.hypot(x - cx, y - cy) < options.capture_spacing_m
+    np.testing.assert_array_equal(_excluded(x, y, request, options), expected)
+    assert 0 < expected.sum() < len(x)
