@@ -9,6 +9,7 @@ from numba import njit, prange
 
 from server.explore.geometry import GridGeometry
 from server.explore.planning import path_costs
+from server.explore.raycast import axis_start
 
 
 @njit(cache=True, nogil=True)
@@ -19,14 +20,8 @@ def line_is_clear(solid, gx0, gy0, gx1, gy1) -> bool:
     row = math.floor(gy0)
     end_c = math.floor(gx1)
     end_r = math.floor(gy1)
-    dx = gx1 - gx0
-    dy = gy1 - gy0
-    step_c = 1 if dx > 0 else -1
-    step_r = 1 if dy > 0 else -1
-    t_max_x = ((col + (dx > 0)) - gx0) / dx if dx != 0 else math.inf
-    t_max_y = ((row + (dy > 0)) - gy0) / dy if dy != 0 else math.inf
-    t_dx = abs(1.0 / dx) if dx != 0 else math.inf
-    t_dy = abs(1.0 / dy) if dy != 0 else math.inf
+    step_c, t_max_x, t_dx = axis_start(col, gx0, gx1 - gx0)
+    step_r, t_max_y, t_dy = axis_start(row, gy0, gy1 - gy0)
     for _ in range(abs(end_c - col) + abs(end_r - row) + 1):
         if not (0 <= row < rows and 0 <= col < cols) or solid[row, col]:
             return False

@@ -15,6 +15,17 @@ def max_cells_on_segment(gx0: float, gy0: float, gx1: float, gy1: float) -> int:
 
 
 @njit(cache=True, nogil=True)
+def axis_start(cell: int, g0: float, d: float):
+    """Traversal set-up along one axis from coordinate g0 in `cell`, direction component d:
+    (step, ray parameter t at the first cell boundary, t per cell). d = 0 never steps."""
+    if d > 0:
+        return 1, (cell + 1 - g0) / d, 1.0 / d
+    if d < 0:
+        return -1, (cell - g0) / d, -1.0 / d
+    return 0, math.inf, math.inf
+
+
+@njit(cache=True, nogil=True)
 def traverse_segment(gx0, gy0, gx1, gy1, rows, cols, out_rows, out_cols) -> int:
     """Cells crossed by the segment (gx0, gy0) -> (gx1, gy1), near to far.
 
@@ -25,32 +36,8 @@ def traverse_segment(gx0, gy0, gx1, gy1, rows, cols, out_rows, out_cols) -> int:
     """
     col = math.floor(gx0)
     row = math.floor(gy0)
-    dx = gx1 - gx0
-    dy = gy1 - gy0
-    if dx > 0:
-        step_c = 1
-        t_max_x = (col + 1 - gx0) / dx
-        t_delta_x = 1.0 / dx
-    elif dx < 0:
-        step_c = -1
-        t_max_x = (col - gx0) / dx
-        t_delta_x = -1.0 / dx
-    else:
-        step_c = 0
-        t_max_x = math.inf
-        t_delta_x = math.inf
-    if dy > 0:
-        step_r = 1
-        t_max_y = (row + 1 - gy0) / dy
-        t_delta_y = 1.0 / dy
-    elif dy < 0:
-        step_r = -1
-        t_max_y = (row - gy0) / dy
-        t_delta_y = -1.0 / dy
-    else:
-        step_r = 0
-        t_max_y = math.inf
-        t_delta_y = math.inf
+    step_c, t_max_x, t_delta_x = axis_start(col, gx0, gx1 - gx0)
+    step_r, t_max_y, t_delta_y = axis_start(row, gy0, gy1 - gy0)
 
     bounded = rows >= 0
     limit = out_rows.shape[0]

@@ -8,6 +8,7 @@ import numpy as np
 from numba import njit, prange
 
 from server.explore.geometry import GridGeometry
+from server.explore.raycast import axis_start
 
 
 @njit(cache=True, nogil=True)
@@ -20,12 +21,8 @@ def _first_hit(solid, gx, gy, angle, max_cells):
     row = math.floor(gy)
     if not (0 <= row < rows and 0 <= col < cols) or solid[row, col]:
         return 0.0
-    step_c = 1 if dx > 0 else -1
-    step_r = 1 if dy > 0 else -1
-    t_max_x = ((col + (dx > 0)) - gx) / dx if dx != 0 else math.inf
-    t_max_y = ((row + (dy > 0)) - gy) / dy if dy != 0 else math.inf
-    t_dx = abs(1.0 / dx) if dx != 0 else math.inf
-    t_dy = abs(1.0 / dy) if dy != 0 else math.inf
+    step_c, t_max_x, t_dx = axis_start(col, gx, dx)
+    step_r, t_max_y, t_dy = axis_start(row, gy, dy)
     while True:
         if t_max_x < t_max_y:
             t = t_max_x
