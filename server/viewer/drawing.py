@@ -126,19 +126,16 @@ class MissionDrawing:
     def _draw_ground(self, s: MissionSnapshot) -> None:
         grey = images.explored_grey(s.grid.collapsed())
         self._image("/map/explored", np.repeat(grey[..., None], 3, axis=2), s.grid.geometry)
-        segments, colors = layers.angle_marks(s.grid)
-        self._drop("/map/angle_marks")
+        self._segments("/map/angle_marks", *layers.angle_marks(s.grid), 0.012)
+
+    def _segments(self, name: str, segments, colors, thickness_m: float) -> None:
+        """Replace one line-segment node (none when there are no segments)."""
+        self._drop(name)
         if len(segments):
-            self._put(
-                "/map/angle_marks",
-                self.scene.add_line_segments(
-                    "/map/angle_marks",
-                    segments,
-                    colors,
-                    thickness=0.012,
-                    visible=self.visible["angle_marks"],
-                ),
+            node = self.scene.add_line_segments(
+                name, segments, colors, thickness=thickness_m, visible=self.visible[_layer_of(name)]
             )
+            self._put(name, node)
 
     def show_reward(self, reward_map) -> None:
         """The reward heat map (server.viewer.knowledge.RewardMap) as the /map/reward image."""
@@ -195,19 +192,7 @@ class MissionDrawing:
 
             self._put("/goals/candidates", handle)
         index = {r.name: r.index for r in s.robots}
-        segments, colors = layers.robot_paths(list(s.decisions), index)
-        self._drop("/robots/paths")
-        if len(segments):
-            self._put(
-                "/robots/paths",
-                self.scene.add_line_segments(
-                    "/robots/paths",
-                    segments,
-                    colors,
-                    thickness=0.03,
-                    visible=self.visible["paths"],
-                ),
-            )
+        self._segments("/robots/paths", *layers.robot_paths(list(s.decisions), index), 0.03)
 
     def _draw_robots(self, robots: tuple[RobotView, ...]) -> None:
         positions = np.array([(r.x, r.y, 0.0) for r in robots], dtype=np.float32)

@@ -90,7 +90,7 @@ CANDIDATE_STYLE = {
 def candidate_status(candidate: dict, goal, other_goals, exclusion_radius_m: float) -> str:
     """chosen, held (another robot's goal is within the radius), near panorama, candidate."""
     x, y = candidate["x"], candidate["y"]
-    if goal is not None and math.hypot(x - goal[0], y - goal[1]) < 1e-6:
+    if goal is not None and math.hypot(x - goal[0], y - goal[1]) < 1e-3:  # records round
         return "chosen"
     if not candidate.get("excluded"):
         return "candidate"

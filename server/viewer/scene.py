@@ -22,6 +22,7 @@ from server.viewer import snapshot as snapshots
 from server.viewer.clouds import CloudCache, CloudOptions
 from server.viewer.drawing import MissionDrawing
 from server.viewer.gui import ControlPanel
+from server.viewer.layers import map_center
 
 log = logging.getLogger("vantage.viewer")
 
@@ -150,6 +151,8 @@ class Viewer:
             return
         if version != self._version:
             s = snapshots.load_snapshot(self.service, mission_id)
+            if self.drawing.mission_id != s.id:
+                self._aim_camera(s.grid.geometry)
             self.drawing.show(s)
             self._version = version
             self.panel.show_mission(s, self.api_url, self._archive_size(mission_id, s))
@@ -167,6 +170,17 @@ class Viewer:
             self.drawing.add_cloud(panorama)
         if self.drawing.missing_clouds():
             self._wake.set()
+
+    def _aim_camera(self, geometry) -> None:
+        """Look at the whole map from the south, about 50 degrees up."""
+        g = geometry
+        cx, cy = map_center(g)
+        span = max(g.rows, g.cols) * g.resolution_m
+        position, look_at = (cx, cy - 0.75 * span, 0.9 * span), (cx, cy, 0.0)
+        initial = self.server.initial_camera
+        initial.up, initial.position, initial.look_at = (0.0, 0.0, 1.0), position, look_at
+        for client in self.server.get_clients().values():
+            client.camera.position, client.camera.look_at = position, look_at
 
     def _archive_size(self, mission_id: int, s) -> dict | None:
         if not self.service.is_final(s.status):

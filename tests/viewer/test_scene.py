@@ -14,6 +14,7 @@ import websockets
 import zstandard
 from live_server import wait_status
 
+from server.viewer import layers
 from server.viewer.layers import DIRECTION_COLORS
 
 LAB = {
@@ -139,13 +140,17 @@ def test_clicks_show_a_panorama_and_a_candidate(live, client, mission):
     viewer.drawing.set_cloud(first.id, panel.this_cloud.value)
     assert not viewer.drawing.cloud_visible(first.id)
     viewer.drawing.set_cloud(first.id, True)
-    decisions = client.get(f"/api/missions/{mission['id']}/decisions").json()
-    chosen = next(d for d in reversed(decisions) if d["goal"])
-    candidate = next(c for c in chosen["candidates"] if [c["x"], c["y"]] == chosen["goal"])
-    viewer._candidate_clicked({**candidate, "robot": chosen["robot"], "status": "chosen"})
-    assert "chosen" in panel.selection.content and f"{candidate['reward']:.1f}" in (
-        panel.selection.content
-    )
+    shown = viewer.drawing._nodes["/goals/candidates"]
+    marks = layers.candidate_marks(list(viewer.drawing.snapshot.decisions), 1.0)
+    assert len(shown.batched_positions) == len(marks.info)
+    chosen = [i for i in marks.info if i["status"] == "chosen"]
+    assert chosen, "every latest decision with a goal shows its goal as chosen"
+    for info in chosen:  # the chosen goal stands out: largest
+        k = marks.info.index(info)
+        assert shown.batched_scales[k] == max(shown.batched_scales)
+    viewer._candidate_clicked(chosen[0])
+    text = panel.selection.content
+    assert "chosen" in text and f"reward {chosen[0]['reward']:.1f} nats" in text
 
 
 def test_operator_actions_and_mission_switch(live, client, mission):

@@ -1,0 +1,204 @@
+"""Frame rate of the viewer in headless Chromium, with a mission's panoramas all loaded.
+
+    python -m server.viewer.bench --data-dir DIR [--panoramas 150] [--seconds 10] [--json]
+
+Serves DIR in this process (uvicorn and viser on free ports), takes the newest mission with
+at least --panoramas panoramas (or runs one: office, 5 sim robots, W = 1024), waits until
+the scene holds every panorama's cloud and the browser has received it all, then counts
+animation frames while the mouse orbits the camera (so every frame is rendered).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import socket
+import threading
+import time
+from pathlib import Path
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--enable-unsafe-swiftshader",
+]
+COUNT_FRAMES_JS = """async (seconds) => {
+  let frames = 0;
+  const start = performance.now();
+  const intervals = [];
+  let last = start;
+  await new Promise((done) => {
+    const tick = (now) => {
+      frames += 1;
+      intervals.push(now - last);
+      last = now;
+      if (now - start < seconds * 1000) requestAnimationFrame(tick); else done();
+    };
+    requestAnimationFrame(tick);
+  });
+  intervals.sort((a, b) => a - b);
+  return {frames, seconds: (last - start) / 1000,
+          p95_ms: intervals[Math.floor(intervals.length * 0.95)] || null};
+}"""
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class InProcessServer:
+    """`vantage serve` in a thread of this process, so its viewer can be inspected."""
+
+    def __init__(self, data_dir: Path, **settings):
+        import uvicorn
+
+        from server.api.app import create_app
+        from server.settings import Settings
+
+        self.port = free_port()
+        self.settings = Settings(data_dir=data_dir, port=self.port, viser_port=0, **settings)
+        self.app = create_app(self.settings)
+        self.app.state.port = self.port
+        config = uvicorn.Config(self.app, host="127.0.0.1", port=self.port, log_level="warning")
+        self.server = uvicorn.Server(config)
+        self.thread = threading.Thread(target=self.server.run, name="uvicorn", daemon=True)
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.port}"
+
+    @property
+    def viewer(self):
+        return self.app.state.viewer
+
+    def start(self, timeout_s: float = 30.0) -> InProcessServer:
+        self.thread.start()
+        deadline = time.monotonic() + timeout_s
+        while not self.server.started:
+            if time.monotonic() > deadline or not self.thread.is_alive():
+                raise RuntimeError("the in-process server did not start")
+            time.sleep(0.05)
+        return self
+
+    def stop(self) -> None:
+        self.server.should_exit = True
+        self.thread.join(30)
+
+
+def ensure_mission(client, panoramas: int, world: str, robots: int, width: int) -> int:
+    """The newest mission with at least `panoramas` panoramas, run first if there is none."""
+    for m in reversed(client.get("/api/missions").json()):
+        if m["panorama_count"] >= panoramas:
+            return m["id"]
+    body = {
+        "name": f"viewer bench {panoramas}",
+        "world": world,
+        "planner": "angle",
+        "robots": [{"name": f"r{i + 1}", "kind": "sim"} for i in range(robots)],
+        "panorama_width": width,
+        "max_panoramas": panoramas,
+    }
+    mission_id = client.post("/api/missions", json=body).json()["id"]
+    client.post(f"/api/missions/{mission_id}/start")
+    while (m := client.get(f"/api/missions/{mission_id}").json())["status"] == "running":
+        time.sleep(2)
+    if m["panorama_count"] < panoramas:
+        raise SystemExit(f"mission {mission_id} stopped at {m['panorama_count']} panoramas")
+    return mission_id
+
+
+def measure(port: int, seconds: float, screenshot: Path | None) -> dict:
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        page = browser.new_page(viewport={"width": 1280, "height": 800})
+        received = {"frames": 0, "bytes": 0, "last": time.monotonic()}
+
+        def on_frame(payload) -> None:
+            received["frames"] += 1
+            received["bytes"] += len(payload)
+            received["last"] = time.monotonic()
+
+        page.on("websocket", lambda ws: ws.on("framereceived", on_frame))
+        t0 = time.monotonic()
+        page.goto(f"http://127.0.0.1:{port}/")
+        while time.monotonic() - received["last"] < 3.0 or received["frames"] == 0:
+            page.wait_for_timeout(250)
+            if time.monotonic() - t0 > 600:
+                raise SystemExit("the browser was still receiving the scene after 600 s")
+        loaded_s = received["last"] - t0
+        idle = page.evaluate(COUNT_FRAMES_JS, 3)
+        page.mouse.move(640, 400)
+        page.mouse.down()
+        page.evaluate(
+            f"(s) => {{ window.vantageFps = null; ({COUNT_FRAMES_JS})(s)"
+            ".then((r) => { window.vantageFps = r; }); }",
+            seconds,
+        )
+        step = 0
+        while (orbit := page.evaluate("window.vantageFps")) is None:
+            page.mouse.move(640 + 200 * ((step % 40) / 40 - 0.5), 400 + 30 * ((step % 7) - 3))
+            page.wait_for_timeout(50)
+            step += 1
+        page.mouse.up()
+        if screenshot:
+            page.screenshot(path=str(screenshot))
+        browser.close()
+    return {
+        "scene_loaded_seconds": round(loaded_s, 1),
+        "bytes_received": received["bytes"],
+        "fps_orbiting": round(orbit["frames"] / orbit["seconds"], 2),
+        "frame_p95_ms_orbiting": orbit["p95_ms"],
+        "fps_idle": round(idle["frames"] / idle["seconds"], 2),
+    }
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--data-dir", type=Path, required=True)
+    parser.add_argument("--panoramas", type=int, default=150)
+    parser.add_argument("--world", default="office")
+    parser.add_argument("--robots", type=int, default=5)
+    parser.add_argument("--width", type=int, default=1024)
+    parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument("--screenshot", type=Path)
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    import httpx
+
+    server = InProcessServer(args.data_dir).start()
+    try:
+        with httpx.Client(base_url=server.url, timeout=60) as client:
+            mission_id = ensure_mission(client, args.panoramas, args.world, args.robots, args.width)
+        viewer = server.viewer
+        viewer.select(mission_id)
+        t0 = time.monotonic()
+        if not viewer.wait_idle(900):
+            raise SystemExit("the viewer did not finish building the scene")
+        drawing = viewer.drawing
+        points = sum(len(h.points) for h in drawing._clouds.values())
+        report = {
+            "mission": mission_id,
+            "panoramas": len(drawing.snapshot.panoramas),
+            "clouds": drawing.cloud_count(),
+            "points": points,
+            "voxel_m": viewer.options.clouds.voxel_m,
+            "scene_nodes": len(drawing.node_names()),
+            "scene_build_seconds": round(time.monotonic() - t0, 1),
+            **measure(viewer.port, args.seconds, args.screenshot),
+        }
+    finally:
+        server.stop()
+    print(json.dumps(report) if args.json else "\n".join(f"{k}: {v}" for k, v in report.items()))
+
+
+if __name__ == "__main__":
+    main()

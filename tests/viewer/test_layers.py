@@ -1,0 +1,126 @@
+"""The scene's layers and the console's images on tiny hand-drawn grids, with exact answers."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from server.explore.geometry import FREE, OCCUPIED, UNKNOWN, GridGeometry
+from server.explore.grid import AngleGrid
+from server.viewer import images, layers
+
+G = GridGeometry(origin_x_m=1.0, origin_y_m=2.0, resolution_m=0.1, rows=3, cols=4)
+
+
+def test_angle_marks_sit_on_the_sides_each_cell_was_seen_from():
+    """Row 1, col 2 is a wall seen from the east and the north; row 0, col 0 from the south.
+
+    row 2  . . . .
+    row 1  . . W .      W: seen E + N
+    row 0  S . . .      S: seen S only
+    """
+    grid = AngleGrid(G, 4)
+    grid.log_odds[0, 1, 2] = grid.log_odds[1, 1, 2] = 3.0  # E, N
+    grid.log_odds[3, 0, 0] = 3.0  # S
+    grid.log_odds[2, 2, 3] = 0.2  # below the occupied threshold: not a wall, no mark
+    segments, colors = layers.angle_marks(grid)
+    assert segments.shape == (3, 2, 3) and colors.shape == (3, 2, 3)
+    by_color = {tuple(c[0]): s for s, c in zip(segments, colors, strict=True)}
+    east, north, south = (by_color[tuple(layers.DIRECTION_COLORS[k])] for k in (0, 1, 3))
+    # Cell (1, 2) spans x 1.2..1.3, y 2.1..2.2; its east mark is vertical near x = 1.3.
+    assert east[:, 0] == pytest.approx([1.29, 1.29]) and sorted(east[:, 1]) == pytest.approx(
+        [2.112, 2.188]
+    )
+    assert north[:, 1] == pytest.approx([2.19, 2.19])
+    assert south[:, 1] == pytest.approx([2.01, 2.01]) and south[:, 0].mean() == pytest.approx(1.05)
+    assert (segments[:, :, 2] == layers.MARK_Z_M).all()
+
+
+def test_angle_marks_refuse_a_one_layer_grid():
+    with pytest.raises(ValueError, match="4-layer"):
+        layers.angle_marks(AngleGrid(G, 1))
+
+
+def test_candidate_status_tells_chosen_held_and_near_panorama_apart():
+    decisions = [
+        {"robot": "b", "goal": [3.0, 0.0], "candidates": []},
+        {
+            "robot": "a",
+            "goal": [0.0, 0.0],
+            "candidates": [
+                {"x": 0.0, "y": 0.0, "reward": 50.0, "cost": 1.0, "ratio": 50.0},
+                {"x": 3.5, "y": 0.0, "reward": 90.0, "cost": 4.0, "ratio": 22.5, "excluded": True},
+                {"x": 1.0, "y": 1.0, "reward": 20.0, "cost": 2.0, "ratio": 10.0, "excluded": True},
+                {"x": 2.0, "y": 0.0, "reward": 10.0, "cost": 2.0, "ratio": 5.0},
+            ],
+        },
+    ]
+    marks = layers.candidate_marks(decisions, exclusion_radius_m=1.0)
+    assert [i["status"] for i in marks.info] == ["chosen", "held", "near panorama", "candidate"]
+    assert marks.positions.shape == (4, 3)
+    assert marks.scales[0] > marks.scales[1] > marks.scales[3]
+    assert [i["robot"] for i in marks.info] == ["a"] * 4  # b's latest decision has none
+
+
+def test_robot_paths_are_consecutive_segments_in_robot_colours():
+    decisions = [{"robot": "b", "path": [[0, 0], [1, 0], [1, 1]]}, {"robot": "a", "path": []}]
+    segments, colors = layers.robot_paths(decisions, {"a": 0, "b": 1})
+    assert segments[:, :, :2].tolist() == [[[0, 0], [1, 0]], [[1, 0], [1, 1]]]
+    assert (colors == layers.robot_color(1)).all()
+
+
+def test_yaw_quaternions_rotate_about_z():
+    q = layers.yaw_wxyz([0.0, math.pi / 2, math.pi])
+    assert q == pytest.approx(np.array([[1, 0, 0, 0], [0.7071068, 0, 0, 0.7071068], [0, 0, 0, 1]]))
+
+
+def test_meshes_index_their_own_vertices():
+    for vertices, faces in (layers.cylinder_mesh(0.1, 0.5, 6), layers.arrow_mesh()):
+        assert faces.min() == 0 and faces.max() == len(vertices) - 1
+        assert len(np.unique(faces)) == len(vertices)
+
+
+def test_image_rows_run_top_down_and_blocks_keep_walls():
+    cells = np.arange(12).reshape(3, 4)
+    assert images.image_from_cells(cells, 1, -1, np.max).tolist() == cells[::-1].tolist()
+    solid = np.zeros((3, 4), dtype=bool)
+    solid[0, 3] = True  # bottom-right cell
+    # k = 2: image of 2 x 2 pixels, padded at the top; the wall's block is bottom-right.
+    assert images.image_from_cells(solid, 2, False, np.max).tolist() == [
+        [False, False],
+        [False, True],
+    ]
+    assert images.image_from_cells(cells, 2, -1, images.first_of_block).tolist() == [
+        [8, 10],
+        [0, 2],
+    ]
+
+
+def test_downscale_factor_keeps_the_longest_side_within_the_limit():
+    big = GridGeometry(0.0, 0.0, 0.05, rows=100, cols=4097)
+    assert images.downscale_factor(big) == 3 and images.pixel_metres(big) == pytest.approx(0.15)
+    assert images.downscale_factor(G) == 1
+
+
+def test_reward_cells_paint_only_free_cells_of_each_candidates_block():
+    """Candidates at (1, 1) and (1, 3) with stride 2: blocks rows 0-1, cols 0-1 and 2-3.
+
+    row 2  F F F F
+    row 1  F F F #
+    row 0  F ? F F
+    """
+    states = np.full((3, 4), FREE, dtype=np.int8)
+    states[1, 3], states[0, 1] = OCCUPIED, UNKNOWN
+    cells = np.array([[1, 1], [1, 3]])
+    rgb = images.reward_cells_rgb(states, cells, np.array([0.0, 8.0]), stride=2, vmax=8.0)
+    grey = (rgb[..., 0] == rgb[..., 1]) & (rgb[..., 1] == rgb[..., 2])
+    assert grey.tolist() == [
+        [False, True, False, False],
+        [False, False, False, True],
+        [True, True, True, True],
+    ]
+    assert tuple(rgb[1, 3]) == (images.OCCUPIED_GREY,) * 3
+    assert tuple(rgb[0, 1]) == (images.UNKNOWN_GREY,) * 3
+    assert rgb[0, 2, 0] > rgb[0, 2, 2] and rgb[0, 0, 2] > rgb[0, 0, 0]  # red high, blue low
