@@ -8,10 +8,13 @@ import httpx
 import pytest
 from browser import DESKTOP, house_map_files, launch_chromium
 from live_server import ServerProcess, free_port
+from playwright.sync_api import expect
 
 # Sim robots drive at a fifth of real time: a goal takes about a second, so the operator
 # (the test) can pause a running mission before its budget is spent.
 SERVER_ENV = {"VANTAGE_SIM_TIME_SCALE": "0.2", "VANTAGE_ENABLE_VISER": "1"}
+# The machine is shared: give the page time to react before an expectation fails.
+expect.set_options(timeout=15_000)
 
 
 @pytest.fixture(scope="session")

@@ -57,6 +57,7 @@ async function errorFrom(response) {
  */
 export async function send(path, { method = "GET", json, form, signal } = {}) {
   for (let attempt = 0; ; attempt += 1) {
+    const usedKey = apiKey();
     const headers = authHeaders();
     let body;
     if (json !== undefined) {
@@ -74,7 +75,10 @@ export async function send(path, { method = "GET", json, form, signal } = {}) {
     }
     if (response.ok) return response;
     const error = await errorFrom(response);
-    if (response.status === 401 && attempt === 0 && (await askForKey(error.message))) continue;
+    if (response.status === 401 && attempt < 3) {
+      if (apiKey() !== usedKey) continue; // the key changed while this request was out
+      if (attempt === 0 && (await askForKey(error.message))) continue;
+    }
     throw error;
   }
 }

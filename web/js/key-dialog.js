@@ -11,13 +11,14 @@ export function askForApiKey(message) {
   byId("key-dialog-message").textContent = message
     ? `The server refused the request: ${message}. Enter the server's API key.`
     : "Enter the server's API key (VANTAGE_API_KEY).";
-  byId("key-input").value = apiKey() ?? "";
-  byId("key-remember").checked = localStorage.getItem("vantage.apiKey") !== null;
   if (!dialog.open) {
+    // Only on opening: later 401s while it is open must not overwrite what is being typed.
+    byId("key-input").value = apiKey() ?? "";
+    byId("key-remember").checked = localStorage.getItem("vantage.apiKey") !== null;
     dialog.returnValue = "";
     dialog.showModal();
+    byId("key-input").select();
   }
-  byId("key-input").focus();
   if (!pending) {
     pending = new Promise((resolve) => {
       dialog.addEventListener(

@@ -89,6 +89,7 @@ async function refreshMissions() {
   try {
     state.missions = await api.missions();
     renderMissionList(byId("mission-list"), state.missions, state.selectedId);
+    if (!state.listedOnce) performance.mark("vantage:missions-listed"); // server/bench/console.py
     setServerState("connected", "Server connected");
     const onWelcome = !window.location.hash || window.location.hash === "#/";
     if (onWelcome && !state.listedOnce) route();
