@@ -206,7 +206,7 @@ def _benchmark(args: argparse.Namespace) -> None:
 
     from tqdm import tqdm
 
-    from server.evaluation.benchmark import START_JITTER_M, run_benchmark
+    from server.evaluation.benchmark import START_JITTER_M, code_version, run_benchmark
     from server.evaluation.benchmark_report import write_benchmark_report
 
     seeds = (
@@ -243,6 +243,7 @@ def _benchmark(args: argparse.Namespace) -> None:
             raise CliError(str(exc)) from exc
     meta = {
         "command": shlex.join(["vantage", *args.argv]),
+        "code": code_version(),
         "worlds": [w.__dict__ for w in worlds],
         "planners": planners,
         "seeds": seeds,

@@ -112,6 +112,26 @@ def seeded_starts(world, robots: int, seed: int, jitter_m: float = START_JITTER_
     return tuple(chosen)
 
 
+def code_version() -> str | None:
+    """The git commit the code runs at, "+changes" when server/ has uncommitted edits."""
+    import subprocess
+
+    repo = Path(__file__).resolve().parents[2]
+    try:
+        commit = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=repo, capture_output=True, text=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--", "server"],
+            cwd=repo,
+            capture_output=True,
+            text=True,
+        ).stdout.strip()
+    except OSError:
+        return None
+    return (commit + ("+changes" if dirty else "")) or None
+
+
 _WORLDS: dict[str, object] = {}
 
 
@@ -204,6 +224,7 @@ def run_one(spec: RunSpec, root: Path) -> dict:
     report = write_evaluation(world, doc, folder)
     summary = {
         "settings": spec.settings(),
+        "code": code_version(),
         "world": spec.world.label,
         "robots": spec.world.robots,
         "planner": spec.planner,

@@ -193,6 +193,7 @@ def write_benchmark_report(
         "# Vantage benchmark",
         "",
         f"Command: `{meta.get('command', '')}`  ",
+        f"Code: {meta.get('code')}, finished {meta.get('finished_utc')}  ",
         f"Wall time: {meta.get('wall_seconds', 0):.0f} s with {meta.get('jobs')} processes; "
         f"{len(summaries)} runs ({sum(bool(s.get('reused')) for s in summaries)} reused from "
         f"earlier invocations), {run_seconds:.0f} s of run wall time in all.",
