@@ -25,8 +25,14 @@ test: setup
 serve: setup
 	$(BIN)/vantage serve
 
+# The engine and camera benchmarks of docs/benchmarks.md, one JSON line each.
 bench: setup
-	$(BIN)/vantage bench all
+	$(BIN)/vantage bench reward --map ../shared/maps/small_house.yaml --start 0.33,-0.27 \
+		--known-radius 6 --stride 1 --beams 360 --json
+	$(BIN)/vantage bench kernel --json
+	$(BIN)/vantage bench incremental --json
+	$(BIN)/vantage bench planner --json
+	$(BIN)/vantage bench stitch --json
 
 clean:
 	rm -rf $(VENV) .pytest_cache
