@@ -38,7 +38,7 @@ def launch_chromium(playwright):
     return playwright.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
 
 
-def screenshot(page, name: str) -> Path:
+def screenshot(page, name: str, full_page: bool = False) -> Path:
     """Save a screenshot under VANTAGE_ARTIFACTS (default tests/web/artifacts).
 
     With VANTAGE_UPDATE_SCREENSHOTS=1 it also refreshes docs/screenshots/<name>.png (the
@@ -46,7 +46,7 @@ def screenshot(page, name: str) -> Path:
     """
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     path = ARTIFACTS / f"{name}.png"
-    page.screenshot(path=str(path))
+    page.screenshot(path=str(path), full_page=full_page)
     if os.environ.get("VANTAGE_UPDATE_SCREENSHOTS") == "1":
         DOC_SCREENSHOTS.mkdir(parents=True, exist_ok=True)
         target = DOC_SCREENSHOTS / path.name

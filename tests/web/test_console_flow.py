@@ -16,14 +16,21 @@ MAP_NAME = "house_web"
 
 
 def click_world(page, world: dict, xy: tuple[float, float]) -> None:
-    """Click the map preview at world metres xy (preview: one pixel per cell, row 0 on top)."""
+    """Click the map preview at world metres xy.
+
+    The preview has one pixel per cell, row 0 on top; the canvas shows the part of it given
+    by its data-view-* attributes (image pixels), scaled to the canvas' box.
+    """
     canvas = page.locator(".map-canvas")
     box = canvas.bounding_box()
+    view = {k: float(canvas.get_attribute(f"data-view-{k}")) for k in ("x", "y", "width", "height")}
     res = world["resolution_m"]
-    width_m, height_m = world["cols"] * res, world["rows"] * res
-    u = (xy[0] - world["origin"][0]) / width_m
-    v = (world["origin"][1] + height_m - xy[1]) / height_m
-    page.mouse.click(box["x"] + u * box["width"], box["y"] + v * box["height"])
+    c = (xy[0] - world["origin"][0]) / res  # continuous column, 0 at the left edge
+    r = world["rows"] - (xy[1] - world["origin"][1]) / res  # continuous row, 0 at the top
+    page.mouse.click(
+        box["x"] + (c - view["x"]) / view["width"] * box["width"],
+        box["y"] + (r - view["y"]) / view["height"] * box["height"],
+    )
 
 
 def upload_house(page, house_map, name: str) -> None:
@@ -63,7 +70,9 @@ def test_operator_flow(page, server, client, house_map, tmp_path):
     page.check("input[name=planner][value=angle]")
     page.fill("#panorama-width", "256")
     page.fill("#max-panoramas", "30")
-    screenshot(page, "02-new-mission")
+    page.locator(".notice .ghost").first.click()  # dismiss the upload message
+    page.evaluate("window.scrollTo(0, 0)")
+    screenshot(page, "02-new-mission", full_page=True)
     page.click("#create-mission")
 
     expect(page).to_have_url(re.compile(r"#/missions/\d+$"))
@@ -81,7 +90,7 @@ def test_operator_flow(page, server, client, house_map, tmp_path):
     expect(status).to_have_text("running")
     expect(page.locator("#stream-state")).to_have_text("live")
     thumbnails = page.locator("#gallery img.thumbnail")
-    expect(thumbnails.nth(1)).to_be_visible(timeout=60_000)
+    expect(thumbnails.nth(3)).to_be_visible(timeout=60_000)
     expect(page.locator("#figure-panoramas")).not_to_have_text(re.compile(r"^0 "))
     screenshot(page, "03-running-mission")
 
@@ -143,15 +152,17 @@ def test_operator_flow(page, server, client, house_map, tmp_path):
     screenshot(page, "04-decision-log")
 
     page.click("#tab-reward")
-    expect(page.locator("#reward-image")).to_be_visible()
-    natural = page.eval_on_selector("#reward-image", "img => img.naturalWidth")
-    assert natural > 0
+    reward = page.locator("#reward-view canvas")
+    expect(reward).to_be_visible()
+    expect(page.locator("#panel-reward")).to_contain_text("CSQMI reward on the angle grid")
+    source = page.eval_on_selector("#reward-image", "img => [img.naturalWidth, img.naturalHeight]")
+    assert source == [500, 500]  # the server's image: one pixel per cell
+    reward.scroll_into_view_if_needed()
     screenshot(page, "05-reward-surface")
 
     page.goto(f"{server.url}/#/")
     missions = client.get("/api/missions").json()
     expect(page.locator("#mission-list li[data-mission-id]")).to_have_count(len(missions))
-    screenshot(page, "01-mission-list")
     assert page.errors == []
 
 

@@ -44,6 +44,8 @@ def test_viewer_iframe_connects(page, server, client, finished_mission):
         timeout=30_000,
     )
     assert drawn.json_value()
+    page.locator("#viewer-frame").scroll_into_view_if_needed()
+    page.wait_for_timeout(1500)  # let the scene draw before the screenshot
     screenshot(page, "06-viewer")
 
 
@@ -72,7 +74,11 @@ def test_tablet_width_has_no_sideways_scroll(browser, server, finished_mission):
         context.close()
 
 
-def test_keyboard_reaches_controls_and_tabs(page, server, finished_mission):
+def test_keyboard_reaches_controls_and_tabs(page, server, client, finished_mission):
+    page.goto(f"{server.url}/#/")
+    missions = client.get("/api/missions").json()
+    expect(page.locator("#mission-list li[data-mission-id]")).to_have_count(len(missions))
+    screenshot(page, "01-mission-list")
     page.goto(f"{server.url}/#/missions/{finished_mission['id']}")
     expect(page.locator("#mission-status")).to_have_text("completed")
     # Every control is labelled: inputs have a <label>, buttons have text or aria-label.

@@ -2,11 +2,14 @@
 
 import { imageSource, paths } from "../api.js";
 import { h } from "../dom.js";
+import { interestingRegion } from "../image-crop.js";
 import { pixelFromWorld, previewFrame, worldFromPixel } from "../map-frame.js";
 
 const CANVAS_TARGET_PX = 640;
 const ROBOT_COLOURS = ["#e4572e", "#2e86ab", "#76b041", "#a23b72", "#f1a208", "#5d2e8c"];
 const ROBOT_RADIUS_M = 0.3;
+const FREE_LEVEL = 160; // preview pixels brighter than this are free space
+const VIEW_MARGIN = 0.06; // of the free region's size, around it
 
 export function robotColour(index) {
   return ROBOT_COLOURS[index % ROBOT_COLOURS.length];
@@ -60,9 +63,16 @@ export class MapPicker {
         image.naturalHeight,
         response.headers.get("X-Pixel-Metres"),
       );
-      const scale = Math.max(1, Math.ceil(CANVAS_TARGET_PX / Math.max(image.width, image.height)));
-      this.canvas.width = image.naturalWidth * scale;
-      this.canvas.height = image.naturalHeight * scale;
+      this.view = interestingRegion(image, (r) => r > FREE_LEVEL, VIEW_MARGIN);
+      Object.assign(this.canvas.dataset, {
+        viewX: this.view.x,
+        viewY: this.view.y,
+        viewWidth: this.view.width,
+        viewHeight: this.view.height,
+      });
+      const scale = Math.max(1, Math.ceil(CANVAS_TARGET_PX / Math.max(this.view.width, this.view.height)));
+      this.canvas.width = this.view.width * scale;
+      this.canvas.height = this.view.height * scale;
       this.canvas.hidden = false;
       const size = `${(world.cols * world.resolution_m).toFixed(1)} × ${(world.rows * world.resolution_m).toFixed(1)} m`;
       this.note.textContent = `${world.name}: ${size}. Select a robot's “Place on map”, then click the map.`;
@@ -84,38 +94,47 @@ export class MapPicker {
   redraw() {
     if (!this.frame) return;
     const context = this.canvas.getContext("2d");
-    const scale = this.canvas.width / this.frame.width;
+    const view = this.view;
+    const scale = this.canvas.width / view.width;
     context.imageSmoothingEnabled = false;
-    context.drawImage(this.image, 0, 0, this.canvas.width, this.canvas.height);
-    const radiusPx = Math.max(5, (ROBOT_RADIUS_M / this.frame.metresPerPixel) * scale);
-    for (const xy of this.defaults) {
+    context.drawImage(this.image, view.x, view.y, view.width, view.height, 0, 0, this.canvas.width, this.canvas.height);
+    const toCanvas = (xy) => {
       const [u, v] = pixelFromWorld(this.frame, xy[0], xy[1]);
-      context.setLineDash([3, 3]);
-      context.strokeStyle = "#555";
-      context.lineWidth = 1.5;
-      circle(context, u * scale, v * scale, radiusPx);
+      return [(u - view.x) * scale, (v - view.y) * scale];
+    };
+    // Canvas pixels per CSS pixel: markers and numbers keep their on-screen size.
+    const cssScale = this.canvas.width / (this.canvas.clientWidth || this.canvas.width);
+    const radiusPx = Math.max(9 * cssScale, (ROBOT_RADIUS_M / this.frame.metresPerPixel) * scale);
+    for (const xy of this.defaults) {
+      const [cx, cy] = toCanvas(xy);
+      context.setLineDash([3 * cssScale, 3 * cssScale]);
+      context.strokeStyle = "#333";
+      context.lineWidth = 1.5 * cssScale;
+      circle(context, cx, cy, radiusPx);
       context.stroke();
     }
     context.setLineDash([]);
-    for (const start of this.starts) {
-      if (!start.xy) continue;
-      const [u, v] = pixelFromWorld(this.frame, start.xy[0], start.xy[1]);
+    context.textAlign = "center";
+    context.textBaseline = "middle";
+    context.font = `700 ${Math.round(11 * cssScale)}px system-ui, sans-serif`;
+    this.starts.forEach((start, index) => {
+      if (!start.xy) return;
+      const [cx, cy] = toCanvas(start.xy);
       context.fillStyle = start.colour;
       context.strokeStyle = start.active ? "#000" : "#fff";
-      context.lineWidth = start.active ? 3 : 2;
-      circle(context, u * scale, v * scale, radiusPx);
+      context.lineWidth = (start.active ? 3 : 2) * cssScale;
+      circle(context, cx, cy, radiusPx);
       context.fill();
       context.stroke();
-      context.fillStyle = "#111";
-      context.font = `${Math.round(radiusPx * 1.6)}px system-ui, sans-serif`;
-      context.fillText(start.label, u * scale + radiusPx + 3, v * scale + radiusPx / 2);
-    }
+      context.fillStyle = "#fff";
+      context.fillText(String(index + 1), cx, cy + 0.5 * cssScale);
+    });
   }
 
   metresAt(event) {
     const rect = this.canvas.getBoundingClientRect();
-    const u = ((event.clientX - rect.left) / rect.width) * this.frame.width;
-    const v = ((event.clientY - rect.top) / rect.height) * this.frame.height;
+    const u = this.view.x + ((event.clientX - rect.left) / rect.width) * this.view.width;
+    const v = this.view.y + ((event.clientY - rect.top) / rect.height) * this.view.height;
     return worldFromPixel(this.frame, u, v);
   }
 

@@ -250,7 +250,11 @@ export class MissionForm {
     return h(
       "div",
       { class: "robot-row", dataset: { index } },
-      h("span", { class: "swatch", style: `background:${robotColour(index)}`, "aria-hidden": "true" }),
+      h(
+        "span",
+        { class: "swatch", style: `background:${robotColour(index)}`, "aria-hidden": "true" },
+        String(index + 1),
+      ),
       field("Name", h("input", {
         id: id("name"),
         required: true,

@@ -20,6 +20,7 @@ const ACTIONS = {
   stop: ["created", "running", "paused"],
 };
 const REFRESH_DELAY_MS = 400;
+const AREA_NOTE = "Known free area; shown when the server reports area_covered_m2 for the mission.";
 
 /** new MissionPage(container, id, {onChange, tokens}); .close() when leaving the page. */
 export class MissionPage {
@@ -175,11 +176,12 @@ export class MissionPage {
   renderProgress() {
     if (!this.mission || !this.figures) return;
     const mission = this.mission;
-    const figure = (name, value, id) => h("div", { class: "figure" }, h("dt", {}, name), h("dd", { id }, value));
+    const figure = (name, value, id, title) =>
+      h("div", { class: "figure", title }, h("dt", {}, name), h("dd", { id }, value));
     replaceChildren(
       this.figures,
       figure("Panoramas", panoramaProgress(mission), "figure-panoramas"),
-      figure("Area covered", areaCovered(mission), "figure-area"),
+      figure("Area covered", areaCovered(mission), "figure-area", AREA_NOTE),
       figure("Elapsed", elapsedText(mission), "figure-elapsed"),
       figure("Shared", formatBytes(mission.bytes_shared), "figure-shared"),
     );

@@ -1,7 +1,8 @@
 // The reward surface: the server's heat map of candidate rewards on the angle or occupancy grid.
 
 import { imageSource, paths } from "../api.js";
-import { h } from "../dom.js";
+import { h, replaceChildren } from "../dom.js";
+import { croppedCanvas, interestingRegion, unlikeCorner } from "../image-crop.js";
 
 export class RewardView {
   constructor(missionId, planner) {
@@ -12,7 +13,9 @@ export class RewardView {
       h("option", { value: "angle", selected: planner !== "occupancy" }, "angle grid"),
       h("option", { value: "occupancy", selected: planner === "occupancy" }, "occupancy grid"),
     );
-    this.image = h("img", { class: "reward-image", id: "reward-image", alt: "", hidden: true });
+    // The server's PNG (whole map) is kept as the source; the page shows its explored part.
+    this.image = h("img", { id: "reward-image", alt: "", hidden: true });
+    this.view = h("div", { class: "reward-view", id: "reward-view" });
     this.note = h("p", { class: "muted", "aria-live": "polite" }, "Loading the reward surface…");
     this.url = null;
     this.element = h(
@@ -26,6 +29,7 @@ export class RewardView {
         h("button", { type: "button", class: "ghost", onclick: () => this.refresh() }, "Refresh"),
       ),
       this.note,
+      this.view,
       this.image,
     );
   }
@@ -37,17 +41,22 @@ export class RewardView {
       if (this.url) URL.revokeObjectURL(this.url);
       this.url = url;
       this.image.src = url;
-      this.image.alt = `Reward surface on the ${grid} grid`;
-      this.image.hidden = false;
-      this.note.textContent = legend(grid, response.headers);
+      await this.image.decode();
+      const region = interestingRegion(this.image, unlikeCorner);
+      const canvas = croppedCanvas(this.image, region);
+      canvas.className = "reward-image";
+      canvas.setAttribute("role", "img");
+      canvas.setAttribute("aria-label", `Reward surface on the ${grid} grid`);
+      replaceChildren(this.view, canvas);
+      this.note.textContent = legend(grid, response.headers, region, this.image);
     } catch (error) {
-      this.image.hidden = true;
+      replaceChildren(this.view);
       this.note.textContent = `No reward surface yet: ${error.message}`;
     }
   }
 }
 
-function legend(grid, headers) {
+function legend(grid, headers, region, image) {
   const max = Number.parseFloat(headers.get("X-Reward-Max"));
   const candidates = headers.get("X-Reward-Candidates");
   const panoramas = headers.get("X-Panoramas");
@@ -57,5 +66,7 @@ function legend(grid, headers) {
     panoramas ? `after ${panoramas} panoramas` : null,
   ].filter(Boolean);
   const time = new Date().toLocaleTimeString();
+  const cropped = region.width < image.naturalWidth || region.height < image.naturalHeight;
+  if (cropped) counts.push("cropped to the explored part");
   return `CSQMI reward on the ${grid} grid (${scale})${counts.length ? `, ${counts.join(", ")}` : ""}; as of ${time}.`;
 }
