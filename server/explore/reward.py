@@ -9,7 +9,6 @@ from numba import njit, prange
 
 from server.explore.beams import BeamTemplates, beam_templates
 from server.explore.csqmi import BeamModel, beam_csqmi_banded, csqmi_from_sums, error_bound
-from server.explore.distance import distance_to_mask_cells
 from server.explore.geometry import GridGeometry
 from server.explore.grid import incidence_layer
 from server.explore.raycast import max_cells_on_segment, traverse_segment
@@ -379,10 +378,11 @@ class RewardSurface:
     """Rewards cached per cell, and per beam; a map change recomputes only what it can affect.
 
     A pose's reward is the sum of its beams' values (in beam order), and a beam's value
-    depends only on the cells it read before it stopped. So after an update, the beams of
-    cached poses within z_max + res of a changed cell are checked cell by cell, and only the
-    beams that read a changed cell are recomputed. The sums are taken in the same order as
-    `reward_at_cells`, so the cached rewards equal a full recomputation exactly.
+    depends only on the cells it read before it stopped. So after an update, each changed
+    cell within a cached pose's reach is looked up in an index of the beams that cross it,
+    and only the beams that read a changed cell are recomputed. The sums are taken in the
+    same order as `reward_at_cells`, so the cached rewards equal a full recomputation
+    exactly.
     """
 
     def __init__(self, geometry: GridGeometry, templates: BeamTemplates):
@@ -397,6 +397,7 @@ class RewardSurface:
         self._values = np.empty((0, beams))
         self._reads = np.empty((0, beams), dtype=np.int16)
         self._dirty = np.empty((0, beams), dtype=bool)
+        self._cells = np.empty((0, 2), dtype=np.int64)
         self._used = 0
         self._crossings = beam_crossings(templates)
         self.stale_beams = 0
@@ -407,12 +408,9 @@ class RewardSurface:
         return cls(geometry, beam_templates(beams, geometry.resolution_m, model, subset))
 
     @property
-    def reach_m(self) -> float:
-        return self.templates.model.z_max_m + self.geometry.resolution_m
-
-    @property
     def cache_bytes(self) -> int:
-        return self._values.nbytes + self._reads.nbytes + self._dirty.nbytes + self._slot.nbytes
+        tables = (self._values, self._reads, self._dirty, self._cells, self._slot)
+        return sum(t.nbytes for t in tables)
 
     def beam_state(self, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For cached cells (n, 2): (cells each beam read, whether the beam is stale), (n, K)."""
@@ -424,13 +422,10 @@ class RewardSurface:
     def invalidate(self, changed: np.ndarray) -> int:
         """Forget the beams that read a changed cell (bool (rows, cols)); returns the number of
         cached poses that lost a beam. Poses never evaluated are skipped."""
-        if not changed.any():
+        if not changed.any() or not self._used:
             return 0
-        near = distance_to_mask_cells(changed) * self.geometry.resolution_m <= self.reach_m
-        cells = np.argwhere(near & (self._slot >= 0))
-        if not len(cells):
-            return 0
-        slots = self._slot[cells[:, 0], cells[:, 1]]
+        cells = self._cells[: self._used]
+        slots = np.arange(self._used)
         changed_cells, tiles = changed_tiles(changed)
         _mark_dirty(changed_cells, tiles, cells[:, 0], cells[:, 1], slots, self._crossings,
                     self._reads, self._dirty)  # fmt: skip
@@ -484,13 +479,14 @@ class RewardSurface:
                 self._grow(self._used + count)
             slots[new] = np.arange(self._used, self._used + count)
             self._slot[cells[new, 0], cells[new, 1]] = slots[new]
+            self._cells[slots[new]] = cells[new]
             self._dirty[slots[new]] = True
             self._used += count
         return slots
 
     def _grow(self, needed: int) -> None:
         size = max(needed, 2 * len(self._values), 256)
-        for name in ("_values", "_reads", "_dirty"):
+        for name in ("_values", "_reads", "_dirty", "_cells"):
             old = getattr(self, name)
             grown = np.zeros((size, old.shape[1]), dtype=old.dtype)
             grown[: len(old)] = old
