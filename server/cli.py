@@ -206,7 +206,12 @@ def _benchmark(args: argparse.Namespace) -> None:
 
     from tqdm import tqdm
 
-    from server.evaluation.benchmark import START_JITTER_M, code_version, run_benchmark
+    from server.evaluation.benchmark import (
+        NOT_RUN,
+        START_JITTER_M,
+        code_version,
+        run_benchmark,
+    )
     from server.evaluation.benchmark_report import write_benchmark_report
 
     seeds = (
@@ -225,7 +230,9 @@ def _benchmark(args: argparse.Namespace) -> None:
     with tqdm(total=total, unit="run", disable=args.quiet, desc="benchmark") as bar:
 
         def progress(done: dict) -> None:
-            if "error" in done:
+            if done.get("error") == NOT_RUN:
+                text = "not run (--report-only)"
+            elif "error" in done:
                 text = f"FAILED: {done['error']}"
             else:
                 share = done["share_seen_under_threshold"]
@@ -238,7 +245,9 @@ def _benchmark(args: argparse.Namespace) -> None:
             bar.update(1)
 
         try:
-            summaries = run_benchmark(worlds, planners, seeds, args.out, jobs, progress)
+            summaries = run_benchmark(
+                worlds, planners, seeds, args.out, jobs, progress, args.report_only
+            )
         except ValueError as exc:
             raise CliError(str(exc)) from exc
     meta = {
@@ -249,6 +258,7 @@ def _benchmark(args: argparse.Namespace) -> None:
         "seeds": seeds,
         "jobs": jobs,
         "quick": args.quick,
+        "report_only": args.report_only,
         "start_jitter_m": START_JITTER_M,
         "cpu_count": os.cpu_count(),
         "finished_utc": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
@@ -258,10 +268,13 @@ def _benchmark(args: argparse.Namespace) -> None:
         doc = write_benchmark_report(summaries, args.out, meta, args.figures)
     except OSError as exc:
         raise CliError(f"cannot write the report to {args.out}: {exc}") from exc
-    failed = sum("error" in s for s in summaries)
+    failed = sum("error" in s and s["error"] != NOT_RUN for s in summaries)
+    not_run = sum(s.get("error") == NOT_RUN for s in summaries)
     missed = [c for c in doc["targets"] if not c["met"]]
     print(
-        f"{len(summaries)} runs ({failed} failed) in {meta['wall_seconds']:.0f} s; "
+        f"{len(summaries)} runs ({failed} failed"
+        + (f", {not_run} not run" if not_run else "")
+        + f") in {meta['wall_seconds']:.0f} s; "
         f"targets met {len(doc['targets']) - len(missed)}/{len(doc['targets'])}; "
         f"wrote {args.out / 'report.md'}"
     )
@@ -423,6 +436,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--quick",
         action="store_true",
         help="CI smoke test: hallway, 1 seed (unless --worlds/--seeds say otherwise)",
+    )
+    benchmark.add_argument(
+        "--report-only",
+        action="store_true",
+        help="run nothing: report the finished runs in OUT, list the missing ones",
     )
     benchmark.add_argument("--quiet", action="store_true", help="no progress bar")
     benchmark.set_defaults(run=_benchmark)

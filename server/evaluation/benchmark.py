@@ -269,6 +269,24 @@ def _run_safely(spec: RunSpec, root: Path) -> dict:
         }
 
 
+NOT_RUN = "not run: no finished run with these settings in the output folder"
+
+
+def _finished_only(spec: RunSpec, root: Path) -> dict:
+    """A finished run's summary, or a NOT_RUN entry: the report-only mode's "run"."""
+    done = _finished(spec, spec.folder(root))
+    if done is not None:
+        return {**done, "reused": True}
+    return {
+        "settings": spec.settings(),
+        "world": spec.world.label,
+        "robots": spec.world.robots,
+        "planner": spec.planner,
+        "seed": spec.seed,
+        "error": NOT_RUN,
+    }
+
+
 def _init_worker(threads: int) -> None:
     import numba
 
@@ -309,9 +327,11 @@ def run_benchmark(
     root: Path = Path("out/benchmark"),
     jobs: int | None = None,
     progress: Callable[[dict], None] | None = None,
+    report_only: bool = False,
 ) -> list[dict]:
     """Run everything, jobs processes at a time (1: in this process); summaries in order
-    of completion. progress is called once per finished run."""
+    of completion. progress is called once per finished run. report_only runs nothing:
+    it collects the finished runs and marks the others NOT_RUN."""
     if AUGMENTED in planners and "angle" not in planners:
         raise ValueError("augmented-frontier needs the angle planner (for its panorama count)")
     jobs = jobs or os.cpu_count() or 1
@@ -325,9 +345,13 @@ def run_benchmark(
             progress(done)
         return follow_up(done, by_key, planners)
 
-    if jobs == 1:
+    if jobs == 1 or report_only:
         while queue:
-            extra = finished(_run_safely(queue.pop(0), root))
+            spec = queue.pop(0)
+            done = _finished_only(spec, root) if report_only else _run_safely(spec, root)
+            extra = finished(done)
+            if done.get("error") == NOT_RUN and spec.planner == "angle" and AUGMENTED in planners:
+                finished({**done, "planner": AUGMENTED, "settings": None})
             if extra is not None:
                 queue.append(extra)
         return summaries

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from server.evaluation.aggregate import (
     PLANNER_LABEL,
+    PLANNER_ORDER,
     PLANNER_SHORT,
     aggregate,
     fmt_spread,
@@ -112,7 +113,7 @@ def table_targets(checks: list[dict]) -> list[str]:
 def table_runs(summaries: list[dict]) -> list[str]:
     header = ["world", "planner", "seed", "starts", "panoramas", "under 20 px", "wall (s)"]
     body = []
-    for s in sorted(summaries, key=lambda s: (s["world"], s["planner"], s["seed"])):
+    for s in summaries:
         cells = [s["world"], s["planner"], str(s["seed"])]
         if "error" in s:
             body.append([*cells, "", "", "", "", s["error"]])
@@ -175,6 +176,13 @@ def write_benchmark_report(
     """Write root/report.json, root/report.md and the figures (root/figures by default)."""
     root.mkdir(parents=True, exist_ok=True)
     figures = figures or root / "figures"
+    order = [w["label"] for w in meta.get("worlds", [])]
+
+    def rank(s: dict) -> tuple:
+        world = order.index(s["world"]) if s["world"] in order else len(order)
+        return world, s["robots"], PLANNER_ORDER.index(s["planner"]), s["seed"]
+
+    summaries = sorted(summaries, key=rank)
     rows = aggregate(summaries)
     checks = targets(rows)
     matched = matched_counts(summaries)
@@ -194,8 +202,12 @@ def write_benchmark_report(
         "",
         f"Command: `{meta.get('command', '')}`  ",
         f"Code: {meta.get('code')}, finished {meta.get('finished_utc')}  ",
-        f"Wall time: {meta.get('wall_seconds', 0):.0f} s with {meta.get('jobs')} processes; "
-        f"{len(summaries)} runs ({sum(bool(s.get('reused')) for s in summaries)} reused from "
+        (
+            "Report only (nothing run by this command); "
+            if meta.get("report_only")
+            else f"Wall time: {meta.get('wall_seconds', 0):.0f} s, {meta.get('jobs')} processes; "
+        )
+        + f"{len(summaries)} runs ({sum(bool(s.get('reused')) for s in summaries)} reused from "
         f"earlier invocations), {run_seconds:.0f} s of run wall time in all.",
         "",
         "Means ± sample standard deviation over seeds. Seed 0 starts at the world's default "
@@ -227,6 +239,11 @@ def write_benchmark_report(
     ]
     for files in names.values():
         md += [f"![{name}]({link / name})" for name in files] + [""]
-    md += ["## Runs", "", *table_runs(summaries), ""]
+    missing = [s for s in summaries if "error" in s]
+    if missing:
+        md += ["## Runs not done", ""]
+        md += [f"- {s['world']} {s['planner']} seed {s['seed']}: {s['error']}" for s in missing]
+        md += [""]
+    md += ["## Runs", "", *table_runs([s for s in summaries if "error" not in s]), ""]
     (root / "report.md").write_text("\n".join(md))
     return doc

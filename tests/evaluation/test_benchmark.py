@@ -20,6 +20,7 @@ from server.evaluation.aggregate import (
     targets,
 )
 from server.evaluation.benchmark import (
+    NOT_RUN,
     START_JITTER_M,
     RunSpec,
     WorldSpec,
@@ -161,6 +162,16 @@ def test_a_real_run_matches_augmented_to_angle_and_reuses_finished_folders(lab_b
     assert all(s["reused"] for s in again)
     strip = lambda s: {k: v for k, v in s.items() if k != "reused"}  # noqa: E731
     assert sorted(map(json.dumps, map(strip, again))) == sorted(map(json.dumps, map(strip, runs)))
+
+
+def test_report_only_collects_finished_runs_and_lists_the_missing(lab_benchmark):
+    root, runs = lab_benchmark
+    collected = run_benchmark([WorldSpec("lab", "lab", 1)], seeds=2, root=root, report_only=True)
+    done = {(s["planner"], s["seed"]) for s in collected if "error" not in s}
+    missing = {(s["planner"], s["seed"]) for s in collected if s.get("error") == NOT_RUN}
+    assert done == {(s["planner"], 0) for s in runs}
+    assert missing == {(p, 1) for p in ("angle", "occupancy", "frontier", "augmented-frontier")}
+    assert not (root / "runs" / "lab-1r" / "angle" / "seed1").exists()
 
 
 def section(md: str, title: str) -> str:
