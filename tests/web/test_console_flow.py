@@ -187,3 +187,32 @@ def test_api_errors_are_shown_in_words(page, server, client, house_map):
     assert expected.status_code == 422
     expect(error).to_contain_text(expected.json()["detail"])
     assert all(w["name"] != "broken" for w in client.get("/api/worlds").json())
+
+
+def test_a_refused_mission_is_explained(page, server, client):
+    """A start inside a wall: the server's 422 detail is shown, and no mission is made."""
+    before = len(client.get("/api/missions").json())
+    page.goto(f"{server.url}/#/new")
+    expect(page.locator("#world-select")).to_have_value("hallway")
+    world = next(w for w in client.get("/api/worlds").json() if w["name"] == "hallway")
+    page.fill("#robot-0-x", str(world["origin"][0]))  # the map's corner: outside the building
+    page.fill("#robot-0-y", str(world["origin"][1]))
+    page.locator("#robot-0-y").blur()
+    page.fill("#panorama-width", "256")
+    page.click("#create-mission")
+    error = page.locator(".notice.error")
+    expect(error).to_contain_text("The mission was not created: ")
+    body = {
+        "name": "x",
+        "world": "hallway",
+        "planner": "angle",
+        "robots": [
+            {"name": "alpha", "kind": "sim", "start": world["origin"]},
+            {"name": "bravo", "kind": "sim"},
+        ],
+    }
+    refused = client.post("/api/missions", json=body)
+    assert refused.status_code == 422
+    expect(error).to_contain_text(refused.json()["detail"])
+    expect(page).to_have_url(re.compile(r"#/new$"))
+    assert len(client.get("/api/missions").json()) == before

@@ -203,7 +203,12 @@ export class MissionForm {
 
   addRobot() {
     const index = this.robots.length;
-    const robot = { name: ROBOT_NAMES[index] ?? `robot${index + 1}`, kind: "sim", xy: null };
+    const robot = {
+      name: ROBOT_NAMES[index] ?? `robot${index + 1}`,
+      kind: "sim",
+      xy: null,
+      typed: [null, null],
+    };
     this.robots.push(robot);
     this.activeRobot = index;
     this.renderRobots();
@@ -219,6 +224,7 @@ export class MissionForm {
     const robot = this.robots[this.activeRobot];
     if (!robot) return;
     robot.xy = xy;
+    robot.typed = [...xy];
     this.renderRobots();
     const next = this.robots.findIndex((r) => r.xy === null);
     if (next >= 0) {
@@ -244,7 +250,7 @@ export class MissionForm {
         step: "0.01",
         inputmode: "decimal",
         placeholder: "default",
-        value: robot.xy ? String(robot.xy[i]) : "",
+        value: robot.typed[i] === null ? "" : String(robot.typed[i]),
         onchange: (event) => this.typedStart(index, i, event.target.value),
       });
     return h(
@@ -301,17 +307,15 @@ export class MissionForm {
     );
   }
 
+  /** A typed coordinate; the start counts once both x and y are numbers. */
   typedStart(index, axis, text) {
     const robot = this.robots[index];
     const value = Number.parseFloat(text);
-    if (text.trim() === "" || !Number.isFinite(value)) {
-      robot.xy = null;
-    } else {
-      robot.xy = robot.xy ?? [0, 0];
-      robot.xy[axis] = value;
-      const other = this.robotRows.querySelector(`#robot-${index}-${axis === 0 ? "y" : "x"}`);
-      if (other.value === "") other.value = String(robot.xy[1 - axis]);
-    }
+    robot.typed[axis] = text.trim() === "" || !Number.isFinite(value) ? null : value;
+    robot.xy = robot.typed.every((v) => v !== null) ? [...robot.typed] : null;
+    // Half a start is a mistake: the form asks for the other coordinate.
+    const half = robot.typed.some((v) => v !== null);
+    for (const name of ["x", "y"]) this.robotRows.querySelector(`#robot-${index}-${name}`).required = half;
     this.redrawStarts();
   }
 
