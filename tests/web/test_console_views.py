@@ -137,3 +137,26 @@ def test_events_reconnect_after_a_server_restart(page, server, client):
     expect(page.locator("#mission-status")).to_have_text("completed", timeout=60_000)
     expect(page.locator("#gallery img.thumbnail")).to_have_count(4)
     expect(page.locator("#mission-termination")).to_contain_text("panorama budget reached")
+
+
+def test_map_starts_can_be_placed_with_the_keyboard(page, server, client):
+    lab = next(w for w in client.get("/api/worlds").json() if w["name"] == "lab")
+    page.goto(f"{server.url}/#/new")
+    page.select_option("#world-select", "lab")
+    canvas = page.locator(".map-canvas")
+    expect(canvas).to_be_visible()
+    expect(page.locator(".map-note")).to_contain_text("lab:")
+    canvas.focus()
+    page.keyboard.press("Enter")  # robot 1 at the view's centre
+    x0 = float(page.input_value("#robot-0-x"))
+    y0 = float(page.input_value("#robot-0-y"))
+    low_x, low_y = lab["origin"]
+    size = lab["cols"] * lab["resolution_m"]
+    assert low_x < x0 < low_x + size and low_y < y0 < low_y + size
+    expect(page.locator("#robot-1-place")).to_have_attribute("aria-pressed", "true")
+    page.keyboard.press("Enter")
+    page.keyboard.press("Shift+ArrowUp")  # robot 2, 1 m north of the centre
+    page.keyboard.press("ArrowRight")
+    assert float(page.input_value("#robot-1-x")) == pytest.approx(x0 + 0.1, abs=0.011)
+    assert float(page.input_value("#robot-1-y")) == pytest.approx(y0 + 1.0, abs=0.011)
+    assert float(page.input_value("#robot-0-x")) == pytest.approx(x0)  # robot 1 stayed

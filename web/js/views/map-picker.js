@@ -18,11 +18,13 @@ export function robotColour(index) {
 /**
  * new MapPicker({onPick}); .element goes in the page; .load(world) fetches the preview;
  * .draw(starts, defaults) marks [{label, colour, xy, active}] and the world's default starts.
- * onPick([x, y]) is called with metres when the map is clicked.
+ * onPick([x, y]) is called with metres when the map is clicked; with the keyboard, Enter
+ * places the start at the view's centre and the arrows call onNudge([dx, dy]) in metres.
  */
 export class MapPicker {
-  constructor({ onPick }) {
+  constructor({ onPick, onNudge }) {
     this.onPick = onPick;
+    this.onNudge = onNudge;
     this.frame = null;
     this.image = null;
     this.starts = [];
@@ -30,9 +32,13 @@ export class MapPicker {
     this.canvas = h("canvas", {
       class: "map-canvas",
       role: "img",
-      "aria-label": "Map preview; click to place the selected robot's start",
+      "aria-label":
+        "Map preview: click to place the selected robot's start; or Enter, then the arrow keys " +
+        "(Shift for 1 m steps)",
+      tabindex: "0",
       hidden: true,
       onclick: (event) => this.clicked(event),
+      onkeydown: (event) => this.keyed(event),
     });
     this.note = h("p", { class: "muted map-note" }, "Choose a world to see its map.");
     this.readout = h("p", { class: "map-readout muted", "aria-live": "polite" });
@@ -141,6 +147,21 @@ export class MapPicker {
   clicked(event) {
     if (!this.frame) return;
     this.onPick(this.metresAt(event).map((m) => Math.round(m * 100) / 100));
+  }
+
+  keyed(event) {
+    if (!this.frame) return;
+    const step = event.shiftKey ? 1 : 0.1;
+    const moves = { ArrowLeft: [-step, 0], ArrowRight: [step, 0], ArrowUp: [0, step], ArrowDown: [0, -step] };
+    if (moves[event.key]) {
+      event.preventDefault();
+      this.onNudge(moves[event.key]);
+    } else if (event.key === "Enter" || event.key === " ") {
+      event.preventDefault();
+      const { x, y, width, height } = this.view;
+      const centre = worldFromPixel(this.frame, x + width / 2, y + height / 2);
+      this.onPick(centre.map((m) => Math.round(m * 100) / 100));
+    }
   }
 
   hover(event) {

@@ -20,7 +20,10 @@ export class MissionForm {
     this.worlds = [];
     this.robots = [];
     this.activeRobot = 0;
-    this.picker = new MapPicker({ onPick: (xy) => this.placeActive(xy) });
+    this.picker = new MapPicker({
+      onPick: (xy) => this.placeActive(xy, { advance: true }),
+      onNudge: ([dx, dy]) => this.nudgeActive(dx, dy),
+    });
     this.build();
     this.addRobot();
     this.addRobot();
@@ -220,17 +223,22 @@ export class MissionForm {
     this.renderRobots();
   }
 
-  placeActive(xy) {
+  /** Place the selected robot's start; with advance, select the next robot without one. */
+  placeActive(xy, { advance = false } = {}) {
     const robot = this.robots[this.activeRobot];
     if (!robot) return;
     robot.xy = xy;
     robot.typed = [...xy];
-    this.renderRobots();
     const next = this.robots.findIndex((r) => r.xy === null);
-    if (next >= 0) {
-      this.activeRobot = next;
-      this.renderRobots();
-    }
+    if (advance && next >= 0) this.activeRobot = next;
+    this.renderRobots();
+  }
+
+  nudgeActive(dx, dy) {
+    const robot = this.robots[this.activeRobot];
+    if (!robot?.xy) return;
+    const round = (m) => Math.round(m * 100) / 100;
+    this.placeActive([round(robot.xy[0] + dx), round(robot.xy[1] + dy)]);
   }
 
   renderRobots() {
