@@ -83,7 +83,7 @@ export class MissionForm {
             h(
               "p",
               { class: "muted" },
-              "A start left blank takes the world's next default start (dashed circles).",
+              "A start left blank (auto) takes the world's next default start (dashed circles).",
             ),
             this.robotRows,
             h(
@@ -257,7 +257,7 @@ export class MissionForm {
         type: "number",
         step: "0.01",
         inputmode: "decimal",
-        placeholder: "default",
+        placeholder: "auto",
         value: robot.typed[i] === null ? "" : String(robot.typed[i]),
         onchange: (event) => this.typedStart(index, i, event.target.value),
       });
