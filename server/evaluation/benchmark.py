@@ -181,8 +181,61 @@ def _explored(spec: RunSpec, folder: Path, world_name: str) -> tuple[dict, dict]
     return (doc, metrics) if same else None
 
 
+DRIVE_FILE = "drive.json"
+"""A frontier run's robot paths, so augmented frontier of the same seed need not drive again."""
+
+
+def _frontier_spec(spec: RunSpec) -> RunSpec:
+    return RunSpec(spec.world, "frontier", spec.seed, spec.starts)
+
+
+def _write_drive(spec: RunSpec, result, folder: Path) -> None:
+    robots = [
+        {"index": r.index, "xy": list(r.xy), "t": r.t, "travelled_m": r.travelled_m,
+         "trajectory": [list(p) for p in r.trajectory]}
+        for r in result.robots
+    ]  # fmt: skip
+    drive = {
+        "settings": spec.settings(),
+        "robots": robots,
+        "panoramas": len(result.captures),
+        "termination": result.termination,
+        "bytes_shared": result.bytes_shared,
+        "messages": result.messages,
+        "wall_seconds": result.wall_seconds,
+    }
+    (folder / DRIVE_FILE).write_text(json.dumps(drive))
+
+
+def _read_drive(spec: RunSpec, folder: Path, world, options):
+    """(MissionResult with the robots' paths, what `augment` reads; panoramas) of the frontier
+    run of spec's world and seed, or None when that run has not left its drive file."""
+    from server.explore.grid import AngleGrid
+    from server.explore.planners import grid_layers
+    from server.missions.simulation import MissionResult, RobotState
+
+    try:
+        drive = json.loads((folder / DRIVE_FILE).read_text())
+    except (OSError, ValueError):
+        return None
+    if drive.get("settings") != _frontier_spec(spec).settings():
+        return None
+    robots = [
+        RobotState(r["index"], tuple(r["xy"]), None, None, t=r["t"], travelled_m=r["travelled_m"],
+                   trajectory=[tuple(p) for p in r["trajectory"]])
+        for r in drive["robots"]
+    ]  # fmt: skip
+    team = AngleGrid(world.geometry, grid_layers("frontier"))
+    result = MissionResult(
+        world, options, list(spec.starts), [], [], [], team, robots, drive["termination"],
+        drive["bytes_shared"], drive["messages"], drive["wall_seconds"],
+    )  # fmt: skip
+    return result, drive["panoramas"]
+
+
 def _explore(spec: RunSpec, world, folder: Path) -> tuple[dict, dict]:
-    """Run the mission and write the `vantage explore` files; (captures doc, metrics)."""
+    """Run the mission and write the `vantage explore` files; (captures doc, metrics).
+    Augmented frontier reuses the frontier run's drive when that run left one."""
     from server.missions.outputs import captures_document, write_outputs
     from server.missions.sensing import SimulatedSensor
     from server.missions.simulation import SimOptions, SimulatedMission, augment
@@ -195,15 +248,27 @@ def _explore(spec: RunSpec, world, folder: Path) -> tuple[dict, dict]:
         max_panoramas=spec.world.max_panoramas,
         panorama_width=None,
     )
-    result = SimulatedMission(world, options).run()  # augmented: the frontier drive
     extra = {}
+    reused = None
+    if spec.planner == AUGMENTED:
+        frontier_folder = folder.parent.parent / "frontier" / folder.name
+        reused = _read_drive(spec, frontier_folder, world, options)
+    if reused is not None:
+        result, frontier_panoramas = reused
+    else:
+        result = SimulatedMission(world, options).run()  # augmented: the frontier drive
+        frontier_panoramas = len(result.captures)
     if spec.planner == AUGMENTED:
         extra = {
             "matched_panoramas": spec.match_panoramas,
-            "frontier_panoramas": len(result.captures),
+            "frontier_panoramas": frontier_panoramas,
+            "frontier_drive_reused": reused is not None,
         }
         sensor = SimulatedSensor(world, options.camera, None, seed=spec.seed)
         result = augment(result, spec.match_panoramas, sensor)
+    folder.mkdir(parents=True, exist_ok=True)
+    if spec.planner == "frontier":
+        _write_drive(spec, result, folder)
     metrics = write_outputs(result, folder, extra)
     return captures_document(result), metrics
 
@@ -312,12 +377,22 @@ def first_runs(worlds, planners, seeds: int) -> list[RunSpec]:
     return [run for _, run in runs]
 
 
-def follow_up(done: dict, runs_by_key: dict, planners) -> RunSpec | None:
-    """The augmented-frontier run an angle run unlocks: its count is the angle run's."""
-    if done.get("planner") != "angle" or AUGMENTED not in planners or "error" in done:
+def follow_up(done: dict, runs_by_key: dict, planners, finished: dict) -> RunSpec | None:
+    """The augmented-frontier run that done unlocks: its count is the angle run's, and it
+    waits for the frontier run of the same seed too (when that is planned) to reuse its
+    drive. finished: {(world, robots, seed, planner): panoramas or None if it failed} of
+    the runs done so far, done's included."""
+    if AUGMENTED not in planners or done.get("planner") not in ("angle", "frontier"):
         return None
-    angle: RunSpec = runs_by_key[(done["world"], done["robots"], "angle", done["seed"])]
-    return RunSpec(angle.world, AUGMENTED, angle.seed, angle.starts, done["panoramas"])
+    key = (done["world"], done["robots"], done["seed"])
+    needed = ["angle", "frontier"] if "frontier" in planners else ["angle"]
+    if any((*key, p) not in finished for p in needed):
+        return None
+    angle = runs_by_key.get((done["world"], done["robots"], "angle", done["seed"]))
+    count = finished[(*key, "angle")]
+    if angle is None or count is None:
+        return None  # the angle run failed: there is no count to match
+    return RunSpec(angle.world, AUGMENTED, angle.seed, angle.starts, count)
 
 
 def run_benchmark(
@@ -339,11 +414,16 @@ def run_benchmark(
     by_key = {(r.world.label, r.world.robots, r.planner, r.seed): r for r in queue}
     summaries: list[dict] = []
 
+    counts: dict = {}  # (world, robots, seed, planner) -> panoramas (None if it failed)
+
     def finished(done: dict) -> RunSpec | None:
         summaries.append(done)
+        counts[(done["world"], done["robots"], done["seed"], done["planner"])] = (
+            None if "error" in done else done["panoramas"]
+        )
         if progress:
             progress(done)
-        return follow_up(done, by_key, planners)
+        return follow_up(done, by_key, planners, counts)
 
     if jobs == 1 or report_only:
         while queue:

@@ -27,6 +27,7 @@ from server.evaluation.benchmark import (
     first_runs,
     follow_up,
     run_benchmark,
+    run_one,
     seeded_starts,
 )
 from server.evaluation.benchmark_report import write_benchmark_report
@@ -105,19 +106,26 @@ def test_matched_counts_flag_an_augmented_run_off_the_angle_count():
     assert [m["ok"] for m in matched_counts(runs)] == [True, False]
 
 
-def test_an_angle_run_unlocks_augmented_frontier_with_its_count():
+def test_augmented_frontier_waits_for_angle_and_frontier_and_takes_angles_count():
     spec = WorldSpec("lab", "lab", 1)
     angle = RunSpec(spec, "angle", 1, ((-2.0, 0.0),))
     by_key = {("lab", 1, "angle", 1): angle}
+    both = ("angle", "frontier", "augmented-frontier")
     done = summary(world="lab", planner="angle", seed=1, panoramas=13)
-    extra = follow_up(done, by_key, ("angle", "augmented-frontier"))
+    assert follow_up(done, by_key, both, {("lab", 1, 1, "angle"): 13}) is None  # no frontier yet
+    finished = {("lab", 1, 1, "angle"): 13, ("lab", 1, 1, "frontier"): 5}
+    frontier = summary(world="lab", planner="frontier", seed=1, panoramas=5)
+    extra = follow_up(frontier, by_key, both, finished)
     assert (extra.planner, extra.match_panoramas, extra.starts) == (
         "augmented-frontier",
         13,
         angle.starts,
     )
-    assert follow_up(done, by_key, ("angle", "frontier")) is None
-    assert follow_up({**done, "error": "x"}, by_key, ("angle", "augmented-frontier")) is None
+    without_frontier = ("angle", "augmented-frontier")
+    assert follow_up(done, by_key, without_frontier, {("lab", 1, 1, "angle"): 13}).seed == 1
+    assert follow_up(done, by_key, ("angle", "frontier"), finished) is None
+    failed = {("lab", 1, 1, "angle"): None, ("lab", 1, 1, "frontier"): 5}
+    assert follow_up(frontier, by_key, both, failed) is None
 
 
 def test_first_runs_hold_no_augmented_and_put_the_big_world_first():
@@ -154,6 +162,10 @@ def test_a_real_run_matches_augmented_to_angle_and_reuses_finished_folders(lab_b
     assert augmented["panoramas"] == augmented["matched_panoramas"]
     assert augmented["panoramas"] == by_planner["angle"]["panoramas"]
     assert augmented["frontier_panoramas"] == by_planner["frontier"]["panoramas"]
+    aug_metrics = json.loads(
+        (root / "runs/lab-1r/augmented-frontier/seed0/metrics.json").read_text()
+    )
+    assert aug_metrics["frontier_drive_reused"] is True
     folder = root / "runs" / "lab-1r" / "angle" / "seed0"
     assert {"captures.json", "metrics.json", "report.json", "summary.json"} <= {
         p.name for p in folder.iterdir()
@@ -162,6 +174,22 @@ def test_a_real_run_matches_augmented_to_angle_and_reuses_finished_folders(lab_b
     assert all(s["reused"] for s in again)
     strip = lambda s: {k: v for k, v in s.items() if k != "reused"}  # noqa: E731
     assert sorted(map(json.dumps, map(strip, again))) == sorted(map(json.dumps, map(strip, runs)))
+
+
+def test_augmented_from_the_saved_drive_equals_driving_again(lab_benchmark, tmp_path):
+    root, runs = lab_benchmark
+    saved = next(s for s in runs if s["planner"] == "augmented-frontier")
+    spec = RunSpec(
+        WorldSpec("lab", "lab", 1), "augmented-frontier", 0, tuple(map(tuple, saved["starts"])),
+        saved["matched_panoramas"],
+    )  # fmt: skip
+    fresh = run_one(spec, tmp_path)
+    assert not json.loads((spec.folder(tmp_path) / "metrics.json").read_text())[
+        "frontier_drive_reused"
+    ]
+    read = lambda r: json.loads((spec.folder(r) / "captures.json").read_text())  # noqa: E731
+    assert read(tmp_path) == read(root)
+    assert fresh["share_seen_under_threshold"] == saved["share_seen_under_threshold"]
 
 
 def test_report_only_collects_finished_runs_and_lists_the_missing(lab_benchmark):
