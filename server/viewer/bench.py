@@ -1,6 +1,6 @@
 """Frame rate of the viewer in headless Chromium, with a mission's panoramas all loaded.
 
-    python -m server.viewer.bench --data-dir DIR [--panoramas 150] [--seconds 10] [--json]
+    python -m server.viewer.bench --data-dir DIR [--panoramas 150] [--voxel 0.08] [--json]
 
 Serves DIR in this process (uvicorn and viser on free ports), takes the newest mission with
 at least --panoramas panoramas (or runs one: office, 5 sim robots, W = 1024), waits until
@@ -169,6 +169,7 @@ def main(argv=None) -> None:
     parser.add_argument("--robots", type=int, default=5)
     parser.add_argument("--width", type=int, default=1024)
     parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument("--voxel", type=float, default=0.08, help="cloud voxel edge, metres")
     parser.add_argument("--screenshot", type=Path)
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
@@ -179,6 +180,7 @@ def main(argv=None) -> None:
         with httpx.Client(base_url=server.url, timeout=60) as client:
             mission_id = ensure_mission(client, args.panoramas, args.world, args.robots, args.width)
         viewer = server.viewer
+        viewer.set_cloud_voxel(args.voxel)
         viewer.select(mission_id)
         t0 = time.monotonic()
         if not viewer.wait_idle(900):
@@ -190,7 +192,7 @@ def main(argv=None) -> None:
             "panoramas": len(drawing.snapshot.panoramas),
             "clouds": drawing.cloud_count(),
             "points": points,
-            "voxel_m": viewer.options.clouds.voxel_m,
+            "voxel_m": drawing.clouds.options.voxel_m,
             "scene_nodes": len(drawing.node_names()),
             "scene_build_seconds": round(time.monotonic() - t0, 1),
             **measure(viewer.port, args.seconds, args.screenshot),

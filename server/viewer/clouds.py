@@ -1,8 +1,8 @@
 """Panorama point clouds for the scene: back-projected from depth, voxel-downsampled each.
 
-Every panorama keeps its own cloud (so it can be shown or hidden alone), thinned by the
-archive's VoxelCloud at a coarser voxel than the archive's, which is what keeps 150 of
-them interactive in a browser. Built clouds are kept in a bounded cache by panorama id.
+Every panorama's cloud is thinned by the archive's VoxelCloud at a coarser voxel than the
+archive's; the scene then keeps of each only the voxels no earlier panorama filled (see
+MissionDrawing.add_cloud). Built clouds are kept in a bounded cache by panorama id.
 """
 
 from __future__ import annotations

@@ -1,25 +1,28 @@
 """The scene nodes of one mission: built from snapshots, updated in place, clouds added once.
 
 Node names (a flat catalogue, so tests and the console can name them):
-/map/explored, /map/reward (images on the ground), /map/angle_marks (line segments),
+/map/explored, /map/reward, /map/angle_marks (images on the ground, the marks an RGBA overlay),
 /goals/candidates (batched mesh), /robots/poses (batched mesh), /robots/labels/<name>,
 /robots/paths (line segments), /captures (batched mesh, one instance per panorama),
-/clouds/<robot>/<index> (one point cloud per panorama, positioned at its capture point).
+/clouds/<robot>/<index> (per panorama, the voxels it saw first, placed at its capture point),
+/clouds/solo (one panorama's whole cloud, on request).
 """
 
 from __future__ import annotations
 
 import threading
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 
+from server.storage.pointcloud import VoxelCloud
 from server.viewer import images, layers
 from server.viewer.clouds import CloudCache
 from server.viewer.snapshot import MissionSnapshot, RobotView
 
 LAYERS = ("explored", "reward", "angle_marks", "candidates", "robots", "paths", "captures")
-GROUND_Z_M = {"explored": 0.0, "reward": 0.003}
+GROUND_Z_M = {"explored": 0.0, "reward": 0.003, "angle_marks": 0.006}
 CAPTURE_MESH = layers.cylinder_mesh(0.09, 0.5)
 CANDIDATE_MESH = layers.cylinder_mesh(0.07, 0.06, sides=8)
 ROBOT_MESH = layers.arrow_mesh()
@@ -49,13 +52,19 @@ class MissionDrawing:
         self._nodes: dict[str, object] = {}
         self._clouds: dict[int, object] = {}
         self._robot_ids: dict[int, int] = {}
+        self._voxels = VoxelCloud(clouds.options.voxel_m)
+        self._filled = np.zeros(0, dtype=np.int64)
+        """Sorted voxel keys the mission's cloud nodes already hold."""
+        self._solo = None
         self._lock = threading.RLock()
 
     # -- nodes ----------------------------------------------------------------------------
 
     def node_names(self) -> list[str]:
         with self._lock:
-            return sorted([*self._nodes, *(self._cloud_name(p) for p in self._cloud_panos())])
+            solo = ["/clouds/solo"] if self._solo is not None else []
+            clouds = [self._cloud_name(p) for p in self._cloud_panos()]
+            return sorted([*self._nodes, *clouds, *solo])
 
     def _cloud_panos(self):
         by_id = {p.id: p for p in (self.snapshot.panoramas if self.snapshot else ())}
@@ -83,6 +92,10 @@ class MissionDrawing:
             for handle in self._clouds.values():
                 handle.remove()
             self._clouds.clear()
+            self._filled = np.zeros(0, dtype=np.int64)
+            if self._solo is not None:
+                self._solo.remove()
+                self._solo = None
             self.cloud_hidden.clear()
             self.mission_id, self.snapshot = None, None
 
@@ -104,7 +117,9 @@ class MissionDrawing:
                 self._draw_decisions(snapshot)
             self._draw_robots(snapshot.robots)
 
-    def _image(self, name: str, rgb: np.ndarray, geometry) -> None:
+    def _image(self, name: str, pixels: np.ndarray, geometry, flipped: bool = False) -> None:
+        """A ground image over the whole map; pixels (rows, cols, 3|4) by cell, row 0 at the
+        bottom, or already flipped (row 0 at the top) at any whole number of pixels per cell."""
         g = geometry
         cx, cy = layers.map_center(g)
         key = name.rsplit("/", 1)[1]
@@ -112,7 +127,7 @@ class MissionDrawing:
             name,
             self.scene.add_image(
                 name,
-                images.image_from_cells(rgb, 1, 0, np.max),
+                pixels if flipped else images.image_from_cells(pixels, 1, 0, np.max),
                 g.cols * g.resolution_m,
                 g.rows * g.resolution_m,
                 format="png",
@@ -126,7 +141,8 @@ class MissionDrawing:
     def _draw_ground(self, s: MissionSnapshot) -> None:
         grey = images.explored_grey(s.grid.collapsed())
         self._image("/map/explored", np.repeat(grey[..., None], 3, axis=2), s.grid.geometry)
-        self._segments("/map/angle_marks", *layers.angle_marks(s.grid), 0.012)
+        marks = layers.angle_marks_rgba(s.grid)
+        self._image("/map/angle_marks", marks, s.grid.geometry, flipped=True)
 
     def _segments(self, name: str, segments, colors, thickness_m: float) -> None:
         """Replace one line-segment node (none when there are no segments)."""
@@ -160,6 +176,8 @@ class MissionDrawing:
             batched_positions=xy,
             batched_colors=colors,
             lod="off",
+            cast_shadow=False,
+            receive_shadow=False,
             visible=self.visible["captures"],
         )
 
@@ -182,6 +200,8 @@ class MissionDrawing:
                 batched_scales=marks.scales,
                 batched_colors=marks.colors,
                 lod="off",
+                cast_shadow=False,
+                receive_shadow=False,
                 visible=self.visible["candidates"],
             )
 
@@ -210,6 +230,8 @@ class MissionDrawing:
                     batched_positions=positions,
                     batched_colors=np.array([layers.robot_color(r.index) for r in robots]),
                     lod="off",
+                    cast_shadow=False,
+                    receive_shadow=False,
                     visible=self.visible["robots"],
                 ),
             )
@@ -238,25 +260,74 @@ class MissionDrawing:
             return [p for p in self.snapshot.panoramas if p.id not in self._clouds]
 
     def add_cloud(self, panorama) -> bool:
-        """Build (or reuse) one panorama's cloud and add its node; False if the mission moved on."""
+        """Add a panorama's node: the voxels of its cloud that no earlier panorama filled.
+
+        Together the nodes are the mission's cloud at one point per voxel (what the
+        archive's PLY does at its finer voxel), 3-4 times fewer points than every panorama
+        in full; `show_solo` shows one panorama's whole cloud. False if the mission moved on.
+        """
         points, colors = self.clouds.get(panorama)
+        keys = self._voxels.voxel_keys(points)
         with self._lock:
             s = self.snapshot
             if s is None or panorama.id in self._clouds or panorama not in s.panoramas:
                 return False
-            origin = np.array([panorama.x, panorama.y, 0.0], dtype=np.float32)
-            self._clouds[panorama.id] = self.scene.add_point_cloud(
+            novel = ~np.isin(keys, self._filled)
+            self._filled = np.union1d(self._filled, keys[novel])
+            self._clouds[panorama.id] = self._point_cloud(
                 self._cloud_name(panorama),
-                points - origin,
-                colors,
-                point_size=self.point_size_m,
-                point_shape="square",
-                point_shading="flat",
-                precision="float16",
-                position=tuple(origin),
-                visible=self.show_clouds and panorama.id not in self.cloud_hidden,
+                panorama,
+                points[novel],
+                colors[novel],
+                self._cloud_shown(panorama.id),
             )
             return True
+
+    def _point_cloud(self, name: str, panorama, points, colors, visible: bool):
+        # Offsets from the capture point keep float16 positions to millimetres.
+        origin = np.array([panorama.x, panorama.y, 0.0], dtype=np.float32)
+        return self.scene.add_point_cloud(
+            name,
+            points - origin,
+            colors,
+            point_size=self.point_size_m,
+            point_shape="square",
+            point_shading="flat",
+            precision="float16",
+            position=tuple(origin),
+            visible=visible,
+        )
+
+    def set_voxel(self, voxel_m: float) -> None:
+        """Rebuild every cloud at another voxel edge (the refresh adds them back): the one
+        operation that resends clouds, for browsers too slow for the default detail."""
+        with self._lock:
+            if voxel_m == self.clouds.options.voxel_m:
+                return
+            self.show_solo(None)
+            for handle in self._clouds.values():
+                handle.remove()
+            self._clouds.clear()
+            options = replace(self.clouds.options, voxel_m=voxel_m)
+            self.clouds = CloudCache(self.clouds.blobs, options)
+            self._voxels = VoxelCloud(voxel_m)
+            self._filled = np.zeros(0, dtype=np.int64)
+            self.point_size_m = voxel_m
+
+    def show_solo(self, panorama) -> None:
+        """Only this panorama's whole cloud (/clouds/solo), or back to the mission's (None)."""
+        with self._lock:
+            if self._solo is not None:
+                self._solo.remove()
+                self._solo = None
+            if panorama is not None:
+                points, colors = self.clouds.get(panorama)
+                self._solo = self._point_cloud("/clouds/solo", panorama, points, colors, True)
+            for pid, handle in self._clouds.items():
+                handle.visible = self._cloud_shown(pid)
+
+    def _cloud_shown(self, panorama_id: int) -> bool:
+        return self._solo is None and self.show_clouds and panorama_id not in self.cloud_hidden
 
     def cloud_count(self) -> int:
         with self._lock:
@@ -272,15 +343,15 @@ class MissionDrawing:
             (self.cloud_hidden.discard if visible else self.cloud_hidden.add)(panorama_id)
             handle = self._clouds.get(panorama_id)
             if handle is not None:
-                handle.visible = self.show_clouds and visible
+                handle.visible = self._cloud_shown(panorama_id)
 
     def set_all_clouds(self, visible: bool) -> None:
         with self._lock:
             self.show_clouds = visible
             if visible:
                 self.cloud_hidden.clear()
-            for handle in self._clouds.values():
-                handle.visible = visible
+            for pid, handle in self._clouds.items():
+                handle.visible = self._cloud_shown(pid)
 
     def set_layer(self, layer: str, visible: bool) -> None:
         if layer not in self.visible:

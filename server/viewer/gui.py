@@ -21,6 +21,8 @@ LAYER_LABELS = {
     "paths": "Paths",
     "captures": "Capture points",
 }
+CLOUD_DETAIL = {"fine (0.08 m voxels)": 0.08, "medium (0.12 m)": 0.12, "coarse (0.16 m)": 0.16}
+"""Software-rendered browsers draw about 0.4 M points a second: coarser clouds for them."""
 ACTIONS = ("start", "pause", "resume", "stop")
 NO_MISSION = "(no missions yet)"
 GUI_IMAGE_MAX_WIDTH = 1600
@@ -57,12 +59,14 @@ class ControlPanel:
                 for layer, label in LAYER_LABELS.items()
             }
             self.all_clouds = gui.add_checkbox("Panorama clouds", initial_value=True)
+            self.detail = gui.add_dropdown("Cloud detail", tuple(CLOUD_DETAIL))
         with gui.add_folder("Selection"):
             self.selection = gui.add_markdown("Click a capture point or a candidate goal.")
             self.panorama_image = gui.add_image(
                 np.zeros((8, 32, 3), dtype=np.uint8), label="Panorama", visible=False
             )
-            self.this_cloud = gui.add_checkbox("This panorama's cloud", True, visible=False)
+            self.this_cloud = gui.add_checkbox("Its voxels in the cloud", True, visible=False)
+            self.solo = gui.add_checkbox("Only this panorama, whole", False, visible=False)
         self._wire()
 
     def _wire(self) -> None:
@@ -89,10 +93,18 @@ class ControlPanel:
             if self._selected_panorama is not None:
                 self.this_cloud.value = self.all_clouds.value
 
+        @self.detail.on_update
+        def _(_) -> None:
+            v.set_cloud_voxel(CLOUD_DETAIL[self.detail.value])
+
         @self.this_cloud.on_update
         def _(_) -> None:
             if self._selected_panorama is not None:
                 v.drawing.set_cloud(self._selected_panorama.id, self.this_cloud.value)
+
+        @self.solo.on_update
+        def _(_) -> None:
+            v.drawing.show_solo(self._selected_panorama if self.solo.value else None)
 
     def set_missions(self, missions: list[tuple[int, str, str]], selected: int | None) -> None:
         labels = tuple(mission_label(*m) for m in missions) or (NO_MISSION,)
@@ -117,7 +129,7 @@ class ControlPanel:
 
     def show_candidate(self, info: dict) -> None:
         self._selected_panorama = None
-        self.panorama_image.visible = self.this_cloud.visible = False
+        self.panorama_image.visible = self.this_cloud.visible = self.solo.visible = False
         self.selection.content = (
             f"**Candidate** of {html.escape(info['robot'])} (decision {info.get('decision')}): "
             f"{info['status']}  \nreward {info['reward']:.1f} nats, cost {info['cost']:.2f} m, "
@@ -133,7 +145,9 @@ class ControlPanel:
         self.panorama_image.image = np.asarray(image)
         self.panorama_image.visible = True
         self.this_cloud.value = cloud_visible
-        self.this_cloud.visible = True
+        self.this_cloud.visible = self.solo.visible = True
+        if self.solo.value:
+            self.viewer.drawing.show_solo(panorama)
         self.selection.content = (
             f"**Panorama** {html.escape(robot)} #{panorama.index}: ({panorama.x:.2f}, "
             f"{panorama.y:.2f}), yaw {panorama.yaw:.2f} rad, {panorama.width}x{panorama.height}"

@@ -24,9 +24,9 @@ DIRECTION_COLORS = np.array(
     [(230, 60, 50), (60, 190, 70), (50, 110, 235), (245, 200, 30)], dtype=np.uint8
 )
 """Seen from the east, north, west, south (the angle layers' order, SPEC 1.1)."""
-MARK_INSET = 0.12
-"""Edge marks stop this share of a cell short of its corners, so neighbours stay apart."""
-MARK_Z_M = 0.01
+MARK_CELL_PX = 4
+"""Pixels per cell edge of the angle-mark overlay (fewer on maps over 1024 cells)."""
+MARKS_MAX_SIDE_PX = 4096
 
 
 def robot_color(index: int) -> np.ndarray:
@@ -38,34 +38,43 @@ def map_center(geometry: GridGeometry) -> tuple[float, float]:
     return (g.origin_x_m + g.cols * g.resolution_m / 2, g.origin_y_m + g.rows * g.resolution_m / 2)
 
 
-def angle_marks(grid: AngleGrid) -> tuple[np.ndarray, np.ndarray]:
-    """One coloured mark on each side of an occupied cell that has been seen from that side.
+def seen_sides(grid: AngleGrid) -> np.ndarray:
+    """bool (4, rows, cols): occupied cells seen from the east, north, west, south.
 
-    A layer counts as seen when its own probability is above the collapse's occupied
-    threshold. Returns segments float32 (n, 2, 3) and colours uint8 (n, 2, 3).
+    A side counts as seen when its layer's own probability is above the collapse's
+    occupied threshold (SPEC 1.1).
     """
-    g = grid.geometry
-    threshold = math.log(grid.model.p_occupied / (1.0 - grid.model.p_occupied))
-    occupied = grid.collapsed() == OCCUPIED
     if grid.layers != 4:
         raise ValueError("angle marks need the 4-layer angle grid")
-    half, inset = g.resolution_m / 2, g.resolution_m * (0.5 - MARK_INSET)
-    # Per layer: the side's outward normal (E, N, W, S) and the direction along it.
-    normals = np.array([(1, 0), (0, 1), (-1, 0), (0, -1)], dtype=float)
-    segments, colors = [], []
-    for k in range(4):
-        rows, cols = np.nonzero(occupied & (grid.log_odds[k] > threshold))
-        x, y = g.world_from_cell(rows, cols)
-        n = normals[k]
-        t = np.array([-n[1], n[0]])
-        mid = np.stack([x + n[0] * half * 0.8, y + n[1] * half * 0.8], axis=1)
-        seg = np.empty((len(rows), 2, 3), dtype=np.float32)
-        seg[:, 0, :2] = mid - t * inset
-        seg[:, 1, :2] = mid + t * inset
-        seg[:, :, 2] = MARK_Z_M
-        segments.append(seg)
-        colors.append(np.broadcast_to(DIRECTION_COLORS[k], seg.shape).copy())
-    return np.concatenate(segments), np.concatenate(colors)
+    threshold = math.log(grid.model.p_occupied / (1.0 - grid.model.p_occupied))
+    occupied = grid.collapsed() == OCCUPIED
+    return occupied[None] & (grid.log_odds > threshold)
+
+
+def marks_pixels_per_cell(geometry: GridGeometry, max_side_px: int = MARKS_MAX_SIDE_PX) -> int:
+    return int(np.clip(max_side_px // max(geometry.rows, geometry.cols), 2, MARK_CELL_PX))
+
+
+def angle_marks_rgba(grid: AngleGrid, k: int | None = None) -> np.ndarray:
+    """uint8 (rows k, cols k, 4) overlay, row 0 at the top: each cell is k x k pixels and
+    each seen side of an occupied cell is its edge row or column in that side's colour
+    (corners left clear, so adjacent sides stay apart); transparent elsewhere.
+
+    One image instead of a line per mark: a textured quad costs the browser the same for
+    ten or ten thousand walls.
+    """
+    k = k or marks_pixels_per_cell(grid.geometry)
+    seen = seen_sides(grid)
+    rows, cols = grid.geometry.shape
+    out = np.zeros((rows, k, cols, k, 4), dtype=np.uint8)
+    inner = slice(1, k - 1) if k > 2 else slice(0, k)
+    # Within a cell block (row axis 1 runs up in the map, flipped at the end).
+    edges = {0: (inner, k - 1), 1: (k - 1, inner), 2: (inner, 0), 3: (0, inner)}
+    for side, (dr, dc) in edges.items():
+        r, c = np.nonzero(seen[side])
+        out[r, dr, c, dc, :3] = DIRECTION_COLORS[side]
+        out[r, dr, c, dc, 3] = 255
+    return np.ascontiguousarray(out.reshape(rows * k, cols * k, 4)[::-1])
 
 
 @dataclass(frozen=True)
@@ -131,11 +140,22 @@ def candidate_marks(decisions: list[dict], exclusion_radius_m: float) -> Candida
     )
 
 
+def corners(path_xy: np.ndarray) -> np.ndarray:
+    """The polyline's ends and the points where its direction changes: a grid path's
+    straight runs of cell steps become single segments."""
+    if len(path_xy) < 3:
+        return path_xy
+    step = np.diff(path_xy, axis=0)
+    turn = np.abs(step[1:, 0] * step[:-1, 1] - step[1:, 1] * step[:-1, 0]) > 1e-9
+    turn |= np.einsum("ij,ij->i", step[1:], step[:-1]) <= 0
+    return path_xy[np.concatenate([[True], turn, [True]])]
+
+
 def robot_paths(decisions: list[dict], robot_index: dict[str, int]):
     """Planned paths of every decision as segments (n, 2, 3) and robot colours (n, 2, 3)."""
     segments, colors = [], []
     for d in decisions:
-        path = np.asarray(d.get("path") or [], dtype=np.float32).reshape(-1, 2)
+        path = corners(np.asarray(d.get("path") or [], dtype=np.float32).reshape(-1, 2))
         if len(path) < 2:
             continue
         seg = np.zeros((len(path) - 1, 2, 3), dtype=np.float32)

@@ -89,6 +89,10 @@ class Viewer:
         self._reward_key = None
         self._wake.set()
 
+    def set_cloud_voxel(self, voxel_m: float) -> None:
+        self.drawing.set_voxel(voxel_m)
+        self._wake.set()
+
     def set_layer(self, layer: str, visible: bool) -> None:
         self.drawing.set_layer(layer, visible)
 

@@ -25,22 +25,30 @@ def test_angle_marks_sit_on_the_sides_each_cell_was_seen_from():
     grid.log_odds[0, 1, 2] = grid.log_odds[1, 1, 2] = 3.0  # E, N
     grid.log_odds[3, 0, 0] = 3.0  # S
     grid.log_odds[2, 2, 3] = 0.2  # below the occupied threshold: not a wall, no mark
-    segments, colors = layers.angle_marks(grid)
-    assert segments.shape == (3, 2, 3) and colors.shape == (3, 2, 3)
-    by_color = {tuple(c[0]): s for s, c in zip(segments, colors, strict=True)}
-    east, north, south = (by_color[tuple(layers.DIRECTION_COLORS[k])] for k in (0, 1, 3))
-    # Cell (1, 2) spans x 1.2..1.3, y 2.1..2.2; its east mark is vertical near x = 1.3.
-    assert east[:, 0] == pytest.approx([1.29, 1.29]) and sorted(east[:, 1]) == pytest.approx(
-        [2.112, 2.188]
-    )
-    assert north[:, 1] == pytest.approx([2.19, 2.19])
-    assert south[:, 1] == pytest.approx([2.01, 2.01]) and south[:, 0].mean() == pytest.approx(1.05)
-    assert (segments[:, :, 2] == layers.MARK_Z_M).all()
+    rgba = layers.angle_marks_rgba(grid, k=4)
+    assert rgba.shape == (12, 16, 4)
+    e, n, w, s = (tuple(c) for c in layers.DIRECTION_COLORS)
+    # Cell (1, 2) is image rows 4-7 (row 1 from the top), columns 8-11.
+    cell = rgba[4:8, 8:12]
+    assert [tuple(p[:3]) for p in cell[1:3, 3]] == [e, e]  # east edge, corners clear
+    assert [tuple(p[:3]) for p in cell[0, 1:3]] == [n, n]  # north edge is the top row
+    assert cell[3, 1:3, 3].tolist() == [0, 0] and cell[1:3, 0, 3].tolist() == [0, 0]
+    assert cell[1:3, 1:3, 3].sum() == 0 and cell[0, 0, 3] == 0  # inside and corner clear
+    south = rgba[8:12, 0:4]  # cell (0, 0): the bottom-left block
+    assert [tuple(p[:3]) for p in south[3, 1:3]] == [s, s]
+    assert (rgba[..., 3] > 0).sum() == 6
+    assert w not in {tuple(p[:3]) for p in rgba.reshape(-1, 4) if p[3]}
+
+
+def test_mark_resolution_shrinks_on_large_maps():
+    assert layers.marks_pixels_per_cell(G) == 4
+    big = GridGeometry(0.0, 0.0, 0.05, rows=945, cols=1165)
+    assert layers.marks_pixels_per_cell(big) == 3  # 3495 px <= 4096
 
 
 def test_angle_marks_refuse_a_one_layer_grid():
     with pytest.raises(ValueError, match="4-layer"):
-        layers.angle_marks(AngleGrid(G, 1))
+        layers.angle_marks_rgba(AngleGrid(G, 1))
 
 
 def test_candidate_status_tells_chosen_held_and_near_panorama_apart():
@@ -64,10 +72,19 @@ def test_candidate_status_tells_chosen_held_and_near_panorama_apart():
     assert [i["robot"] for i in marks.info] == ["a"] * 4  # b's latest decision has none
 
 
-def test_robot_paths_are_consecutive_segments_in_robot_colours():
-    decisions = [{"robot": "b", "path": [[0, 0], [1, 0], [1, 1]]}, {"robot": "a", "path": []}]
+def test_robot_paths_keep_only_corners_in_robot_colours():
+    """A grid path east, east, north-east, north: three straight runs, three segments."""
+    path = [[0, 0], [0.05, 0], [0.1, 0], [0.15, 0.05], [0.15, 0.1], [0.15, 0.15]]
+    decisions = [{"robot": "b", "path": path}, {"robot": "a", "path": []}]
     segments, colors = layers.robot_paths(decisions, {"a": 0, "b": 1})
-    assert segments[:, :, :2].tolist() == [[[0, 0], [1, 0]], [[1, 0], [1, 1]]]
+    assert segments[:, :, :2] == pytest.approx(
+        np.array(
+            [[[0, 0], [0.1, 0]], [[0.1, 0], [0.15, 0.05]], [[0.15, 0.05], [0.15, 0.15]]],
+            dtype=np.float32,
+        )
+    )
+    back = layers.corners(np.array([[0, 0], [1, 0], [0, 0]], dtype=float))
+    assert len(back) == 3  # a reversal is a corner too
     assert (colors == layers.robot_color(1)).all()
 
 

@@ -72,11 +72,15 @@ def test_scene_shows_the_mission(live, client, mission):
     latest = {d["robot"]: d for d in decisions}
     shown = sum(len(d["candidates"]) for d in latest.values())
     assert len(nodes["/goals/candidates"].batched_positions) == shown
-    marks = nodes["/map/angle_marks"]
-    colors = {tuple(c) for c in np.asarray(marks.colors)[:, 0]}
-    assert colors <= {tuple(c) for c in DIRECTION_COLORS} and len(colors) == 4
-    for handle in drawing._clouds.values():
-        assert 500 < len(handle.points) < 20_000
+    marks = np.asarray(nodes["/map/angle_marks"].image)
+    colors = {tuple(p[:3]) for p in marks.reshape(-1, 4) if p[3]}
+    assert colors == {tuple(c) for c in DIRECTION_COLORS}  # walls seen from every side
+    # The clouds together hold each voxel of the panoramas' clouds once; each adds some.
+    counts = [len(h.points) for h in drawing._clouds.values()]
+    full = [drawing.clouds.get(p)[0] for p in drawing.snapshot.panoramas]
+    union = np.unique(np.concatenate([drawing._voxels.voxel_keys(p) for p in full]))
+    assert sum(counts) == len(union) < sum(len(p) for p in full)
+    assert min(counts) > 100
 
 
 async def scene_messages(port: int, action, settle_s: float = 1.0) -> tuple[list, list]:
@@ -140,6 +144,15 @@ def test_clicks_show_a_panorama_and_a_candidate(live, client, mission):
     viewer.drawing.set_cloud(first.id, panel.this_cloud.value)
     assert not viewer.drawing.cloud_visible(first.id)
     viewer.drawing.set_cloud(first.id, True)
+    panel.solo.value = True  # only this panorama, whole: the other clouds hide
+    viewer.drawing.show_solo(first)
+    whole = viewer.drawing.clouds.get(first)[0]
+    assert len(viewer.drawing._solo.points) == len(whole)
+    assert not any(viewer.drawing.cloud_visible(p.id) for p in viewer.drawing.snapshot.panoramas)
+    viewer.drawing.show_solo(None)
+    assert "/clouds/solo" not in viewer.drawing.node_names()
+    assert all(viewer.drawing.cloud_visible(p.id) for p in viewer.drawing.snapshot.panoramas)
+    panel.solo.value = False
     shown = viewer.drawing._nodes["/goals/candidates"]
     marks = layers.candidate_marks(list(viewer.drawing.snapshot.decisions), 1.0)
     assert len(shown.batched_positions) == len(marks.info)
@@ -166,3 +179,17 @@ def test_operator_actions_and_mission_switch(live, client, mission):
     viewer.select(mission["id"])
     assert viewer.wait_idle(30)
     assert cloud_names(client, mission["id"]) <= set(viewer.drawing.node_names())
+
+
+def test_coarser_cloud_detail_rebuilds_every_cloud_with_fewer_points(live, client, mission):
+    viewer = live.viewer
+    names = set(viewer.drawing.node_names())
+    fine = sum(len(h.points) for h in viewer.drawing._clouds.values())
+    viewer.set_cloud_voxel(0.16)
+    assert viewer.wait_idle(60)
+    coarse = sum(len(h.points) for h in viewer.drawing._clouds.values())
+    assert set(viewer.drawing.node_names()) == names
+    assert 0 < coarse < fine / 2
+    assert all(h.point_size == 0.16 for h in viewer.drawing._clouds.values())
+    viewer.set_cloud_voxel(0.08)
+    assert viewer.wait_idle(60)
