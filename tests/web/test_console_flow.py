@@ -216,3 +216,21 @@ def test_a_refused_mission_is_explained(page, server, client):
     expect(error).to_contain_text(refused.json()["detail"])
     expect(page).to_have_url(re.compile(r"#/new$"))
     assert len(client.get("/api/missions").json()) == before
+
+
+def test_a_refused_action_is_explained(page, server, client):
+    """Another operator stopped the mission: a late Start gets the server's 409 in words."""
+    body = {"name": "raced", "world": "lab", "planner": "angle", "robots": [{"name": "alpha"}]}
+    mission_id = client.post("/api/missions", json=body).json()["id"]
+    page.goto(f"{server.url}/#/missions/{mission_id}")
+    expect(page.locator("#mission-status")).to_have_text("created")
+    assert client.post(f"/api/missions/{mission_id}/stop").status_code == 200
+    expect(page.locator("#mission-status")).to_have_text("stopped")
+    expect(page.locator("#action-start")).to_be_disabled()
+    # As if the page had not heard of the stop yet: the button is enabled by hand.
+    page.eval_on_selector("#action-start", "button => { button.disabled = false; }")
+    page.click("#action-start")
+    refused = client.post(f"/api/missions/{mission_id}/start")
+    assert refused.status_code == 409
+    error = page.locator(".notice.error")
+    expect(error).to_contain_text(f"Could not start the mission: {refused.json()['detail']}")
