@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import re
 
+import httpx
 import pytest
 from browser import TABLET, screenshot
 from live_server import wait_status
@@ -69,7 +70,16 @@ def test_tablet_width_has_no_sideways_scroll(browser, server, finished_mission):
             )
             assert overflow <= 0, f"{route} scrolls sideways by {overflow} px at 768 px"
         expect(page.locator("#gallery img.thumbnail")).to_have_count(3)
+        expect(page.locator("#gallery-count")).to_have_text("3 panoramas")
         screenshot(page, "07-tablet-mission")
+        # The gallery shows one robot's panoramas on request.
+        panoramas = httpx.get(
+            f"{server.url}/api/missions/{finished_mission['id']}/panoramas"
+        ).json()
+        alphas = sum(p["robot"] == "alpha" for p in panoramas)
+        page.select_option("#gallery-robot", "alpha")
+        expect(page.locator("#gallery img.thumbnail:visible")).to_have_count(alphas)
+        expect(page.locator("#gallery-count")).to_have_text(f"{alphas} of 3 panoramas (alpha)")
     finally:
         context.close()
 

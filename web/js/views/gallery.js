@@ -24,7 +24,42 @@ export class Gallery {
       this.viewerImage,
       this.viewerCaption,
     );
-    this.element = h("div", { class: "gallery-panel" }, this.empty, this.grid, this.dialog);
+    this.filter = h(
+      "select",
+      { id: "gallery-robot", onchange: () => this.applyFilter() },
+      h("option", { value: "" }, "all robots"),
+    );
+    this.count = h("span", { class: "muted", id: "gallery-count", "aria-live": "polite" });
+    this.element = h(
+      "div",
+      { class: "gallery-panel" },
+      h("div", { class: "toolbar" }, h("label", { for: "gallery-robot" }, "Show"), this.filter, this.count),
+      this.empty,
+      this.grid,
+      this.dialog,
+    );
+  }
+
+  /** The robots the filter offers (the mission's, in order). */
+  setRobots(names) {
+    const current = this.filter.value;
+    replaceChildren(
+      this.filter,
+      h("option", { value: "" }, "all robots"),
+      names.map((name) => h("option", { value: name, selected: name === current }, name)),
+    );
+  }
+
+  applyFilter() {
+    const robot = this.filter.value;
+    let shown = 0;
+    for (const item of this.grid.children) {
+      item.hidden = robot !== "" && item.dataset.robot !== robot;
+      if (!item.hidden) shown += 1;
+    }
+    const total = this.ids.size;
+    this.count.textContent =
+      robot === "" ? `${total} panoramas` : `${shown} of ${total} panoramas (${robot})`;
   }
 
   /** Panoramas as listed by GET /api/missions/{id}/panoramas or carried by panorama events. */
@@ -35,12 +70,14 @@ export class Gallery {
       this.grid.append(this.thumbnail(panorama));
     }
     this.empty.hidden = this.ids.size > 0;
+    this.applyFilter();
   }
 
   clear() {
     this.ids.clear();
     replaceChildren(this.grid);
     this.empty.hidden = false;
+    this.applyFilter();
   }
 
   thumbnail(panorama) {
@@ -58,7 +95,7 @@ export class Gallery {
     const time = panorama.time ?? panorama.t;
     return h(
       "li",
-      { dataset: { panoramaId: panorama.id } },
+      { dataset: { panoramaId: panorama.id, robot: panorama.robot } },
       h(
         "button",
         {

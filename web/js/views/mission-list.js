@@ -18,7 +18,7 @@ export function renderMissionList(list, missions, selectedId) {
 function missionItem(mission, selected) {
   const figures = [
     `${panoramaProgress(mission)} panoramas`,
-    areaCovered(mission) === "–" ? null : areaCovered(mission),
+    areaCovered(mission),
     elapsedText(mission),
   ].filter(Boolean);
   return h(

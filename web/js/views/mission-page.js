@@ -51,6 +51,7 @@ export class MissionPage {
       if (this.closed) return; // the operator left (or the page was rebuilt) meanwhile
       this.mission = mission;
       this.build();
+      this.gallery.setRobots(mission.robots.map((robot) => robot.name));
       this.gallery.add(panoramas);
       this.render();
       this.archive.refresh();
@@ -181,7 +182,7 @@ export class MissionPage {
     replaceChildren(
       this.figures,
       figure("Panoramas", panoramaProgress(mission), "figure-panoramas"),
-      figure("Area covered", areaCovered(mission), "figure-area", AREA_NOTE),
+      figure("Area covered", areaCovered(mission) ?? "–", "figure-area", AREA_NOTE),
       figure("Elapsed", elapsedText(mission), "figure-elapsed"),
       figure("Shared", formatBytes(mission.bytes_shared), "figure-shared"),
     );

@@ -14,9 +14,10 @@ export function panoramaProgress(mission) {
   return `${mission.panorama_count}${budget}`;
 }
 
-/** Known free area, when the server reports it (the mission API may not yet). */
+/** Known free area as text, or null when the server does not report it. */
 export function areaCovered(mission) {
-  return formatArea(mission.area_covered_m2 ?? null);
+  const m2 = mission.area_covered_m2;
+  return m2 === undefined || m2 === null ? null : formatArea(m2);
 }
 
 export function elapsedText(mission) {
