@@ -17,6 +17,7 @@ from datetime import UTC, datetime
 
 import numpy as np
 
+from server.explore.geometry import FREE
 from server.explore.grid import AngleGrid
 from server.explore.patches import serialize_patch
 from server.explore.planners import Decision, PlannerOptions, PlanRequest, grid_layers, make_planner
@@ -108,6 +109,7 @@ class LiveMission:
                     self.grid.panorama_update(row.x, row.y, row.yaw, angles, ranges, row.z_max_m)
                 )
                 self.captures.append((row.x, row.y))
+            self.area_m2 = self._free_area_m2()
             counts = crud.panorama_counts(session, mission_id=self.id)
             for r in mission.robots:
                 self.robots[r.id] = RobotRuntime(
@@ -215,7 +217,16 @@ class LiveMission:
         changed = self.grid.apply(update)
         self.planner.observe(changed)
         self.captures.append((header.x, header.y))
+        self.area_m2 = self._free_area_m2()
+        with self.service.sessions() as session:
+            session.get(Mission, self.id).area_covered_m2 = self.area_m2
+            session.commit()
         return pano_id, serialize_patch(update), event_data
+
+    def _free_area_m2(self) -> float:
+        """Free area of the team map."""
+        free = np.count_nonzero(self.grid.collapsed() == FREE)
+        return round(free * self.world.geometry.resolution_m**2, 2)
 
     def _plan_and_store(self, r: RobotRuntime, others) -> tuple[Decision, dict]:
         request = PlanRequest(self.grid, (r.x, r.y), others, tuple(self.captures), r.index)
@@ -465,6 +476,16 @@ class LiveMission:
         r.goal, r.state = None, "idle"
         await link.send(protocol.Ack(index=header.index, panorama_id=pano_id))
         self.publish(event)
+        self.publish(
+            {
+                "type": "progress",
+                "mission": self.id,
+                "data": {
+                    "panorama_count": len(self.captures),
+                    "area_covered_m2": self.area_m2,
+                },
+            }
+        )
         await self._share_patch(r, header.index, patch)
         if self.max_panoramas is not None and len(self.captures) >= self.max_panoramas:
             await self.finish(S.COMPLETED, BUDGET_REACHED)

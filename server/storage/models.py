@@ -58,6 +58,8 @@ class Mission(Base):
     parameters: Mapped[dict] = mapped_column(JSON, default=dict)
     bytes_shared: Mapped[int] = mapped_column(Integer, default=0)
     messages_shared: Mapped[int] = mapped_column(Integer, default=0)
+    area_covered_m2: Mapped[float | None] = mapped_column(Float, nullable=True)
+    """Free area of the team map, updated with every panorama."""
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utc_now)
     started_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)
     finished_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True), nullable=True)

@@ -59,8 +59,12 @@ def test_mission_flow_end_to_end(client, server):
     done = wait_status(client, mid, {"completed"})
     assert done["termination"] == "panorama budget reached"
     assert done["panorama_count"] == 5
+    assert 5.0 < done["area_covered_m2"] < 25.0  # the lab is 5 x 5 m
     kinds = {e["type"] for e in events}
-    assert {"status", "panorama", "decision"} <= kinds
+    assert {"status", "panorama", "decision", "progress"} <= kinds
+    progress = [e["data"] for e in events if e["type"] == "progress"]
+    assert [p["panorama_count"] for p in progress] == sorted(p["panorama_count"] for p in progress)
+    assert progress[-1]["area_covered_m2"] == done["area_covered_m2"]
     assert sum(e["type"] == "panorama" for e in events) == 5
 
     panoramas = client.get(f"/api/missions/{mid}/panoramas").json()

@@ -37,6 +37,22 @@ def test_migrations_and_pragmas(tmp_path):
     engine.dispose()
 
 
+def test_migrations_build_exactly_the_models_schema(tmp_path):
+    """Alembic's autogenerate finds nothing to add: every model change has its migration."""
+    from alembic.autogenerate import compare_metadata
+    from alembic.migration import MigrationContext
+
+    from server.storage.models import Base
+
+    url = f"sqlite:///{tmp_path / 'v.sqlite3'}"
+    migrate(url)
+    engine = make_engine(url)
+    with engine.connect() as c:
+        diffs = compare_metadata(MigrationContext.configure(c), Base.metadata)
+    engine.dispose()
+    assert diffs == []
+
+
 def test_blob_store_is_content_addressed(tmp_path):
     store = BlobStore(tmp_path / "blobs")
     digest = store.put(b"panorama")

@@ -67,6 +67,7 @@ def mission_public(mission: Mission, counts: dict[int, int], live: dict | None) 
         "seed": mission.seed,
         "panorama_count": sum(counts.values()),
         "bytes_shared": mission.bytes_shared,
+        "area_covered_m2": mission.area_covered_m2,
         "robots": robots,
         "created_at": mission.created_at.isoformat(),
         "started_at": mission.started_at.isoformat() if mission.started_at else None,
