@@ -106,6 +106,11 @@ class ControlPanel:
         def _(_) -> None:
             v.drawing.show_solo(self._selected_panorama if self.solo.value else None)
 
+    def show_detail(self, voxel_m: float) -> None:
+        label = next((k for k, v in CLOUD_DETAIL.items() if v == voxel_m), None)
+        if label is not None and self.detail.value != label:
+            self.detail.value = label
+
     def set_missions(self, missions: list[tuple[int, str, str]], selected: int | None) -> None:
         labels = tuple(mission_label(*m) for m in missions) or (NO_MISSION,)
         if labels != self._labels:

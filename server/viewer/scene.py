@@ -91,6 +91,7 @@ class Viewer:
 
     def set_cloud_voxel(self, voxel_m: float) -> None:
         self.drawing.set_voxel(voxel_m)
+        self.panel.show_detail(voxel_m)
         self._wake.set()
 
     def set_layer(self, layer: str, visible: bool) -> None:

@@ -193,3 +193,22 @@ def test_coarser_cloud_detail_rebuilds_every_cloud_with_fewer_points(live, clien
     assert all(h.point_size == 0.16 for h in viewer.drawing._clouds.values())
     viewer.set_cloud_voxel(0.08)
     assert viewer.wait_idle(60)
+
+
+def test_a_running_mission_gains_clouds_without_resending_old_ones(live, client):
+    viewer = live.viewer
+    body = {**LAB, "name": "growing", "max_panoramas": 6, "panorama_width": 128}
+    created = client.post("/api/missions", json=body).json()
+    viewer.select(created["id"])
+    assert client.post(f"/api/missions/{created['id']}/start").status_code == 200
+    seen: dict[int, object] = {}
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline:
+        for pid, handle in list(viewer.drawing._clouds.items()):
+            assert seen.setdefault(pid, handle) is handle  # added once, never replaced
+        status = client.get(f"/api/missions/{created['id']}").json()["status"]
+        if status == "completed" and viewer.wait_idle(30) and len(seen) == 6:
+            break
+        time.sleep(0.1)
+    assert len(seen) == 6 and len(viewer.drawing._clouds) == 6
+    assert all(viewer.drawing._clouds[pid] is handle for pid, handle in seen.items())
