@@ -60,6 +60,8 @@ def test_mission_flow_end_to_end(client, server):
     assert done["termination"] == "panorama budget reached"
     assert done["panorama_count"] == 5
     assert 5.0 < done["area_covered_m2"] < 25.0  # the lab is 5 x 5 m
+    for robot in done["robots"]:  # each robot's first panorama is taken where it starts
+        assert (robot["travelled_m"] > 0.3) == (robot["panoramas"] > 1), robot
     kinds = {e["type"] for e in events}
     assert {"status", "panorama", "decision", "progress"} <= kinds
     progress = [e["data"] for e in events if e["type"] == "progress"]
