@@ -83,6 +83,34 @@ def test_the_patch_round_trip_keeps_every_field():
     assert np.float32(back.free) == np.float32(update.free)
 
 
+def test_free_counts_that_differ_between_layers_round_trip():
+    """The body stores free counts once only when every layer has the same ones."""
+    rng = np.random.default_rng(2)
+    free = rng.integers(0, 20, size=(4, 6, 7)).astype(np.int8)
+    occupied = rng.integers(0, 5, size=(4, 6, 7)).astype(np.int8)
+    for free_count in (free, np.repeat(free[:1], 4, axis=0)):
+        update = GridUpdate(GEOMETRY, 10, 20, free_count, occupied, 0.85, -0.4)
+        back = deserialize_patch(serialize_patch(update))
+        np.testing.assert_array_equal(back.free_count, free_count)
+        np.testing.assert_array_equal(back.occupied_count, occupied)
+    shared = serialize_patch(GridUpdate(GEOMETRY, 10, 20, free_count, occupied, 0.85, -0.4))
+    assert len(shared) < len(
+        serialize_patch(GridUpdate(GEOMETRY, 10, 20, free, occupied, 0.85, -0.4))
+    )
+
+
+def test_version_1_patches_are_still_read(good):
+    """VPT1 bodies hold every layer's free counts, then the occupied ones."""
+    update = deserialize_patch(good)
+    header = bytearray(header_of(good))
+    header[:4] = b"VPT1"
+    header[4] = update.free_count.shape[0]  # no shared-free flag in version 1
+    body = np.stack([update.free_count, update.occupied_count]).astype(np.int8).tobytes()
+    old = deserialize_patch(bytes(header) + zlib.compress(body))
+    np.testing.assert_array_equal(old.free_count, update.free_count)
+    np.testing.assert_array_equal(old.occupied_count, update.occupied_count)
+
+
 def test_patches_keep_the_senders_update_values(teammate):
     sender = AngleGrid(GEOMETRY, model=LogOddsModel(occupied=1.2, free=-0.7))
     update = sender.insert_scan(2.0, 1.5, ANGLES, room_ranges(2.0, 1.5, ANGLES), Z_MAX)

@@ -73,7 +73,7 @@ def test_patches_and_goals_are_broadcast_and_counted(lab_pair):
     # One patch per panorama and one message per new goal, and nothing else.
     assert result.messages == len(result.captures) + len(goals) == len(recorder.payloads)
     assert result.bytes_shared == sum(len(p) for p in recorder.payloads)
-    goal_messages = [json.loads(p) for p in recorder.payloads if not p.startswith(b"VPT1")]
+    goal_messages = [json.loads(p) for p in recorder.payloads if not p.startswith(b"VPT2")]
     assert [(m["robot"], tuple(m["goal"])) for m in goal_messages] == [
         (d.robot, d.goal_xy) for d in goals
     ]
@@ -84,7 +84,7 @@ def test_patches_and_goals_are_broadcast_and_counted(lab_pair):
 def test_the_broadcast_patches_alone_rebuild_the_team_map(lab_pair):
     world, recorder, result = lab_pair
     rebuilt = AngleGrid(world.geometry, result.team_grid.layers)
-    patches = [p for p in recorder.payloads if p.startswith(b"VPT1")]
+    patches = [p for p in recorder.payloads if p.startswith(b"VPT2")]
     assert len(patches) == len(result.captures)
     for payload in patches:
         rebuilt.apply(deserialize_patch(payload))
