@@ -155,6 +155,8 @@ def _evaluate(args: argparse.Namespace) -> None:
 
 DEFAULT_BENCHMARK = (("hallway", 1), ("office", 5), ("small_house", 1), ("willow", 5))
 QUICK_BENCHMARK = (("hallway", 1),)
+QUICK_MAX_PANORAMAS = 24
+"""--quick's panorama budget per run (CI smoke test; the full hallway angle run takes 48)."""
 BENCHMARK_ROBOTS = dict(DEFAULT_BENCHMARK)
 
 
@@ -184,11 +186,10 @@ def _benchmark_worlds(args: argparse.Namespace):
         robots = _positive_ints(args.robots, "--robots", n)
     else:
         robots = [BENCHMARK_ROBOTS.get(label, 1) for label in labels]
-    caps = (
-        _positive_ints(args.max_panoramas, "--max-panoramas", n)
-        if args.max_panoramas
-        else [None] * n
-    )
+    if args.max_panoramas:
+        caps = _positive_ints(args.max_panoramas, "--max-panoramas", n)
+    else:
+        caps = [QUICK_MAX_PANORAMAS if args.quick else None] * n
     specs = []
     for name, label, team, cap in zip(names, labels, robots, caps, strict=True):
         world = _load_world(name)
@@ -435,7 +436,8 @@ def build_parser() -> argparse.ArgumentParser:
     benchmark.add_argument(
         "--quick",
         action="store_true",
-        help="CI smoke test: hallway, 1 seed (unless --worlds/--seeds say otherwise)",
+        help="CI smoke test: hallway, 1 seed, at most 24 panoramas per run "
+        "(unless --worlds/--seeds/--max-panoramas say otherwise)",
     )
     benchmark.add_argument(
         "--report-only",

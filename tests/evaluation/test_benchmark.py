@@ -289,3 +289,14 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, args, names):
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("vantage: error:") and names in lines[0]
     assert not (tmp_path / "out").exists()
+
+
+def test_quick_is_hallway_one_seed_with_a_panorama_budget(tmp_path):
+    done = vantage("benchmark", "--quick", "--report-only", "--quiet", "--out", str(tmp_path))
+    assert done.returncode == 0, done.stderr
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert [(w["label"], w["robots"], w["max_panoramas"]) for w in report["worlds"]] == [
+        ("hallway", 1, 24)
+    ]
+    assert report["seeds"] == 1 and len(report["runs"]) == 4
+    assert all(s["error"] == NOT_RUN for s in report["runs"])
