@@ -88,13 +88,13 @@ def matched_counts(summaries: list[dict]) -> list[dict]:
 
 
 def _saved_per_extra_panorama(row: dict, frontier: dict | None) -> float | None:
-    """Percentage points of blind-spot share saved per panorama beyond frontier's."""
+    """Percentage points of blind-spot share saved per 10 panoramas beyond frontier's."""
     if frontier is None or row["planner"] == "frontier":
         return None
     extra = row["panoramas"]["mean"] - frontier["panoramas"]["mean"]
     if extra <= 0 or row["share_seen"] is None or frontier["share_seen"] is None:
         return None
-    return 100.0 * (frontier["share_seen"]["mean"] - row["share_seen"]["mean"]) / extra
+    return 1000.0 * (frontier["share_seen"]["mean"] - row["share_seen"]["mean"]) / extra
 
 
 def aggregate(summaries: list[dict]) -> list[dict]:
@@ -128,9 +128,9 @@ def aggregate(summaries: list[dict]) -> list[dict]:
         frontier = world_rows.get("frontier")
         for row in world_rows.values():
             if row["panoramas"] is None:
-                row["saved_pp_per_extra_panorama"] = None
+                row["saved_pp_per_10_extra_panoramas"] = None
                 continue
-            row["saved_pp_per_extra_panorama"] = _saved_per_extra_panorama(row, frontier)
+            row["saved_pp_per_10_extra_panoramas"] = _saved_per_extra_panorama(row, frontier)
             rows.append(row)
         rows.extend(r for r in world_rows.values() if r["panoramas"] is None)
     return rows

@@ -73,10 +73,10 @@ def table_area(rows: list[dict]) -> list[str]:
 def table_blind_spots(rows: list[dict]) -> list[str]:
     header = ["world", "robots", "planner", "panoramas", "seen segments under 20 px", "paper"]
     header += ["all segments unseen or under 20 px", "well-imaged segments per panorama"]
-    header += ["pp of blind-spot share saved per panorama beyond frontier's"]
+    header += ["pp of blind-spot share saved per 10 panoramas beyond frontier's"]
     body = []
     for r in _run_rows(rows):
-        saved = r["saved_pp_per_extra_panorama"]
+        saved = r["saved_pp_per_10_extra_panoramas"]
         body.append(
             [
                 r["world"],

@@ -80,9 +80,9 @@ def test_aggregate_averages_each_world_and_planner_over_seeds():
     assert angle["share_seen"]["sd"] == pytest.approx(math.sqrt(0.005))
     assert angle["panoramas"]["mean"] == 11 and angle["area_known_m2"]["mean"] == 100.5
     assert frontier["seeds"] == [0, 1] and frontier["failed"][0]["seed"] == 2
-    # 25 pp less blind-spot share for 5 more panoramas than frontier: 5 pp per panorama.
-    assert angle["saved_pp_per_extra_panorama"] == pytest.approx(5.0)
-    assert frontier["saved_pp_per_extra_panorama"] is None
+    # 25 pp less blind-spot share for 5 more panoramas than frontier: 50 pp per 10.
+    assert angle["saved_pp_per_10_extra_panoramas"] == pytest.approx(50.0)
+    assert frontier["saved_pp_per_10_extra_panoramas"] is None
     assert angle["histogram_share_mean"][2] == pytest.approx(0.1)
 
 
