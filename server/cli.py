@@ -225,6 +225,7 @@ def _benchmark(args: argparse.Namespace) -> None:
     if args.out.exists() and not args.out.is_dir():
         raise CliError(f"--out {args.out} is a file, not a folder")
     worlds = _benchmark_worlds(args)
+    code = code_version()
     total = len(worlds) * seeds * len(planners)
     _log(f"vantage: {total} runs on {jobs} processes -> {args.out}")
     started = time.perf_counter()
@@ -253,7 +254,7 @@ def _benchmark(args: argparse.Namespace) -> None:
             raise CliError(str(exc)) from exc
     meta = {
         "command": shlex.join(["vantage", *args.argv]),
-        "code": code_version(),
+        "code": code,
         "worlds": [w.__dict__ for w in worlds],
         "planners": planners,
         "seeds": seeds,

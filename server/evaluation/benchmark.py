@@ -24,6 +24,7 @@ import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
+from functools import cache
 from multiprocessing import get_context
 from pathlib import Path
 
@@ -112,8 +113,10 @@ def seeded_starts(world, robots: int, seed: int, jitter_m: float = START_JITTER_
     return tuple(chosen)
 
 
+@cache
 def code_version() -> str | None:
-    """The git commit the code runs at, "+changes" when server/ has uncommitted edits."""
+    """The git commit at this process's first call, "+changes" when server/ then had
+    uncommitted edits: the code a run used (imports happen when a worker starts)."""
     import subprocess
 
     repo = Path(__file__).resolve().parents[2]
@@ -355,7 +358,10 @@ def _finished_only(spec: RunSpec, root: Path) -> dict:
 def _init_worker(threads: int) -> None:
     import numba
 
+    import server.missions.simulation  # noqa: F401 - the code this worker runs, loaded now
+
     numba.set_num_threads(threads)
+    code_version()
 
 
 def first_runs(worlds, planners, seeds: int) -> list[RunSpec]:
