@@ -46,7 +46,7 @@ def screenshot(page, name: str, full_page: bool = False) -> Path:
     """
     ARTIFACTS.mkdir(parents=True, exist_ok=True)
     path = ARTIFACTS / f"{name}.png"
-    page.screenshot(path=str(path), full_page=full_page)
+    page.screenshot(path=str(path), full_page=full_page, timeout=60_000)
     if os.environ.get("VANTAGE_UPDATE_SCREENSHOTS") == "1":
         DOC_SCREENSHOTS.mkdir(parents=True, exist_ok=True)
         target = DOC_SCREENSHOTS / path.name

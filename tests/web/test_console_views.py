@@ -1,5 +1,5 @@
 """The mission page's views in a real browser: the embedded viser view, tablet width,
-keyboard use, and the live event stream across a server restart."""
+keyboard use, and the live event stream when its connection drops."""
 
 from __future__ import annotations
 
@@ -38,16 +38,18 @@ def test_viewer_iframe_connects(page, server, client, finished_mission):
         expect(page.locator("#panel-viewer")).to_contain_text("did not report its port")
         pytest.xfail("GET /api/viewer says enabled but gives no port (server-side fix pending)")
     frame = page.frame_locator("#viewer-frame")
-    expect(frame.get_by_text("Connected", exact=True)).to_be_visible(timeout=30_000)
+    expect(frame.get_by_text("Connected", exact=True)).to_be_visible(timeout=60_000)
     viser = next(f for f in page.frames if f.url.startswith(f"http://127.0.0.1:{info['port']}"))
     drawn = viser.wait_for_function(
         """() => [...document.querySelectorAll('canvas')].some(c => c.width > 0 && c.height > 0)""",
-        timeout=30_000,
+        timeout=60_000,
     )
     assert drawn.json_value()
-    page.locator("#viewer-frame").scroll_into_view_if_needed()
+    # Software WebGL keeps the CPU busy: no waiting for the frame to be "stable".
+    page.eval_on_selector("#viewer-frame", "frame => frame.scrollIntoView()")
     page.wait_for_timeout(1500)  # let the scene draw before the screenshot
     screenshot(page, "06-viewer")
+    page.goto("about:blank")  # stop rendering it
 
 
 def test_viewer_disabled_is_explained(page, server, finished_mission):
@@ -131,19 +133,41 @@ def test_keyboard_reaches_controls_and_tabs(page, server, client, finished_missi
     assert "tab-decisions" not in reached
 
 
-def test_events_reconnect_after_a_server_restart(page, server, client):
-    """The page says the stream is lost, reconnects with backoff, and resumes after ?after=."""
+def test_events_reconnect_with_backoff_and_resume_after_the_last_event(page, server, client):
+    """The stream is cut (as by a network drop): the page says so, reconnects after its
+    backoff with ?after=<last event id>, and shows what happened meanwhile."""
+    sockets, frames = [], []
+
+    def relay(route):
+        to_server = route.connect_to_server()  # the page's frames go on to the real server
+
+        def forward(message):
+            frames.append(message)
+            route.send(message)
+
+        to_server.on_message(forward)
+        sockets.append(route)
+
+    page.route_web_socket(re.compile(r"/api/missions/\d+/events"), relay)
     mission = client.post("/api/missions", json={**LAB, "max_panoramas": 4}).json()
     page.goto(f"{server.url}/#/missions/{mission['id']}")
     state = page.locator("#stream-state")
     expect(state).to_have_text("live")
-    server.stop()
-    expect(state).to_have_text(re.compile("connection lost, retrying"))
-    server.start()  # same port and data directory
-    expect(state).to_have_text("live", timeout=30_000)
+    assert "after=0" in sockets[0].url
+    for _ in range(200):  # the stored 'created' status event is replayed first
+        if frames:
+            break
+        page.wait_for_timeout(50)
+    assert frames, "no stored event was replayed"
+    sockets[0].close(code=1012, reason="server restarting")
+    expect(state).to_have_text(re.compile(r"connection lost, retrying in \d"))
+    # Meanwhile another operator starts the mission; the page learns of it on reconnecting.
+    assert client.post(f"/api/missions/{mission['id']}/start").status_code == 200
+    expect(state).to_have_text("live")
     expect(page.locator(".notice.info")).to_contain_text("Live updates are back")
-    # Events made after the reconnect reach the page.
-    page.click("#action-start")
+    assert len(sockets) == 2
+    after = int(re.search(r"after=(\d+)", sockets[1].url).group(1))
+    assert after > 0  # the id of the last event it had: the created status
     expect(page.locator("#mission-status")).to_have_text("completed", timeout=60_000)
     expect(page.locator("#gallery img.thumbnail")).to_have_count(4)
     expect(page.locator("#mission-termination")).to_contain_text("panorama budget reached")

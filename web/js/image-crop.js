@@ -31,7 +31,9 @@ export function interestingRegion(image, isInteresting, margin = 0.06) {
   const pad = Math.ceil(margin * Math.max(x1 - x0, y1 - y0)) + 2;
   const x = Math.max(0, x0 - pad);
   const y = Math.max(0, y0 - pad);
-  return { x, y, width: Math.min(width, x1 + 1 + pad) - x, height: Math.min(height, y1 + 1 + pad) - y };
+  const right = Math.min(width, x1 + 1 + pad);
+  const bottom = Math.min(height, y1 + 1 + pad);
+  return { x, y, width: right - x, height: bottom - y };
 }
 
 /** Any pixel that differs from the top-left one (the unknown border of a map image). */
@@ -47,6 +49,7 @@ export function croppedCanvas(image, region, targetPx = 640) {
   canvas.height = region.height * scale;
   const context = canvas.getContext("2d");
   context.imageSmoothingEnabled = false;
-  context.drawImage(image, region.x, region.y, region.width, region.height, 0, 0, canvas.width, canvas.height);
+  const { x, y, width, height } = region;
+  context.drawImage(image, x, y, width, height, 0, 0, canvas.width, canvas.height);
   return canvas;
 }

@@ -5,6 +5,16 @@ import { h, replaceChildren } from "../dom.js";
 import { formatClock, formatNumber } from "../format.js";
 
 const SHOWN_CANDIDATES = 3;
+const COLUMNS = [
+  "Time",
+  "Robot",
+  "Goal (m)",
+  "Reward (nats)",
+  "Cost (m)",
+  "Ratio",
+  "Top candidates",
+  "Note",
+];
 
 export class DecisionLog {
   constructor(missionId) {
@@ -28,9 +38,7 @@ export class DecisionLog {
             h(
               "tr",
               {},
-              ["Time", "Robot", "Goal (m)", "Reward (nats)", "Cost (m)", "Ratio", "Top candidates", "Note"].map(
-                (text) => h("th", { scope: "col" }, text),
-              ),
+              COLUMNS.map((text) => h("th", { scope: "col" }, text)),
             ),
           ),
           this.body,
@@ -71,17 +79,20 @@ export class DecisionLog {
   }
 }
 
+function xyText([x, y]) {
+  return `${x.toFixed(2)}, ${y.toFixed(2)}`;
+}
+
 function row(decision) {
-  const goal = decision.goal ? `${decision.goal[0].toFixed(2)}, ${decision.goal[1].toFixed(2)}` : "none";
+  const goal = decision.goal ? xyText(decision.goal) : "none";
   const candidates = (decision.candidates ?? [])
     .filter((c) => !c.excluded)
     .slice(0, SHOWN_CANDIDATES)
     .map((c) => `(${c.x.toFixed(2)}, ${c.y.toFixed(2)}) ${formatNumber(c.ratio, 1)}`)
     .join("; ");
+  const excluded = decision.excluded_count ? `, ${decision.excluded_count} excluded` : "";
   const counted =
-    decision.candidate_count !== undefined
-      ? ` of ${decision.candidate_count}${decision.excluded_count ? `, ${decision.excluded_count} excluded` : ""}`
-      : "";
+    decision.candidate_count !== undefined ? ` of ${decision.candidate_count}${excluded}` : "";
   return h(
     "tr",
     { dataset: { decisionId: decision.id } },

@@ -14,12 +14,20 @@ export class Gallery {
     this.viewerCaption = h("p", { class: "muted" });
     this.dialog = h(
       "dialog",
-      { class: "panorama-dialog", id: "panorama-dialog", "aria-labelledby": "panorama-dialog-title" },
+      {
+        class: "panorama-dialog",
+        id: "panorama-dialog",
+        "aria-labelledby": "panorama-dialog-title",
+      },
       h(
         "div",
         { class: "dialog-head" },
         h("h2", { id: "panorama-dialog-title" }, "Panorama"),
-        h("button", { type: "button", class: "ghost", onclick: () => this.dialog.close() }, "Close"),
+        h(
+          "button",
+          { type: "button", class: "ghost", onclick: () => this.dialog.close() },
+          "Close",
+        ),
       ),
       this.viewerImage,
       this.viewerCaption,
@@ -33,7 +41,13 @@ export class Gallery {
     this.element = h(
       "div",
       { class: "gallery-panel" },
-      h("div", { class: "toolbar" }, h("label", { for: "gallery-robot" }, "Show"), this.filter, this.count),
+      h(
+        "div",
+        { class: "toolbar" },
+        h("label", { for: "gallery-robot" }, "Show"),
+        this.filter,
+        this.count,
+      ),
       this.empty,
       this.grid,
       this.dialog,
@@ -108,7 +122,8 @@ export class Gallery {
         h(
           "span",
           { class: "thumbnail-caption" },
-          `${label} · (${panorama.x.toFixed(2)}, ${panorama.y.toFixed(2)}) m · ${formatDuration(time)}`,
+          `${label} · (${panorama.x.toFixed(2)}, ${panorama.y.toFixed(2)}) m · ` +
+            formatDuration(time),
         ),
       ),
     );

@@ -76,12 +76,15 @@ export class MapPicker {
         viewWidth: this.view.width,
         viewHeight: this.view.height,
       });
-      const scale = Math.max(1, Math.ceil(CANVAS_TARGET_PX / Math.max(this.view.width, this.view.height)));
+      const longest = Math.max(this.view.width, this.view.height);
+      const scale = Math.max(1, Math.ceil(CANVAS_TARGET_PX / longest));
       this.canvas.width = this.view.width * scale;
       this.canvas.height = this.view.height * scale;
       this.canvas.hidden = false;
-      const size = `${(world.cols * world.resolution_m).toFixed(1)} × ${(world.rows * world.resolution_m).toFixed(1)} m`;
-      this.note.textContent = `${world.name}: ${size}. Select a robot's “Place on map”, then click the map.`;
+      const metres = (cells) => (cells * world.resolution_m).toFixed(1);
+      this.note.textContent =
+        `${world.name}: ${metres(world.cols)} × ${metres(world.rows)} m. ` +
+        "Select a robot's “Place on map”, then click the map.";
       this.redraw();
     } catch (error) {
       if (this.world !== world) return;
@@ -103,7 +106,8 @@ export class MapPicker {
     const view = this.view;
     const scale = this.canvas.width / view.width;
     context.imageSmoothingEnabled = false;
-    context.drawImage(this.image, view.x, view.y, view.width, view.height, 0, 0, this.canvas.width, this.canvas.height);
+    const { width, height } = this.canvas;
+    context.drawImage(this.image, view.x, view.y, view.width, view.height, 0, 0, width, height);
     const toCanvas = (xy) => {
       const [u, v] = pixelFromWorld(this.frame, xy[0], xy[1]);
       return [(u - view.x) * scale, (v - view.y) * scale];
@@ -152,7 +156,12 @@ export class MapPicker {
   keyed(event) {
     if (!this.frame) return;
     const step = event.shiftKey ? 1 : 0.1;
-    const moves = { ArrowLeft: [-step, 0], ArrowRight: [step, 0], ArrowUp: [0, step], ArrowDown: [0, -step] };
+    const moves = {
+      ArrowLeft: [-step, 0],
+      ArrowRight: [step, 0],
+      ArrowUp: [0, step],
+      ArrowDown: [0, -step],
+    };
     if (moves[event.key]) {
       event.preventDefault();
       this.onNudge(moves[event.key]);

@@ -3,7 +3,9 @@
 import { api } from "../api.js";
 import { h, replaceChildren } from "../dom.js";
 import { showError, showInfo } from "../notices.js";
+import { field } from "./fields.js";
 import { MapPicker, robotColour } from "./map-picker.js";
+import { MapUpload } from "./map-upload.js";
 
 const PLANNERS = [
   ["angle", "Angle occupancy (the paper's CSQMI on the angle-enhanced grid)"],
@@ -61,7 +63,7 @@ export class MissionForm {
             {},
             h("legend", {}, "World"),
             field("World", this.worldSelect),
-            this.uploadBox(),
+            new MapUpload({ onUploaded: (name) => this.loadWorlds(name) }).element,
           ),
           h(
             "fieldset",
@@ -115,7 +117,11 @@ export class MissionForm {
           h(
             "div",
             { class: "form-actions" },
-            h("button", { type: "submit", class: "primary", id: "create-mission" }, "Create mission"),
+            h(
+              "button",
+              { type: "submit", class: "primary", id: "create-mission" },
+              "Create mission",
+            ),
           ),
         ),
         h("div", { class: "form-map" }, h("h3", {}, "Starts"), this.picker.element),
@@ -124,33 +130,6 @@ export class MissionForm {
     replaceChildren(
       this.container,
       h("section", { class: "panel" }, h("h2", {}, "New mission"), this.form),
-    );
-  }
-
-  uploadBox() {
-    this.uploadName = h("input", { id: "upload-name", autocomplete: "off" });
-    this.uploadYaml = h("input", { id: "upload-yaml", type: "file", accept: ".yaml,.yml" });
-    this.uploadImage = h("input", { id: "upload-image", type: "file", accept: ".pgm,.png,image/*" });
-    this.uploadImage.addEventListener("change", () => {
-      const file = this.uploadYaml.files[0] ?? this.uploadImage.files[0];
-      if (file && !this.uploadName.value) this.uploadName.value = file.name.replace(/\.[^.]+$/, "");
-    });
-    this.uploadYaml.addEventListener("change", () => {
-      const file = this.uploadYaml.files[0];
-      if (file && !this.uploadName.value) this.uploadName.value = file.name.replace(/\.[^.]+$/, "");
-    });
-    return h(
-      "details",
-      { class: "upload", id: "upload-box" },
-      h("summary", {}, "Upload a ROS map (map_server YAML + image)"),
-      field("Map name", this.uploadName),
-      field("YAML file", this.uploadYaml),
-      field("Image file (PGM or PNG)", this.uploadImage),
-      h(
-        "button",
-        { type: "button", id: "upload-map", onclick: () => this.upload() },
-        "Upload map",
-      ),
     );
   }
 
@@ -170,7 +149,11 @@ export class MissionForm {
           .filter((w) => w.kind === kind)
           .map((w) => h("option", { value: w.name, selected: w.name === current }, w.name)),
       );
-    replaceChildren(this.worldSelect, group("builtin", "Built-in"), group("uploaded", "Uploaded maps"));
+    replaceChildren(
+      this.worldSelect,
+      group("builtin", "Built-in"),
+      group("uploaded", "Uploaded maps"),
+    );
     this.worldChanged();
   }
 
@@ -181,27 +164,6 @@ export class MissionForm {
   worldChanged() {
     this.picker.load(this.world).then(() => this.redrawStarts());
     this.redrawStarts();
-  }
-
-  async upload() {
-    const name = this.uploadName.value.trim();
-    const yamlFile = this.uploadYaml.files[0];
-    const imageFile = this.uploadImage.files[0];
-    if (!name || !yamlFile || !imageFile) {
-      showError("Upload", new Error("give a map name, a YAML file and an image file"));
-      return;
-    }
-    const button = this.form.querySelector("#upload-map");
-    button.disabled = true;
-    try {
-      const uploaded = await api.uploadMap(name, yamlFile, imageFile);
-      showInfo(`Map ${uploaded.name} uploaded: ${uploaded.cols} × ${uploaded.rows} cells.`);
-      await this.loadWorlds(uploaded.name);
-    } catch (error) {
-      showError("The map upload failed", error);
-    } finally {
-      button.disabled = false;
-    }
   }
 
   addRobot() {
@@ -242,7 +204,8 @@ export class MissionForm {
   }
 
   renderRobots() {
-    const focusedId = this.robotRows.contains(document.activeElement) ? document.activeElement.id : null;
+    const focused = document.activeElement;
+    const focusedId = this.robotRows.contains(focused) ? focused.id : null;
     const rows = this.robots.map((robot, index) => this.robotRow(robot, index));
     replaceChildren(this.robotRows, rows);
     if (focusedId) this.robotRows.querySelector(`#${focusedId}`)?.focus();
@@ -323,7 +286,9 @@ export class MissionForm {
     robot.xy = robot.typed.every((v) => v !== null) ? [...robot.typed] : null;
     // Half a start is a mistake: the form asks for the other coordinate.
     const half = robot.typed.some((v) => v !== null);
-    for (const name of ["x", "y"]) this.robotRows.querySelector(`#robot-${index}-${name}`).required = half;
+    for (const axis of ["x", "y"]) {
+      this.robotRows.querySelector(`#robot-${index}-${axis}`).required = half;
+    }
     this.redrawStarts();
   }
 
@@ -339,7 +304,8 @@ export class MissionForm {
 
   requestBody() {
     const data = new FormData(this.form);
-    const optionalInt = (name) => (data.get(name) ? Number.parseInt(data.get(name), 10) : undefined);
+    const optionalInt = (name) =>
+      data.get(name) ? Number.parseInt(data.get(name), 10) : undefined;
     return {
       name: data.get("name").trim(),
       world: this.worldSelect.value,
@@ -368,9 +334,4 @@ export class MissionForm {
       button.disabled = false;
     }
   }
-}
-
-/** A labelled control: <label for=id>text</label> control. */
-function field(text, control) {
-  return h("div", { class: "field" }, h("label", { for: control.id }, text), control);
 }

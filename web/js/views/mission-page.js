@@ -9,7 +9,13 @@ import { ArchiveLink } from "./archive.js";
 import { DecisionLog } from "./decisions.js";
 import { Gallery } from "./gallery.js";
 import { RewardView } from "./reward.js";
-import { areaCovered, elapsedText, FINAL_STATUSES, panoramaProgress, statusBadge } from "./status.js";
+import {
+  areaCovered,
+  elapsedText,
+  FINAL_STATUSES,
+  panoramaProgress,
+  statusBadge,
+} from "./status.js";
 import { tabs } from "./tabs.js";
 import { ViewerPanel } from "./viewer.js";
 
@@ -20,6 +26,15 @@ const ACTIONS = {
   stop: ["created", "running", "paused"],
 };
 const REFRESH_DELAY_MS = 400;
+const ROBOT_COLUMNS = [
+  "Robot",
+  "Kind",
+  "State",
+  "Pose (x, y, yaw)",
+  "Goal",
+  "Panoramas",
+  "Travelled",
+];
 const AREA_NOTE = "Known free area; shown when the server reports area_covered_m2 for the mission.";
 
 /** new MissionPage(container, id, {onChange, tokens}); .close() when leaving the page. */
@@ -47,7 +62,10 @@ export class MissionPage {
   async load() {
     replaceChildren(this.container, h("p", { class: "muted" }, "Loading the mission…"));
     try {
-      const [mission, panoramas] = await Promise.all([api.mission(this.id), api.panoramas(this.id)]);
+      const [mission, panoramas] = await Promise.all([
+        api.mission(this.id),
+        api.panoramas(this.id),
+      ]);
       if (this.closed) return; // the operator left (or the page was rebuilt) meanwhile
       this.mission = mission;
       this.build();
@@ -60,7 +78,12 @@ export class MissionPage {
       if (this.closed) return;
       replaceChildren(
         this.container,
-        h("section", { class: "panel" }, h("h2", {}, `Mission ${this.id}`), h("p", { class: "note" }, error.message)),
+        h(
+          "section",
+          { class: "panel" },
+          h("h2", {}, `Mission ${this.id}`),
+          h("p", { class: "note" }, error.message),
+        ),
       );
     }
   }
@@ -98,7 +121,12 @@ export class MissionPage {
           this.badge,
           this.streamState,
         ),
-        h("p", { class: "muted" }, `World ${mission.world} · planner ${mission.planner} · W = ${mission.panorama_width} px`),
+        h(
+          "p",
+          { class: "muted" },
+          `World ${mission.world} · planner ${mission.planner} · ` +
+            `W = ${mission.panorama_width} px`,
+        ),
         this.termination,
         h(
           "div",
@@ -118,9 +146,11 @@ export class MissionPage {
             h(
               "thead",
               {},
-              h("tr", {}, ["Robot", "Kind", "State", "Pose (x, y, yaw)", "Goal", "Panoramas", "Travelled"].map(
-                (text) => h("th", { scope: "col" }, text),
-              )),
+              h(
+                "tr",
+                {},
+                ROBOT_COLUMNS.map((text) => h("th", { scope: "col" }, text)),
+              ),
             ),
             this.robotsBody,
           ),
@@ -149,7 +179,11 @@ export class MissionPage {
       "div",
       { class: "note tokens" },
       h("p", {}, "Robot tokens, shown only now: give each remote robot its token."),
-      h("ul", {}, remote.map((robot) => h("li", {}, `${robot.name}: `, h("code", {}, robot.token)))),
+      h(
+        "ul",
+        {},
+        remote.map((robot) => h("li", {}, `${robot.name}: `, h("code", {}, robot.token))),
+      ),
     );
   }
 
@@ -211,13 +245,17 @@ export class MissionPage {
       case "status":
         this.setStatus(data.status, data.reason);
         this.later("mission", () => this.reload());
-        if (FINAL_STATUSES.has(data.status)) this.later("archive", () => this.archive.refresh(), 1500);
+        if (FINAL_STATUSES.has(data.status)) {
+          this.later("archive", () => this.archive.refresh(), 1500);
+        }
         break;
       case "panorama":
         this.addPanorama(data);
         break;
       case "decision":
-        if (this.visibleTab === "decisions") this.later("decisions", () => this.decisions.refresh());
+        if (this.visibleTab === "decisions") {
+          this.later("decisions", () => this.decisions.refresh());
+        }
         break;
       case "pose":
         this.movedRobot(data);
@@ -246,7 +284,8 @@ export class MissionPage {
     const robot = this.mission.robots.find((r) => r.name === pose.robot);
     if (!robot) return;
     robot.pose = { x: pose.x, y: pose.y, yaw: pose.yaw };
-    this.later("robots", () => replaceChildren(this.robotsBody, this.mission.robots.map(robotRow)), 100);
+    const redraw = () => replaceChildren(this.robotsBody, this.mission.robots.map(robotRow));
+    this.later("robots", redraw, 100);
   }
 
   async reload() {
@@ -267,7 +306,7 @@ export class MissionPage {
     const text = {
       [StreamState.CONNECTING]: "connecting…",
       [StreamState.LIVE]: "live",
-      [StreamState.WAITING]: `connection lost, retrying in ${Math.round((detail.delayMs ?? 0) / 100) / 10} s`,
+      [StreamState.WAITING]: `connection lost, retrying in ${seconds(detail.delayMs)} s`,
       [StreamState.UNAUTHORIZED]: "needs the API key",
       [StreamState.CLOSED]: detail.reason ? `closed: ${detail.reason}` : "closed",
     }[state];
@@ -304,11 +343,20 @@ export class MissionPage {
   }
 }
 
+function seconds(ms) {
+  return ((ms ?? 0) / 1000).toFixed(1);
+}
+
+function degrees(radians) {
+  return ((radians * 180) / Math.PI).toFixed(0);
+}
+
 function robotRow(robot) {
+  const travelled = robot.travelled_m?.toFixed(1);
   const pose = robot.pose
-    ? `${formatNumber(robot.pose.x)}, ${formatNumber(robot.pose.y)}, ${((robot.pose.yaw * 180) / Math.PI).toFixed(0)}°`
+    ? `${formatNumber(robot.pose.x)}, ${formatNumber(robot.pose.y)}, ${degrees(robot.pose.yaw)}°`
     : "–";
-  const goal = robot.goal ? `${formatNumber(robot.goal[0])}, ${formatNumber(robot.goal[1])}` : "–";
+  const goal = robot.goal ? robot.goal.map((m) => formatNumber(m)).join(", ") : "–";
   return h(
     "tr",
     { dataset: { robot: robot.name } },
@@ -318,6 +366,6 @@ function robotRow(robot) {
     h("td", {}, pose),
     h("td", {}, goal),
     h("td", { class: "number" }, String(robot.panoramas)),
-    h("td", { class: "number" }, robot.travelled_m === undefined ? "–" : `${robot.travelled_m.toFixed(1)} m`),
+    h("td", { class: "number" }, robot.travelled_m === undefined ? "–" : `${travelled} m`),
   );
 }

@@ -60,7 +60,9 @@ function legend(grid, headers, region, image) {
   const max = Number.parseFloat(headers.get("X-Reward-Max"));
   const candidates = headers.get("X-Reward-Candidates");
   const panoramas = headers.get("X-Panoramas");
-  const scale = Number.isFinite(max) ? `blue 0 to red ${max.toFixed(0)} nats` : "blue low, red high";
+  const scale = Number.isFinite(max)
+    ? `blue 0 to red ${max.toFixed(0)} nats`
+    : "blue low, red high";
   const counts = [
     candidates ? `${candidates} candidate poses` : null,
     panoramas ? `after ${panoramas} panoramas` : null,
@@ -68,5 +70,6 @@ function legend(grid, headers, region, image) {
   const time = new Date().toLocaleTimeString();
   const cropped = region.width < image.naturalWidth || region.height < image.naturalHeight;
   if (cropped) counts.push("cropped to the explored part");
-  return `CSQMI reward on the ${grid} grid (${scale})${counts.length ? `, ${counts.join(", ")}` : ""}; as of ${time}.`;
+  const details = counts.map((text) => `, ${text}`).join("");
+  return `CSQMI reward on the ${grid} grid (${scale})${details}; as of ${time}.`;
 }

@@ -17,7 +17,8 @@ export class ViewerPanel {
       info = await api.viewer();
     } catch (error) {
       this.loaded = false;
-      replaceChildren(this.element, note(`Could not ask the server about its 3D viewer: ${error.message}`));
+      const text = `Could not ask the server about its 3D viewer: ${error.message}`;
+      replaceChildren(this.element, note(text));
       return;
     }
     if (!info.enabled) {
@@ -31,7 +32,8 @@ export class ViewerPanel {
       return;
     }
     if (!info.port) {
-      replaceChildren(this.element, note("The 3D viewer is on, but the server did not report its port."));
+      const text = "The 3D viewer is on, but the server did not report its port.";
+      replaceChildren(this.element, note(text));
       return;
     }
     const url = `http://${window.location.hostname}:${info.port}/`;
@@ -44,7 +46,12 @@ export class ViewerPanel {
         h("a", { href: url, target: "_blank", rel: "noopener" }, "Open it in its own tab"),
         ".",
       ),
-      h("iframe", { class: "viewer-frame", id: "viewer-frame", src: url, title: "3D mission viewer (viser)" }),
+      h("iframe", {
+        class: "viewer-frame",
+        id: "viewer-frame",
+        src: url,
+        title: "3D mission viewer (viser)",
+      }),
     );
   }
 }
