@@ -114,11 +114,46 @@ def ensure_mission(client, panoramas: int, world: str, robots: int, width: int) 
     return mission_id
 
 
+def orbit_fps(page, seconds: float) -> dict:
+    """Frames counted while the mouse drags the camera round (each move asks for a frame)."""
+    page.mouse.move(640, 400)
+    page.mouse.down()
+    page.evaluate(
+        f"(s) => {{ window.vantageFps = null; ({COUNT_FRAMES_JS})(s)"
+        ".then((r) => { window.vantageFps = r; }); }",
+        seconds,
+    )
+    step = 0
+    while (orbit := page.evaluate("window.vantageFps")) is None:
+        page.mouse.move(640 + 200 * ((step % 40) / 40 - 0.5), 400 + 30 * ((step % 7) - 3))
+        page.wait_for_timeout(50)
+        step += 1
+    page.mouse.up()
+    return orbit
+
+
+def empty_scene_fps(browser, seconds: float) -> float:
+    """The same measurement on an empty viser scene: what this machine gives right now."""
+    import viser
+
+    empty = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        page = browser.new_page(viewport={"width": 1280, "height": 800})
+        page.goto(f"http://127.0.0.1:{empty.get_port()}/")
+        page.wait_for_timeout(3000)
+        orbit = orbit_fps(page, seconds)
+        page.close()
+    finally:
+        empty.stop()
+    return round(orbit["frames"] / orbit["seconds"], 2)
+
+
 def measure(port: int, seconds: float, screenshot: Path | None) -> dict:
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        baseline = empty_scene_fps(browser, min(seconds, 5.0))
         page = browser.new_page(viewport={"width": 1280, "height": 800})
         received = {"frames": 0, "bytes": 0, "last": time.monotonic()}
 
@@ -135,20 +170,9 @@ def measure(port: int, seconds: float, screenshot: Path | None) -> dict:
             if time.monotonic() - t0 > 600:
                 raise SystemExit("the browser was still receiving the scene after 600 s")
         loaded_s = received["last"] - t0
+        warm_up = orbit_fps(page, 5)  # first frames upload buffers and compile shaders
         idle = page.evaluate(COUNT_FRAMES_JS, 3)
-        page.mouse.move(640, 400)
-        page.mouse.down()
-        page.evaluate(
-            f"(s) => {{ window.vantageFps = null; ({COUNT_FRAMES_JS})(s)"
-            ".then((r) => { window.vantageFps = r; }); }",
-            seconds,
-        )
-        step = 0
-        while (orbit := page.evaluate("window.vantageFps")) is None:
-            page.mouse.move(640 + 200 * ((step % 40) / 40 - 0.5), 400 + 30 * ((step % 7) - 3))
-            page.wait_for_timeout(50)
-            step += 1
-        page.mouse.up()
+        orbit = orbit_fps(page, seconds)
         if screenshot:
             page.screenshot(path=str(screenshot))
         browser.close()
@@ -158,6 +182,8 @@ def measure(port: int, seconds: float, screenshot: Path | None) -> dict:
         "fps_orbiting": round(orbit["frames"] / orbit["seconds"], 2),
         "frame_p95_ms_orbiting": orbit["p95_ms"],
         "fps_idle": round(idle["frames"] / idle["seconds"], 2),
+        "fps_warm_up": round(warm_up["frames"] / warm_up["seconds"], 2),
+        "fps_orbiting_empty_scene": baseline,
     }
 
 
@@ -170,6 +196,7 @@ def main(argv=None) -> None:
     parser.add_argument("--width", type=int, default=1024)
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--voxel", type=float, default=0.08, help="cloud voxel edge, metres")
+    parser.add_argument("--no-clouds", action="store_true", help="measure with clouds hidden")
     parser.add_argument("--screenshot", type=Path)
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
@@ -186,6 +213,7 @@ def main(argv=None) -> None:
         if not viewer.wait_idle(900):
             raise SystemExit("the viewer did not finish building the scene")
         drawing = viewer.drawing
+        drawing.set_all_clouds(not args.no_clouds)
         points = sum(len(h.points) for h in drawing._clouds.values())
         report = {
             "mission": mission_id,
@@ -193,6 +221,7 @@ def main(argv=None) -> None:
             "clouds": drawing.cloud_count(),
             "points": points,
             "voxel_m": drawing.clouds.options.voxel_m,
+            "clouds_shown": not args.no_clouds,
             "scene_nodes": len(drawing.node_names()),
             "scene_build_seconds": round(time.monotonic() - t0, 1),
             **measure(viewer.port, args.seconds, args.screenshot),

@@ -272,8 +272,9 @@ class MissionDrawing:
             s = self.snapshot
             if s is None or panorama.id in self._clouds or panorama not in s.panoramas:
                 return False
-            novel = ~np.isin(keys, self._filled)
-            self._filled = np.union1d(self._filled, keys[novel])
+            novel = self._novel(keys)
+            new = np.unique(keys[novel])
+            self._filled = np.insert(self._filled, np.searchsorted(self._filled, new), new)
             self._clouds[panorama.id] = self._point_cloud(
                 self._cloud_name(panorama),
                 panorama,
@@ -282,6 +283,14 @@ class MissionDrawing:
                 self._cloud_shown(panorama.id),
             )
             return True
+
+    def _novel(self, keys: np.ndarray) -> np.ndarray:
+        """bool (n,): keys not yet filled (binary search in the sorted filled keys)."""
+        filled = self._filled
+        if len(filled) == 0:
+            return np.ones(len(keys), dtype=bool)
+        at = np.minimum(np.searchsorted(filled, keys), len(filled) - 1)
+        return filled[at] != keys
 
     def _point_cloud(self, name: str, panorama, points, colors, visible: bool):
         # Offsets from the capture point keep float16 positions to millimetres.
