@@ -225,14 +225,19 @@ export class MissionPage {
   async act(action) {
     try {
       const result = await api.act(this.id, action);
-      this.setStatus(result.status, null);
+      // A live stream brings the change itself (with its reason, in order); without one the
+      // answer is all the page will hear.
+      if (this.streamState?.dataset.state !== StreamState.LIVE) this.setStatus(result.status, null);
+      this.later("mission", () => this.reload());
     } catch (error) {
       showError(`Could not ${action} the mission`, error);
     }
   }
 
   setStatus(status, reason) {
-    if (!this.mission || this.mission.status === status) return;
+    if (!this.mission) return;
+    const newReason = Boolean(reason) && this.mission.termination !== reason;
+    if (this.mission.status === status && !newReason) return;
     this.mission.status = status;
     if (reason) this.mission.termination = reason;
     this.render();
