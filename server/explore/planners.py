@@ -229,7 +229,7 @@ def _excluded(x: np.ndarray, y: np.ndarray, request: PlanRequest, o: PlannerOpti
     return excluded
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _mark_near(x, y, points, radius, inclusive, out):
     """out[i] |= point i lies within radius of one of points (or at it, when inclusive)."""
     r2 = radius * radius

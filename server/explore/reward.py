@@ -141,7 +141,7 @@ def _surface(flat, plane, cols, pose_rows, pose_cols, beam_layer, t, tols, rewar
                 bounds[i] += err
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, nogil=True)
 def _beam_table(flat, plane, cols, pose_rows, pose_cols, slots, beam_layer, t, tols, todo,
                 values, reads):  # fmt: skip
     """Per-beam values of poses into rows `slots` of (values, reads), only where todo is set
@@ -173,7 +173,7 @@ def _beam_table(flat, plane, cols, pose_rows, pose_cols, slots, beam_layer, t, t
                 todo[s, b] = False
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, nogil=True)
 def _mark_dirty(changed, tiles, pose_rows, pose_cols, slots, crossings, reads, dirty):
     """Flag the beams of cached poses that read a changed cell.
 
@@ -238,7 +238,7 @@ def beam_crossings(templates: BeamTemplates) -> tuple[int, np.ndarray, np.ndarra
     return reach, start.astype(np.int64), beam[order], element[order]
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _sum_rows(values, slots, out):
     """Sums of rows `slots` in beam order, so they equal `_surface`'s running sums exactly."""
     for i in range(slots.shape[0]):
