@@ -17,9 +17,16 @@ from server.evaluation.aggregate import (
     paper_rows,
     targets,
 )
-from server.evaluation.figures import efficiency_png, overlaid_histogram_png, side_by_side_png
+from server.evaluation.figures import (
+    SERIES_COLORS,
+    efficiency_png,
+    overlaid_histogram_png,
+    side_by_side_png,
+)
 
 FIG4_ORDER = ("frontier", "augmented-frontier", "angle")
+PLANNER_COLOR = dict(zip(PLANNER_ORDER, SERIES_COLORS, strict=False))
+"""One colour per planner in every figure, whichever planners a world has."""
 
 
 def _pct(value) -> str:
@@ -137,7 +144,10 @@ def write_figures(rows, summaries, root: Path, figures: Path) -> dict[str, list[
     panels = []
     for (world, robots), world_rows in by_world.items():
         key = f"{world}-{robots}r"
-        series = [(PLANNER_LABEL[r["planner"]], r["histogram_share_mean"]) for r in world_rows]
+        series = [
+            (PLANNER_LABEL[r["planner"]], r["histogram_share_mean"], PLANNER_COLOR[r["planner"]])
+            for r in world_rows
+        ]
         edges = world_rows[0]["histogram_edges_px"]
         title = f"{world}, {robots} robot(s): pixels per decimetre, mean over seeds"
         (figures / f"{key}_histograms.png").write_bytes(
@@ -162,7 +172,7 @@ def write_figures(rows, summaries, root: Path, figures: Path) -> dict[str, list[
                 and "error" not in s
                 and s["share_seen_under_threshold"] is not None
             ]
-            points.append((PLANNER_SHORT[r["planner"]], runs))
+            points.append((PLANNER_SHORT[r["planner"]], runs, PLANNER_COLOR[r["planner"]]))
         panels.append((f"{world}, {robots} robot(s)", points))
     if panels:
         (figures / "efficiency.png").write_bytes(efficiency_png(panels))

@@ -124,12 +124,18 @@ def _colour_bar(draw: ImageDraw.ImageDraw, x: int, y: int, height: int) -> None:
 SERIES_COLORS = ((220, 60, 50), (240, 160, 30), (40, 110, 210), (60, 170, 80), (140, 80, 180))
 
 
+def _series_color(series, j: int):
+    """A series' own colour (its third item) or the j-th of SERIES_COLORS."""
+    item = series[j]
+    return tuple(item[2]) if len(item) > 2 else SERIES_COLORS[j % len(SERIES_COLORS)]
+
+
 def overlaid_histogram_png(
     series, edges_px, threshold_px: float, title: str = "", size=(720, 400)
 ) -> bytes:
     """Several histograms of pixels per decimetre on one axis, as in Fig. 4's lower right.
 
-    series: [(label, shares per bin)], shares of each run's seen segments; bins side by
+    series: [(label, shares per bin[, rgb])], shares of each run's seen segments; bins side by
     side within each bin's slot, the bins under threshold on a shaded background.
     """
     width, height = size
@@ -137,14 +143,14 @@ def overlaid_histogram_png(
     image = Image.new("RGB", size, BACKGROUND)
     draw = ImageDraw.Draw(image)
     n_bins = max(1, len(edges_px))
-    peak = max([1e-9, *(float(np.max(s)) for _, s in series if len(s))])
+    peak = max([1e-9, *(float(np.max(s)) for _, s, *_ in series if len(s))])
     slot = (width - left - right) / n_bins
     bar_w = max(1.0, (slot - 6) / max(1, len(series)))
     plot_h = height - top - bottom
     under = sum(1 for e in edges_px if e < threshold_px)
     draw.rectangle([left, top, left + under * slot, height - bottom], fill=(232, 238, 250))
-    for j, (_, shares) in enumerate(series):
-        color = SERIES_COLORS[j % len(SERIES_COLORS)]
+    for j, (_, shares, *_) in enumerate(series):
+        color = _series_color(series, j)
         for k, share in enumerate(shares):
             x0 = left + k * slot + 3 + j * bar_w
             y0 = height - bottom - plot_h * float(share) / peak
@@ -158,8 +164,8 @@ def overlaid_histogram_png(
     draw.text((left, height - 20), "pixels per decimetre (bin start); share of seen", fill=INK)
     draw.text((left, 6), title, fill=INK)
     x = left
-    for j, (label, _) in enumerate(series):
-        draw.rectangle([x, 26, x + 12, 38], fill=SERIES_COLORS[j % len(SERIES_COLORS)])
+    for j, (label, *_) in enumerate(series):
+        draw.rectangle([x, 26, x + 12, 38], fill=_series_color(series, j))
         draw.text((x + 16, 26), label, fill=INK)
         x += 22 + 7 * len(label)
     return _png(image)
@@ -168,8 +174,8 @@ def overlaid_histogram_png(
 def efficiency_png(panels, size=(400, 320)) -> bytes:
     """Blind-spot share against panoramas captured, one panel per world.
 
-    panels: [(title, [(label, [(panoramas, share), ...] per seed)])]; each seed is a small
-    dot, the mean over seeds a large one, colours in series order.
+    panels: [(title, [(label, [(panoramas, share), ...] per seed[, rgb])])]; each seed is a
+    small dot, the mean over seeds a large one; colours in series order unless given.
     """
     w, h = size
     left, right, top, bottom = 50, 12, 44, 40
@@ -177,7 +183,7 @@ def efficiency_png(panels, size=(400, 320)) -> bytes:
     draw = ImageDraw.Draw(image)
     for p, (title, series) in enumerate(panels):
         ox = p * w
-        points = [pt for _, pts in series for pt in pts]
+        points = [pt for _, pts, *_ in series for pt in pts]
         x_max = max([1.0, *(pt[0] for pt in points)]) * 1.1
         y_max = max([0.01, *(pt[1] for pt in points)]) * 1.15
 
@@ -194,8 +200,8 @@ def efficiency_png(panels, size=(400, 320)) -> bytes:
         draw.text((ox + w - right - 30, h - bottom + 4), f"{x_max:.0f}", fill=INK)
         draw.text((ox + left, h - bottom + 18), "panoramas; y: seen under 20 px", fill=INK)
         draw.text((ox + left, 6), title, fill=INK)
-        for j, (_, pts) in enumerate(series):
-            color = SERIES_COLORS[j % len(SERIES_COLORS)]
+        for j, (_, pts, *_) in enumerate(series):
+            color = _series_color(series, j)
             for n, share in pts:
                 x, y = at(n, share)
                 draw.ellipse([x - 2, y - 2, x + 2, y + 2], fill=color)
@@ -203,14 +209,14 @@ def efficiency_png(panels, size=(400, 320)) -> bytes:
                 x, y = at(*np.mean(pts, axis=0))
                 draw.ellipse([x - 6, y - 6, x + 6, y + 6], outline=color, width=3)
         x = ox + left
-        for j, (label, _) in enumerate(series):
-            draw.rectangle([x, 24, x + 8, 32], fill=SERIES_COLORS[j % len(SERIES_COLORS)])
+        for j, (label, *_) in enumerate(series):
+            draw.rectangle([x, 24, x + 8, 32], fill=_series_color(series, j))
             draw.text((x + 10, 22), label, fill=INK)
             x += 16 + 6 * len(label)
     return _png(image)
 
 
-def side_by_side_png(pngs, titles=(), max_width_px: int = 2400) -> bytes:
+def side_by_side_png(pngs, titles=(), max_width_px: int = 1800) -> bytes:
     """PNG images in one row, scaled to a common height so the row fits max_width_px."""
     images = [Image.open(io.BytesIO(data)).convert("RGB") for data in pngs]
     height = min(im.height for im in images)
