@@ -38,7 +38,7 @@ BlobsDep = Annotated[BlobStore, Depends(get_blobs)]
 
 
 def key_matches(settings: Settings, authorization: str | None, query_key: str | None) -> bool:
-    """True without a configured key, or with `Bearer <key>` (or ?access_token= on sockets)."""
+    """True without a configured key, or with `Bearer <key>` (or the ?access_token= key)."""
     if not settings.api_key:
         return True
     given = None
@@ -49,7 +49,10 @@ def key_matches(settings: Settings, authorization: str | None, query_key: str | 
 
 
 def require_api_key(request: Request) -> None:
-    if not key_matches(request.app.state.settings, request.headers.get("authorization"), None):
+    """The key as a header; reads (GET) also take ?access_token=, so that a plain link or
+    <img> in the console can fetch archives and images."""
+    query_key = request.query_params.get("access_token") if request.method == "GET" else None
+    if not key_matches(request.app.state.settings, request.headers.get("authorization"), query_key):
         raise HTTPException(
             401,
             "missing or wrong API key: send 'Authorization: Bearer <key>'",

@@ -68,6 +68,15 @@ def test_api_key_guards_every_route_but_health(start_server):
         # The server's own sim robots present the key too.
         assert wait_status(client, mid, {"completed"})["panorama_count"] == 2
 
+    # Reads also take the key as ?access_token= (plain links and <img> in the console);
+    # actions do not.
+    archive = httpx.get(f"{base}/api/missions/{mid}/archive", params={"access_token": KEY})
+    assert archive.status_code == 200 and archive.content[:2] == b"PK"
+    wrong = httpx.get(f"{base}/api/missions/{mid}/archive", params={"access_token": "nope"})
+    assert wrong.status_code == 401
+    stop = httpx.post(f"{base}/api/missions/{mid}/stop", params={"access_token": KEY})
+    assert stop.status_code == 401
+
     async def sockets():
         async with websockets.connect(f"{server.ws_url}/api/missions/{mid}/events") as ws:
             with pytest.raises(ConnectionClosed) as closed:

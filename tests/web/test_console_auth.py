@@ -3,6 +3,8 @@ HTTP (Authorization: Bearer) and on the event socket (?access_token=)."""
 
 from __future__ import annotations
 
+import zipfile
+
 import httpx
 import pytest
 from live_server import ServerProcess
@@ -55,9 +57,19 @@ def test_key_is_asked_for_remembered_and_used(browser, keyed_server):
         second.click("#action-start")
         expect(second.locator("#mission-status")).to_have_text("running")
         expect(second.locator("#gallery img.thumbnail").first).to_be_visible(timeout=60_000)
-        width = second.eval_on_selector("#gallery img.thumbnail", "img => img.naturalWidth")
-        assert width > 0
+        # The thumbnail's pixels arrive through the key (wait: visible comes before loaded).
+        second.wait_for_function(
+            "() => { const img = document.querySelector('#gallery img.thumbnail');"
+            " return img !== null && img.complete && img.naturalWidth > 0; }",
+            timeout=30_000,
+        )
         second.click("#action-stop")
         expect(second.locator("#mission-status")).to_have_text("stopped")
+
+        # The archive link carries the key itself, so the browser streams the zip to disk.
+        with second.expect_download() as download:
+            second.click("#archive-link")
+        with zipfile.ZipFile(download.value.path()) as archive:
+            assert "manifest.json" in archive.namelist()
     finally:
         context.close()

@@ -1,9 +1,8 @@
 // The archive download (a streamed zip) with its size.
 
-import { api, apiKey, paths, send } from "../api.js";
+import { api, apiKey, paths } from "../api.js";
 import { h } from "../dom.js";
 import { formatBytes } from "../format.js";
-import { showError } from "../notices.js";
 
 export class ArchiveLink {
   constructor(missionId) {
@@ -16,7 +15,7 @@ export class ArchiveLink {
         id: "archive-link",
         href: paths.archive(missionId),
         download: `mission-${missionId}.zip`,
-        onclick: (event) => this.clicked(event),
+        onclick: () => this.clicked(),
       },
       "Download archive ",
       this.size,
@@ -34,20 +33,11 @@ export class ArchiveLink {
     }
   }
 
-  /** With an API key the browser cannot add the header to a plain link: fetch, then save. */
-  async clicked(event) {
-    if (!apiKey()) return;
-    event.preventDefault();
-    try {
-      const blob = await (await send(paths.archive(this.missionId))).blob();
-      const url = URL.createObjectURL(blob);
-      const save = h("a", { href: url, download: `mission-${this.missionId}.zip` });
-      document.body.append(save);
-      save.click();
-      save.remove();
-      setTimeout(() => URL.revokeObjectURL(url), 60_000);
-    } catch (error) {
-      showError("The archive download failed", error);
-    }
+  /** A plain link cannot send the header, so with an API key the link carries it (reads
+   * accept ?access_token=) and the browser streams the zip to disk itself. */
+  clicked() {
+    const key = apiKey();
+    const base = paths.archive(this.missionId);
+    this.link.href = key ? `${base}?access_token=${encodeURIComponent(key)}` : base;
   }
 }
