@@ -3,7 +3,7 @@
 Node names (a flat catalogue, so tests and the console can name them):
 /map/explored, /map/reward, /map/angle_marks (images on the ground, the marks an RGBA overlay),
 /goals/candidates (batched mesh), /robots/poses (batched mesh), /robots/labels/<name>,
-/robots/paths (line segments), /captures (batched mesh, one instance per panorama),
+/robots/paths (a ground overlay image), /captures (batched mesh, one instance per panorama),
 /clouds/<robot>/<index> (per panorama, the voxels it saw first, placed at its capture point),
 /clouds/solo (one panorama's whole cloud, on request).
 """
@@ -22,7 +22,7 @@ from server.viewer.clouds import CloudCache
 from server.viewer.snapshot import MissionSnapshot, RobotView
 
 LAYERS = ("explored", "reward", "angle_marks", "candidates", "robots", "paths", "captures")
-GROUND_Z_M = {"explored": 0.0, "reward": 0.003, "angle_marks": 0.006}
+GROUND_Z_M = {"explored": 0.0, "reward": 0.003, "angle_marks": 0.006, "paths": 0.009}
 CAPTURE_MESH = layers.cylinder_mesh(0.09, 0.5)
 CANDIDATE_MESH = layers.cylinder_mesh(0.07, 0.06, sides=8)
 ROBOT_MESH = layers.arrow_mesh()
@@ -144,15 +144,6 @@ class MissionDrawing:
         marks = layers.angle_marks_rgba(s.grid)
         self._image("/map/angle_marks", marks, s.grid.geometry, flipped=True)
 
-    def _segments(self, name: str, segments, colors, thickness_m: float) -> None:
-        """Replace one line-segment node (none when there are no segments)."""
-        self._drop(name)
-        if len(segments):
-            node = self.scene.add_line_segments(
-                name, segments, colors, thickness=thickness_m, visible=self.visible[_layer_of(name)]
-            )
-            self._put(name, node)
-
     def show_reward(self, reward_map) -> None:
         """The reward heat map (server.viewer.knowledge.RewardMap) as the /map/reward image."""
         with self._lock:
@@ -212,7 +203,9 @@ class MissionDrawing:
 
             self._put("/goals/candidates", handle)
         index = {r.name: r.index for r in s.robots}
-        self._segments("/robots/paths", *layers.robot_paths(list(s.decisions), index), 0.03)
+        k = layers.marks_pixels_per_cell(s.grid.geometry)
+        paths = layers.paths_rgba(list(s.decisions), index, s.grid.geometry, k)
+        self._image("/robots/paths", paths, s.grid.geometry, flipped=True)
 
     def _draw_robots(self, robots: tuple[RobotView, ...]) -> None:
         positions = np.array([(r.x, r.y, 0.0) for r in robots], dtype=np.float32)

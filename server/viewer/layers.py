@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from PIL import Image, ImageDraw
 
 from server.explore.geometry import OCCUPIED, GridGeometry
 from server.explore.grid import AngleGrid
@@ -27,6 +28,7 @@ DIRECTION_COLORS = np.array(
 MARK_CELL_PX = 4
 """Pixels per cell edge of the angle-mark overlay (fewer on maps over 1024 cells)."""
 MARKS_MAX_SIDE_PX = 4096
+PATH_WIDTH_PX = 3
 
 
 def robot_color(index: int) -> np.ndarray:
@@ -167,6 +169,23 @@ def robot_paths(decisions: list[dict], robot_index: dict[str, int]):
     if not segments:
         return np.zeros((0, 2, 3), np.float32), np.zeros((0, 2, 3), np.uint8)
     return np.concatenate(segments), np.concatenate(colors)
+
+
+def paths_rgba(decisions: list[dict], robot_index: dict[str, int], geometry, k: int) -> np.ndarray:
+    """uint8 (rows k, cols k, 4) overlay of every planned path, PATH_WIDTH_PX wide in its
+    robot's colour, row 0 at the top; a textured quad is far cheaper for a browser to draw
+    than thousands of line segments (1,462 segments of office's 150 panoramas took a
+    software renderer 40 ms a frame)."""
+    g = geometry
+    image = Image.new("RGBA", (g.cols * k, g.rows * k), (0, 0, 0, 0))
+    draw = ImageDraw.Draw(image)
+    segments, colors = robot_paths(decisions, robot_index)
+    # PIL puts pixel i's centre at i; in the map frame it is at i + 0.5.
+    px = (segments[:, :, 0] - g.origin_x_m) / g.resolution_m * k - 0.5
+    py = g.rows * k - (segments[:, :, 1] - g.origin_y_m) / g.resolution_m * k - 0.5
+    for (x0, x1), (y0, y1), color in zip(px, py, colors[:, 0], strict=True):
+        draw.line([(x0, y0), (x1, y1)], fill=(*map(int, color), 255), width=PATH_WIDTH_PX)
+    return np.asarray(image)
 
 
 def yaw_wxyz(yaw_rad: np.ndarray) -> np.ndarray:

@@ -141,3 +141,15 @@ def test_reward_cells_paint_only_free_cells_of_each_candidates_block():
     assert tuple(rgb[1, 3]) == (images.OCCUPIED_GREY,) * 3
     assert tuple(rgb[0, 1]) == (images.UNKNOWN_GREY,) * 3
     assert rgb[0, 2, 0] > rgb[0, 2, 2] and rgb[0, 0, 2] > rgb[0, 0, 0]  # red high, blue low
+
+
+def test_paths_overlay_draws_each_path_in_its_robot_colour_on_the_map_frame():
+    """A path along row 1's centre line (y = 2.15) from col 0 to col 3, at 4 px per cell."""
+    decisions = [{"robot": "b", "path": [[1.05, 2.15], [1.2, 2.15], [1.35, 2.15]]}]
+    rgba = layers.paths_rgba(decisions, {"b": 1}, G, k=4)
+    assert rgba.shape == (12, 16, 4)
+    drawn = rgba[..., 3] > 0
+    rows = np.flatnonzero(drawn.any(axis=1))
+    assert rows.min() >= 4 and rows.max() <= 7 and len(rows) == 3  # grid row 1: rows 4-7
+    assert drawn[:, 2:13].any(axis=0).all() and not drawn[:, :1].any()
+    assert {tuple(p[:3]) for p in rgba[drawn]} == {tuple(layers.robot_color(1))}
