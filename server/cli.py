@@ -174,7 +174,7 @@ def _positive_ints(values, what: str, count: int) -> list:
 
 
 def _benchmark_worlds(args: argparse.Namespace):
-    from server.evaluation.benchmark import WorldSpec
+    from server.evaluation.runs import WorldSpec
 
     defaults = QUICK_BENCHMARK if args.quick else DEFAULT_BENCHMARK
     names = args.worlds or [name for name, _ in defaults]
@@ -207,13 +207,9 @@ def _benchmark(args: argparse.Namespace) -> None:
 
     from tqdm import tqdm
 
-    from server.evaluation.benchmark import (
-        NOT_RUN,
-        START_JITTER_M,
-        code_version,
-        run_benchmark,
-    )
+    from server.evaluation.benchmark import run_benchmark
     from server.evaluation.benchmark_report import write_benchmark_report
+    from server.evaluation.runs import NOT_RUN, START_JITTER_M, code_version
 
     seeds = (
         _positive_ints([args.seeds], "--seeds", 1)[0] if args.seeds else (1 if args.quick else 3)

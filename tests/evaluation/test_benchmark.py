@@ -19,18 +19,16 @@ from server.evaluation.aggregate import (
     spread,
     targets,
 )
-from server.evaluation.benchmark import (
+from server.evaluation.benchmark import first_runs, follow_up, run_benchmark
+from server.evaluation.benchmark_report import write_benchmark_report
+from server.evaluation.runs import (
     NOT_RUN,
     START_JITTER_M,
     RunSpec,
     WorldSpec,
-    first_runs,
-    follow_up,
-    run_benchmark,
     run_one,
     seeded_starts,
 )
-from server.evaluation.benchmark_report import write_benchmark_report
 from server.worlds.world import check_starts, load_world
 
 VANTAGE = Path(sys.executable).with_name("vantage")

@@ -1,0 +1,343 @@
+"""One benchmark run: a simulated mission on a world, its files and its evaluation.
+
+A run folder that already holds a finished run of the same settings is reused, and so is a
+`vantage explore` run made by hand with the same world, planner, seed and starts.
+
+What a seed varies: seed 0 starts the robots at the world's default starts (what
+`vantage explore` does); seed k >= 1 moves each start by a random offset of at most
+START_JITTER_M (uniform over the disc, numpy's generator seeded by k), redrawn until the
+starts pass the same checks as `--start`. The seed is also the simulation's seed, which only
+changes the depth noise of rendered frames; the benchmark renders none (the scores need
+capture poses only, and the planning scans are then exact), so the start offsets are what
+makes seeds differ.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+
+START_JITTER_M = 0.5
+"""Largest distance a seed >= 1 moves a start, metres."""
+JITTER_TRIES = 500
+PLANNERS = ("angle", "occupancy", "frontier", "augmented-frontier")
+AUGMENTED = "augmented-frontier"
+
+
+@dataclass(frozen=True)
+class WorldSpec:
+    """One world of the benchmark: how to load it, its team size and an optional budget."""
+
+    world: str
+    """Built-in name or map_server YAML path (what `load_world` takes)."""
+    label: str
+    """Short name for tables and folders, e.g. "willow"."""
+    robots: int = 1
+    max_panoramas: int | None = None
+    """Panorama budget of every run on this world; None runs to the planner's own stop."""
+
+    @property
+    def key(self) -> str:
+        return f"{self.label}-{self.robots}r"
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One simulated mission and its evaluation."""
+
+    world: WorldSpec
+    planner: str
+    seed: int
+    starts: tuple[tuple[float, float], ...]
+    match_panoramas: int | None = None
+    """Augmented frontier only: the angle run's panorama count."""
+
+    def folder(self, root: Path) -> Path:
+        return root / "runs" / self.world.key / self.planner / f"seed{self.seed}"
+
+    def settings(self) -> dict:
+        """What a finished folder must have been made with to be reused."""
+        return {
+            "world": self.world.world,
+            "robots": self.world.robots,
+            "planner": self.planner,
+            "seed": self.seed,
+            "starts": [list(s) for s in self.starts],
+            "max_panoramas": self.world.max_panoramas,
+            "match_panoramas": self.match_panoramas,
+        }
+
+
+def seeded_starts(world, robots: int, seed: int, jitter_m: float = START_JITTER_M):
+    """The robots' starts for a seed: the defaults for 0, else each default moved by a
+    random offset within jitter_m, redrawn until `check_starts` accepts the team."""
+    from server.worlds.world import WorldError, check_starts
+
+    defaults = [tuple(map(float, s)) for s in world.starts[:robots]]
+    if len(defaults) < robots:
+        raise ValueError(
+            f"world '{world.name}' has {len(world.starts)} default starts, not {robots}"
+        )
+    if seed == 0:
+        return tuple(defaults)
+    rng = np.random.default_rng(seed)
+    chosen: list[tuple[float, float]] = []
+    for x, y in defaults:
+        for _ in range(JITTER_TRIES):
+            r = jitter_m * math.sqrt(rng.uniform())
+            a = rng.uniform(0.0, 2.0 * math.pi)
+            candidate = (round(x + r * math.cos(a), 3), round(y + r * math.sin(a), 3))
+            try:
+                check_starts(world, [*chosen, candidate])
+            except WorldError:
+                continue
+            chosen.append(candidate)
+            break
+        else:
+            chosen.append((x, y))  # nowhere usable nearby: keep the default
+    return tuple(chosen)
+
+
+@cache
+def code_version() -> str | None:
+    """The git commit at this process's first call, "+changes" when server/ then had
+    uncommitted edits: the code a run used (imports happen when a worker starts)."""
+    import subprocess
+
+    repo = Path(__file__).resolve().parents[2]
+    try:
+        commit = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=repo, capture_output=True, text=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--", "server"],
+            cwd=repo,
+            capture_output=True,
+            text=True,
+        ).stdout.strip()
+    except OSError:
+        return None
+    return (commit + ("+changes" if dirty else "")) or None
+
+
+_WORLDS: dict[str, object] = {}
+
+
+def world_of(text: str):
+    """A world by what load_world takes, loaded once per process."""
+    if text not in _WORLDS:
+        from server.worlds.world import load_world
+
+        _WORLDS[text] = load_world(text)
+    return _WORLDS[text]
+
+
+def _finished(spec: RunSpec, folder: Path) -> dict | None:
+    try:
+        done = json.loads((folder / "summary.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return done if done.get("settings") == spec.settings() else None
+
+
+def _explored(spec: RunSpec, folder: Path, world_name: str) -> tuple[dict, dict] | None:
+    """(captures doc, metrics) of a `vantage explore` run in folder made with spec's
+    settings, e.g. one started by hand before the benchmark; None if there is none."""
+    from server.missions.simulation import BUDGET_REACHED
+
+    try:
+        doc = json.loads((folder / "captures.json").read_text())
+        metrics = json.loads((folder / "metrics.json").read_text())
+    except (OSError, ValueError):
+        return None
+    same = (
+        doc.get("world") == world_name
+        and doc.get("planner") == spec.planner
+        and doc.get("seed") == spec.seed
+        and np.allclose(doc.get("start", []), spec.starts, atol=1e-6)
+        and metrics.get("matched_panoramas") == spec.match_panoramas
+    )
+    cap = spec.world.max_panoramas
+    capped = metrics.get("termination") == BUDGET_REACHED
+    if cap is None:
+        same = same and not capped
+    else:
+        same = (
+            same
+            and metrics.get("panoramas", 0) <= cap
+            and (not capped or metrics["panoramas"] == cap)
+        )
+    return (doc, metrics) if same else None
+
+
+DRIVE_FILE = "drive.json"
+"""A frontier run's robot paths, so augmented frontier of the same seed need not drive again."""
+
+
+def _frontier_spec(spec: RunSpec) -> RunSpec:
+    return RunSpec(spec.world, "frontier", spec.seed, spec.starts)
+
+
+def _write_drive(spec: RunSpec, result, folder: Path) -> None:
+    robots = [
+        {"index": r.index, "xy": list(r.xy), "t": r.t, "travelled_m": r.travelled_m,
+         "trajectory": [list(p) for p in r.trajectory]}
+        for r in result.robots
+    ]  # fmt: skip
+    drive = {
+        "settings": spec.settings(),
+        "robots": robots,
+        "panoramas": len(result.captures),
+        "termination": result.termination,
+        "bytes_shared": result.bytes_shared,
+        "messages": result.messages,
+        "wall_seconds": result.wall_seconds,
+    }
+    (folder / DRIVE_FILE).write_text(json.dumps(drive))
+
+
+def _read_drive(spec: RunSpec, folder: Path, world, options):
+    """(MissionResult with the robots' paths, what `augment` reads; panoramas) of the frontier
+    run of spec's world and seed, or None when that run has not left its drive file."""
+    from server.explore.grid import AngleGrid
+    from server.explore.planners import grid_layers
+    from server.missions.simulation import MissionResult, RobotState
+
+    try:
+        drive = json.loads((folder / DRIVE_FILE).read_text())
+    except (OSError, ValueError):
+        return None
+    if drive.get("settings") != _frontier_spec(spec).settings():
+        return None
+    robots = [
+        RobotState(r["index"], tuple(r["xy"]), None, None, t=r["t"], travelled_m=r["travelled_m"],
+                   trajectory=[tuple(p) for p in r["trajectory"]])
+        for r in drive["robots"]
+    ]  # fmt: skip
+    team = AngleGrid(world.geometry, grid_layers("frontier"))
+    result = MissionResult(
+        world, options, list(spec.starts), [], [], [], team, robots, drive["termination"],
+        drive["bytes_shared"], drive["messages"], drive["wall_seconds"],
+    )  # fmt: skip
+    return result, drive["panoramas"]
+
+
+def _explore(spec: RunSpec, world, folder: Path) -> tuple[dict, dict]:
+    """Run the mission and write the `vantage explore` files; (captures doc, metrics).
+    Augmented frontier reuses the frontier run's drive when that run left one."""
+    from server.missions.outputs import captures_document, write_outputs
+    from server.missions.sensing import SimulatedSensor
+    from server.missions.simulation import SimOptions, SimulatedMission, augment
+
+    options = SimOptions(
+        planner=spec.planner,
+        robots=spec.world.robots,
+        starts=spec.starts,
+        seed=spec.seed,
+        max_panoramas=spec.world.max_panoramas,
+        panorama_width=None,
+    )
+    extra = {}
+    reused = None
+    if spec.planner == AUGMENTED:
+        frontier_folder = folder.parent.parent / "frontier" / folder.name
+        reused = _read_drive(spec, frontier_folder, world, options)
+    if reused is not None:
+        result, frontier_panoramas = reused
+    else:
+        result = SimulatedMission(world, options).run()  # augmented: the frontier drive
+        frontier_panoramas = len(result.captures)
+    if spec.planner == AUGMENTED:
+        extra = {
+            "matched_panoramas": spec.match_panoramas,
+            "frontier_panoramas": frontier_panoramas,
+            "frontier_drive_reused": reused is not None,
+        }
+        sensor = SimulatedSensor(world, options.camera, None, seed=spec.seed)
+        result = augment(result, spec.match_panoramas, sensor)
+    folder.mkdir(parents=True, exist_ok=True)
+    if spec.planner == "frontier":
+        _write_drive(spec, result, folder)
+    metrics = write_outputs(result, folder, extra)
+    return captures_document(result), metrics
+
+
+def run_one(spec: RunSpec, root: Path) -> dict:
+    """Run (or reuse) one mission, write its files and report, return its summary."""
+    from server.evaluation.report import write_evaluation
+
+    folder = spec.folder(root)
+    done = _finished(spec, folder)
+    if done is not None:
+        return {**done, "reused": True}
+    started = time.perf_counter()
+    world = world_of(spec.world.world)
+    explored = _explored(spec, folder, world.name)
+    reused = explored is not None
+    doc, metrics = explored if reused else _explore(spec, world, folder)
+    report = write_evaluation(world, doc, folder)
+    summary = {
+        "settings": spec.settings(),
+        "code": code_version(),
+        "world": spec.world.label,
+        "robots": spec.world.robots,
+        "planner": spec.planner,
+        "seed": spec.seed,
+        "starts": [list(s) for s in spec.starts],
+        "panoramas": metrics["panoramas"],
+        "area_known_m2": metrics["area_covered_m2"],
+        "reachable_free_m2": metrics["reachable_free_m2"],
+        "area_line_of_sight_m2": report["area_covered_m2"],
+        "path_length_m": round(sum(metrics["path_length_m"]), 2),
+        "sim_seconds": metrics["sim_seconds"],
+        "termination": metrics["termination"],
+        "segments": report["segments"],
+        "segments_seen": report["segments_seen"],
+        "share_seen_under_threshold": report["share_seen_under_threshold"],
+        "share_all_unseen_or_under": report["share_all_unseen_or_under"],
+        "histogram_edges_px": report["histogram_edges_px"],
+        "histogram_counts": report["histogram_counts"],
+        "well_imaged_per_panorama": report["efficiency"]["well_imaged_segments_per_panorama"],
+        "matched_panoramas": metrics.get("matched_panoramas"),
+        "frontier_panoramas": metrics.get("frontier_panoramas"),
+        "mission_wall_seconds": metrics["wall_seconds"],
+        "wall_seconds": round(time.perf_counter() - started, 2)
+        + (metrics["wall_seconds"] if reused else 0.0),
+    }
+    (folder / "summary.json").write_text(json.dumps(summary, indent=1))
+    return {**summary, "reused": reused}
+
+
+def _not_done(spec: RunSpec, error: str) -> dict:
+    """The summary of a run that has no results: what it was and why."""
+    return {
+        "settings": spec.settings(),
+        "world": spec.world.label,
+        "robots": spec.world.robots,
+        "planner": spec.planner,
+        "seed": spec.seed,
+        "error": error,
+    }
+
+
+def run_safely(spec: RunSpec, root: Path) -> dict:
+    """run_one, with a failure reported as a summary rather than ending the benchmark."""
+    try:
+        return run_one(spec, root)
+    except Exception as exc:  # a failed run is reported in the tables, not raised
+        return _not_done(spec, f"{type(exc).__name__}: {exc}")
+
+
+NOT_RUN = "not run: no finished run with these settings in the output folder"
+
+
+def finished_only(spec: RunSpec, root: Path) -> dict:
+    """A finished run's summary, or a NOT_RUN entry: the report-only mode's "run"."""
+    done = _finished(spec, spec.folder(root))
+    return _not_done(spec, NOT_RUN) if done is None else {**done, "reused": True}
