@@ -20,13 +20,18 @@ from server.storage.pointcloud import VoxelCloud, back_project, decode_rgb_png, 
 @dataclass(frozen=True)
 class CloudOptions:
     """voxel_m: the scene clouds' voxel edge (the archive's PLY keeps 0.05 m);
-    max_cached_points: clouds kept in memory across mission switches."""
+    max_cached_points: points kept in memory across mission switches."""
 
     voxel_m: float = 0.08
+    floor_m: float | None = 0.06
+    """Points this close above the floor are dropped: the explored map already shows the
+    floor, which is nearly half the points (office, 150 panoramas: 46 %). None keeps them."""
     max_cached_points: int = 12_000_000
 
 
-def panorama_cloud(blobs, panorama, voxel_m: float) -> tuple[np.ndarray, np.ndarray]:
+def panorama_cloud(
+    blobs, panorama, voxel_m: float, floor_m: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """(points float32 (n, 3), colours uint8 (n, 3)) of one stored panorama, one per voxel."""
     color = decode_rgb_png(blobs.get(panorama.color_sha256))
     depth = decode_depth_png(blobs.get(panorama.depth_sha256))
@@ -36,6 +41,9 @@ def panorama_cloud(blobs, panorama, voxel_m: float) -> tuple[np.ndarray, np.ndar
     points, colors = back_project(
         color, depth, panorama.x, panorama.y, panorama.yaw, fov, height, stride
     )
+    if floor_m is not None:
+        above = points[:, 2] > floor_m
+        points, colors = points[above], colors[above]
     cloud = VoxelCloud(voxel_m)
     cloud.add(points, colors)
     return cloud.points, cloud.colors
@@ -56,7 +64,7 @@ class CloudCache:
             if panorama.id in self._clouds:
                 self._clouds.move_to_end(panorama.id)
                 return self._clouds[panorama.id]
-        cloud = panorama_cloud(self.blobs, panorama, self.options.voxel_m)
+        cloud = panorama_cloud(self.blobs, panorama, self.options.voxel_m, self.options.floor_m)
         with self._lock:
             self._clouds[panorama.id] = cloud
             self._points += len(cloud[0])

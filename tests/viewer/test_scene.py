@@ -81,6 +81,8 @@ def test_scene_shows_the_mission(live, client, mission):
     union = np.unique(np.concatenate([drawing._voxels.voxel_keys(p) for p in full]))
     assert sum(counts) == len(union) < sum(len(p) for p in full)
     assert min(counts) > 100
+    lowest = min(float(np.asarray(h.points)[:, 2].min()) for h in drawing._clouds.values())
+    assert lowest > 0.05  # the floor is the ground image's, not the clouds'
 
 
 async def scene_messages(port: int, action, settle_s: float = 1.0) -> tuple[list, list]:
