@@ -17,16 +17,12 @@ import threading
 import time
 from pathlib import Path
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-    "--enable-unsafe-swiftshader",
-]
+from server.bench.console import CHROMIUM
+from server.bench.console import CHROMIUM_ARGS as CONSOLE_CHROMIUM_ARGS
+
+CHROMIUM_ARGS = [*CONSOLE_CHROMIUM_ARGS, "--enable-unsafe-swiftshader"]
+"""The console bench's flags; SwiftShader (software WebGL) is what headless Chromium 156
+picks by itself, and the flag keeps later releases from refusing it."""
 COUNT_FRAMES_JS = """async (seconds) => {
   let frames = 0;
   const start = performance.now();
