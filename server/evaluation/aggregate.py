@@ -117,6 +117,7 @@ def aggregate(summaries: list[dict]) -> list[dict]:
                 "area_known_m2": spread(s["area_known_m2"] for s in ok),
                 "reachable_free_m2": spread(s["reachable_free_m2"] for s in ok),
                 "share_seen": spread(s["share_seen_under_threshold"] for s in ok),
+                "share_by_seed": {s["seed"]: s["share_seen_under_threshold"] for s in ok},
                 "share_all": spread(s["share_all_unseen_or_under"] for s in ok),
                 "well_imaged_per_panorama": spread(s["well_imaged_per_panorama"] for s in ok),
                 "path_length_m": spread(s["path_length_m"] for s in ok),
@@ -141,28 +142,42 @@ def _mean(rows: dict, planner: str) -> float | None:
     return row["share_seen"]["mean"] if row and row["share_seen"] else None
 
 
+def _seed_checks(planners: dict, other: str, test) -> tuple[int, int]:
+    """(seeds where test(angle, other's share) holds, seeds both planners have)."""
+    a = planners["angle"]["share_by_seed"]
+    b = planners[other]["share_by_seed"]
+    common = [k for k in a if k in b and a[k] is not None and b[k] is not None]
+    return sum(bool(test(a[k], b[k])) for k in common), len(common)
+
+
 def targets(rows: list[dict]) -> list[dict]:
-    """Per world with an angle-aware row: the targets, each met, missed or not measurable."""
+    """Per world with an angle-aware row: the targets on the means over seeds, and in how
+    many single seeds they hold too."""
     by_world: dict = defaultdict(dict)
     for row in rows:
         by_world[(row["world"], row["robots"])][row["planner"]] = row
+    ratio = TARGET_RATIO_TO_FRONTIER
+    tests = {
+        "frontier": ("angle <= 0.7 x frontier", lambda a, b: a <= ratio * b, ratio),
+        "augmented-frontier": ("angle < augmented frontier", lambda a, b: a < b, 1.0),
+    }
     checks = []
     for (world, robots), planners in by_world.items():
         angle = _mean(planners, "angle")
         if angle is None:
             continue
-        frontier = _mean(planners, "frontier")
-        augmented = _mean(planners, "augmented-frontier")
         n = planners["angle"]["share_seen"]["n"]
         items = []
         if world == "hallway":
-            items.append(("angle <= 11.4 % of seen", angle, TARGET_HALLWAY_SHARE, angle <= 0.114))
-        if frontier is not None:
-            bound = TARGET_RATIO_TO_FRONTIER * frontier
-            items.append(("angle <= 0.7 x frontier", angle, bound, angle <= bound))
-        if augmented is not None:
-            items.append(("angle < augmented frontier", angle, augmented, angle < augmented))
-        for name, value, bound, met in items:
+            alone = sum(
+                v <= TARGET_HALLWAY_SHARE for v in planners["angle"]["share_by_seed"].values()
+            )
+            items.append(("angle <= 11.4 % of seen", angle, TARGET_HALLWAY_SHARE, (alone, n)))
+        for other, (name, test, factor) in tests.items():
+            mean = _mean(planners, other)
+            if mean is not None:
+                items.append((name, angle, factor * mean, _seed_checks(planners, other, test)))
+        for name, value, bound, (held, of) in items:
             checks.append(
                 {
                     "world": world,
@@ -170,8 +185,10 @@ def targets(rows: list[dict]) -> list[dict]:
                     "target": name,
                     "value": value,
                     "bound": bound,
-                    "met": bool(met),
+                    "met": bool(value <= bound if "<=" in name else value < bound),
                     "seeds": n,
+                    "seeds_met": held,
+                    "seeds_compared": of,
                 }
             )
     return checks

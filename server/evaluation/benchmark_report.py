@@ -101,7 +101,8 @@ def table_blind_spots(rows: list[dict]) -> list[str]:
 
 
 def table_targets(checks: list[dict]) -> list[str]:
-    header = ["world", "robots", "target", "angle-aware", "bound", "seeds", "met"]
+    header = ["world", "robots", "target", "angle-aware", "bound", "seeds", "met (mean)"]
+    header.append("met in single seeds")
     body = [
         [
             c["world"],
@@ -111,6 +112,7 @@ def table_targets(checks: list[dict]) -> list[str]:
             _pct(c["bound"]),
             str(c["seeds"]),
             "yes" if c["met"] else "**no**",
+            f"{c['seeds_met']} of {c['seeds_compared']}",
         ]
         for c in checks
     ]

@@ -97,6 +97,20 @@ def test_targets_compare_angle_with_frontier_and_augmented():
     assert checks["angle < augmented frontier"]["met"]
 
 
+def test_targets_count_the_single_seeds_that_meet_them_too():
+    shares = {"angle": (0.10, 0.02), "frontier": (0.14, 0.14), "augmented-frontier": (0.12, 0.01)}
+    runs = [
+        summary(world="hallway", planner=p, seed=k, share=v)
+        for p, values in shares.items()
+        for k, v in enumerate(values)
+    ]
+    checks = {c["target"]: c for c in targets(aggregate(runs))}
+    ratio, aug = checks["angle <= 0.7 x frontier"], checks["angle < augmented frontier"]
+    assert ratio["met"] and (ratio["seeds_met"], ratio["seeds_compared"]) == (1, 2)
+    assert aug["met"] and (aug["seeds_met"], aug["seeds_compared"]) == (1, 2)
+    assert checks["angle <= 11.4 % of seen"]["seeds_met"] == 2
+
+
 def test_matched_counts_flag_an_augmented_run_off_the_angle_count():
     runs = [summary(seed=0, panoramas=11), summary(seed=1, panoramas=9)]
     runs += [summary(planner="augmented-frontier", seed=0, panoramas=11)]
@@ -243,7 +257,7 @@ def test_the_paper_figures_stand_beside_ours_with_the_spread(tmp_path):
     assert "| 30.0 ± 10.0 % | 33.5 % |" in frontier
     angle = row(section(md, "## Table 1"), "| hallway | 1 | angle-aware |")
     assert "| 100.0 | 110.9 | 11.0 | 11 |" in angle
-    assert "| hallway | 1 | angle <= 0.7 x frontier | 5.0 % | 21.0 % | 1 | yes |" in md
+    assert "| hallway | 1 | angle <= 0.7 x frontier | 5.0 % | 21.0 % | 1 | yes | 1 of 1 |" in md
 
 
 def vantage(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
