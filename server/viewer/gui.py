@@ -49,7 +49,9 @@ class ControlPanel:
         with gui.add_folder("Mission"):
             self.mission = gui.add_dropdown("Mission", (NO_MISSION,))
             self.summary = gui.add_markdown("No mission selected.")
-            self.actions = gui.add_button_group("Operator", [a.title() for a in ACTIONS])
+            self.actions = gui.add_button_group(
+                "Operator", [a.title() for a in ACTIONS], visible=viewer.actions_allowed
+            )
             self.message = gui.add_markdown("")
             self.archive = gui.add_markdown("")
         with gui.add_folder("Layers"):

@@ -120,9 +120,10 @@ class _Entry:
 
 
 class MissionKnowledge:
-    """Grids and reward maps of recently viewed missions (an LRU of `max_entries`)."""
+    """Grids and reward maps of recently viewed missions (an LRU of `max_entries`; with its
+    per-beam cache a reward surface of office holds about 40 MB)."""
 
-    def __init__(self, service, max_entries: int = 8):
+    def __init__(self, service, max_entries: int = 4):
         self.service = service
         self.max_entries = max_entries
         self._entries: OrderedDict[tuple[int, int], _Entry] = OrderedDict()

@@ -49,6 +49,8 @@ class Viewer:
         self.service = service
         self.options = options or ViewerOptions()
         self.loop = loop
+        self.actions_allowed = not settings.api_key
+        """With an API key the panel has no operator buttons: the viewer port has no key."""
         self.server = viser.ViserServer(host=settings.host, port=settings.viser_port, verbose=False)
         self.port = self.server.get_port()
         self.server.gui.configure_theme(control_width="large")
@@ -99,6 +101,8 @@ class Viewer:
 
     def act(self, action: str) -> str:
         """Start, pause, resume or stop the selected mission; returns a line for the panel."""
+        if not self.actions_allowed:
+            return "Operator actions need the API key: use the console."
         if self.selected is None:
             return "Select a mission first."
         if self.loop is None:

@@ -15,6 +15,7 @@ import zstandard
 from live_server import wait_status
 
 from server.viewer import layers
+from server.viewer.bench import InProcessServer
 from server.viewer.layers import DIRECTION_COLORS
 
 LAB = {
@@ -214,3 +215,17 @@ def test_a_running_mission_gains_clouds_without_resending_old_ones(live, client)
         time.sleep(0.1)
     assert len(seen) == 6 and len(viewer.drawing._clouds) == 6
     assert all(viewer.drawing._clouds[pid] is handle for pid, handle in seen.items())
+
+
+def test_with_an_api_key_the_viewer_has_no_operator_buttons(tmp_path):
+    keyed = InProcessServer(tmp_path, api_key="secret").start()
+    try:
+        headers = {"Authorization": "Bearer secret"}
+        created = httpx.post(f"{keyed.url}/api/missions", json=LAB, headers=headers).json()
+        keyed.viewer.select(created["id"])
+        assert not keyed.viewer.panel.actions.visible
+        assert "API key" in keyed.viewer.act("start")
+        status = httpx.get(f"{keyed.url}/api/missions/{created['id']}", headers=headers).json()
+        assert status["status"] == "created"
+    finally:
+        keyed.stop()
