@@ -12,15 +12,10 @@ from PIL import Image
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "api"))
 from live_server import REPO  # the real-server helpers of tests/api
 
-CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
+from server.bench.console import CHROMIUM as CHROMIUM_PATH
+from server.bench.console import CHROMIUM_ARGS
+
+CHROMIUM = Path(CHROMIUM_PATH)
 SHARED_MAPS = REPO.parent / "shared" / "maps"
 ARTIFACTS = Path(os.environ.get("VANTAGE_ARTIFACTS", REPO / "tests" / "web" / "artifacts"))
 DOC_SCREENSHOTS = REPO / "docs" / "screenshots"
