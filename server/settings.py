@@ -47,9 +47,10 @@ class Settings(BaseSettings):
     sim_time_scale: float = 0.0
     """Simulated robots drive for (path length / speed) * scale real seconds; 0 = instant."""
     sim_speed_mps: float = 0.5
-    sim_robot_processes: bool = False
-    """Run built-in-world sim robots as `vantage robot --sim` processes (own GIL) instead of
-    tasks in the server process."""
+    sim_robot_processes: bool = True
+    """Run built-in-world sim robots as niced `vantage robot --sim` processes instead of
+    tasks in the server process, so their rendering does not take the API's CPU (the
+    latency figures in docs/server.md). Sim robots on uploaded maps always run in process."""
     default_panorama_width: int = 1024
     shutdown_timeout_seconds: float = 10.0
     enable_viser: bool = True

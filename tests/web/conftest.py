@@ -17,8 +17,10 @@ SERVER_ENV = {"VANTAGE_SIM_TIME_SCALE": "0.2", "VANTAGE_ENABLE_VISER": "1"}
 expect.set_options(timeout=15_000)
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def browser():
+    """Per module: Playwright's sync API keeps an event loop running in this thread while
+    it is open, which would break asyncio.run() in whatever tests run after it."""
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as playwright:
