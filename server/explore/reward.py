@@ -174,9 +174,10 @@ def _beam_table(flat, plane, cols, pose_rows, pose_cols, slots, beam_layer, t, t
 
 
 @njit(parallel=True, cache=True, nogil=True)
-def _mark_dirty(changed, tiles, pose_rows, pose_cols, slots, crossings, reads, dirty):
+def _mark_dirty(changed, tiles, cells, crossings, reads, dirty):
     """Flag the beams of cached poses that read a changed cell.
 
+    cells: int64 (n, 2), the cached poses, row i of reads and dirty being pose i.
     changed: int64 (m, 2) changed cells, grouped by square tile; tiles: (tile size, tile
     columns, CSR starts of each tile's cells); crossings: (reach, CSR starts per offset,
     beam, element) listing which template beams cross each cell offset and at which element.
@@ -186,9 +187,8 @@ def _mark_dirty(changed, tiles, pose_rows, pose_cols, slots, crossings, reads, d
     reach, cross_start, cross_beam, cross_k = crossings
     width = 2 * reach + 1
     tile_rows = (tile_start.shape[0] - 1) // tile_cols
-    for i in prange(pose_rows.shape[0]):
-        s = slots[i]
-        pr, pc = pose_rows[i], pose_cols[i]
+    for s in prange(cells.shape[0]):
+        pr, pc = cells[s, 0], cells[s, 1]
         for tr in range(max(0, (pr - reach) // size), min(tile_rows, (pr + reach) // size + 1)):
             for tc in range(max(0, (pc - reach) // size), min(tile_cols, (pc + reach) // size + 1)):
                 key = tr * tile_cols + tc
@@ -425,13 +425,12 @@ class RewardSurface:
         if not changed.any() or not self._used:
             return 0
         cells = self._cells[: self._used]
-        slots = np.arange(self._used)
         changed_cells, tiles = changed_tiles(changed)
-        _mark_dirty(changed_cells, tiles, cells[:, 0], cells[:, 1], slots, self._crossings,
-                    self._reads, self._dirty)  # fmt: skip
-        stale = self._dirty[slots].any(axis=1)
+        _mark_dirty(changed_cells, tiles, cells, self._crossings, self._reads, self._dirty)
+        dirty = self._dirty[: self._used]
+        stale = dirty.any(axis=1)
         self.rewards[cells[stale, 0], cells[stale, 1]] = np.nan
-        self.stale_beams = int(self._dirty[: self._used].sum())
+        self.stale_beams = int(dirty.sum())
         return int(stale.sum())
 
     def evaluate(self, prob, cells: np.ndarray) -> np.ndarray:
