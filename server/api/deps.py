@@ -11,7 +11,12 @@ from sqlalchemy.orm import Session
 
 from server.missions.service import MissionService
 from server.settings import Settings
+from server.storage import crud
 from server.storage.blobs import BlobStore
+from server.storage.models import Mission
+
+CLOSE_UNAUTHORIZED = 4401
+"""WebSocket close code for a missing or wrong API key."""
 
 
 def get_session(request: Request) -> Iterator[Session]:
@@ -66,3 +71,19 @@ def websocket_key_ok(websocket: WebSocket) -> bool:
         websocket.headers.get("authorization"),
         websocket.query_params.get("access_token"),
     )
+
+
+def mission_or_404(session: Session, mission_id: int) -> Mission:
+    mission = crud.get_mission(session, mission_id=mission_id)
+    if mission is None:
+        raise HTTPException(404, f"no mission {mission_id}")
+    return mission
+
+
+async def accept_with_key(websocket: WebSocket) -> bool:
+    """Accept a socket, then close it with 4401 unless it carries the API key."""
+    await websocket.accept()
+    if websocket_key_ok(websocket):
+        return True
+    await websocket.close(CLOSE_UNAUTHORIZED, "missing or wrong API key")
+    return False

@@ -5,9 +5,9 @@ from __future__ import annotations
 import asyncio
 import math
 
-from fastapi import APIRouter, HTTPException
+from fastapi import APIRouter
 
-from server.api.deps import ServiceDep, SessionDep, SettingsDep
+from server.api.deps import ServiceDep, SessionDep, SettingsDep, mission_or_404
 from server.api.schemas import MissionCreate
 from server.explore.planners import PlannerOptions
 from server.storage import crud
@@ -144,9 +144,7 @@ def list_missions(session: SessionDep, service: ServiceDep) -> list[dict]:
 
 @router.get("/{mission_id}")
 def get_mission(mission_id: int, session: SessionDep, service: ServiceDep) -> dict:
-    mission = crud.get_mission(session, mission_id=mission_id)
-    if mission is None:
-        raise HTTPException(404, f"no mission {mission_id}")
+    mission = mission_or_404(session, mission_id)
     counts = crud.panorama_counts(session, mission_id=mission_id)
     return mission_public(mission, counts, service.live_robots(mission_id))
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter, HTTPException
 from fastapi.responses import Response, StreamingResponse
 
-from server.api.deps import BlobsDep, ServiceDep, SessionDep
+from server.api.deps import BlobsDep, ServiceDep, SessionDep, mission_or_404
 from server.missions.export import mission_archive
 from server.storage import crud
 from server.storage.models import Panorama
@@ -15,9 +15,7 @@ router = APIRouter(prefix="/api", tags=["panoramas"])
 
 @router.get("/missions/{mission_id}/panoramas")
 def list_panoramas(mission_id: int, session: SessionDep) -> list[dict]:
-    mission = crud.get_mission(session, mission_id=mission_id)
-    if mission is None:
-        raise HTTPException(404, f"no mission {mission_id}")
+    mission = mission_or_404(session, mission_id)
     names = {r.id: r.name for r in mission.robots}
     return [
         {
@@ -72,9 +70,7 @@ def archive(mission_id: int, service: ServiceDep) -> StreamingResponse:
 @router.get("/missions/{mission_id}/decisions")
 def list_decisions(mission_id: int, session: SessionDep) -> list[dict]:
     """Every planner decision record (SPEC 1.3), oldest first."""
-    mission = crud.get_mission(session, mission_id=mission_id)
-    if mission is None:
-        raise HTTPException(404, f"no mission {mission_id}")
+    mission = mission_or_404(session, mission_id)
     names = {r.id: r.name for r in mission.robots}
     return [
         {

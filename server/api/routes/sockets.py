@@ -10,7 +10,7 @@ import logging
 from fastapi import APIRouter, WebSocket
 from starlette.websockets import WebSocketDisconnect
 
-from server.api.deps import websocket_key_ok
+from server.api.deps import accept_with_key
 from server.missions.states import MissionStatus
 from server.robots import protocol
 from server.robots.fleet import RobotLink
@@ -18,7 +18,6 @@ from server.storage import crud
 
 log = logging.getLogger("vantage.api")
 router = APIRouter(prefix="/api", tags=["sockets"])
-CLOSE_UNAUTHORIZED = 4401
 
 
 def _robot_row(sessions, token: str):
@@ -33,9 +32,7 @@ def _robot_row(sessions, token: str):
 async def robot_connect(websocket: WebSocket) -> None:
     app = websocket.app
     service = app.state.service
-    await websocket.accept()
-    if not websocket_key_ok(websocket):
-        await websocket.close(CLOSE_UNAUTHORIZED, "missing or wrong API key")
+    if not await accept_with_key(websocket):
         return
     link = RobotLink(websocket)
     runner = robot = None
@@ -108,9 +105,7 @@ async def mission_events(websocket: WebSocket, mission_id: int) -> None:
     """Snapshot, stored events after ?after=<id>, then live events, one JSON per message."""
     app = websocket.app
     service = app.state.service
-    await websocket.accept()
-    if not websocket_key_ok(websocket):
-        await websocket.close(CLOSE_UNAUTHORIZED, "missing or wrong API key")
+    if not await accept_with_key(websocket):
         return
     if service.bus.count() >= service.settings.max_event_streams:
         await websocket.close(1013, "too many event streams")
