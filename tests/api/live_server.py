@@ -80,6 +80,18 @@ class ServerProcess:
                 self.kill()
 
 
+def lab_mission(name: str, *robots: str, planner="angle", panorama_width=128, max_panoramas=3):
+    """A POST /api/missions body: simulated robots (default "a" and "b") on the lab world."""
+    return {
+        "name": name,
+        "world": "lab",
+        "planner": planner,
+        "robots": [{"name": r, "kind": "sim"} for r in robots or ("a", "b")],
+        "panorama_width": panorama_width,
+        "max_panoramas": max_panoramas,
+    }
+
+
 def wait_status(client: httpx.Client, mission_id: int, statuses, timeout_s=90.0) -> dict:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:

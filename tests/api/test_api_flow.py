@@ -10,17 +10,10 @@ import zipfile
 
 import numpy as np
 import websockets
-from live_server import wait_status
+from live_server import lab_mission, wait_status
 from PIL import Image
 
-LAB = {
-    "name": "lab run",
-    "world": "lab",
-    "planner": "angle",
-    "robots": [{"name": "alpha", "kind": "sim"}, {"name": "bravo", "kind": "sim"}],
-    "panorama_width": 256,
-    "max_panoramas": 5,
-}
+LAB = lab_mission("lab run", "alpha", "bravo", panorama_width=256, max_panoramas=5)
 
 
 def test_mission_flow_end_to_end(client, server):

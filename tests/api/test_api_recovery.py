@@ -7,7 +7,7 @@ import time
 
 import httpx
 import websockets
-from live_server import wait_status
+from live_server import lab_mission, wait_status
 
 from server.robots import protocol
 from server.robots.client import RobotClient, SimulatedDriver
@@ -29,14 +29,7 @@ def wait_for(predicate, timeout_s=60.0, what="condition"):
 def test_kill_9_mid_mission_then_restart_and_resume(start_server, tmp_path):
     data = tmp_path / "durable"
     server = start_server(SLOW, data_dir=data)
-    body = {
-        "name": "durable",
-        "world": "lab",
-        "planner": "angle",
-        "panorama_width": 128,
-        "max_panoramas": 7,
-        "robots": [{"name": "a"}, {"name": "b"}],
-    }
+    body = lab_mission("durable", max_panoramas=7)
     with httpx.Client(base_url=server.url, timeout=30) as client:
         mid = client.post("/api/missions", json=body).json()["id"]
         client.post(f"/api/missions/{mid}/start").raise_for_status()
@@ -139,14 +132,7 @@ def test_bad_tokens_and_versions_are_refused(server):
 
 def test_sim_robots_as_separate_processes(start_server):
     server = start_server({"VANTAGE_SIM_ROBOT_PROCESSES": "1"})
-    body = {
-        "name": "procs",
-        "world": "lab",
-        "planner": "frontier",
-        "panorama_width": 128,
-        "max_panoramas": 3,
-        "robots": [{"name": "p1"}, {"name": "p2"}],
-    }
+    body = lab_mission("procs", "p1", "p2", planner="frontier")
     with httpx.Client(base_url=server.url, timeout=30) as client:
         mid = client.post("/api/missions", json=body).json()["id"]
         client.post(f"/api/missions/{mid}/start").raise_for_status()

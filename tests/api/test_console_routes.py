@@ -6,20 +6,13 @@ import io
 
 import numpy as np
 import pytest
-from live_server import wait_status
+from live_server import lab_mission, wait_status
 from PIL import Image
 
 from server.viewer.images import EXPLORED_FREE_GREY, FREE_GREY, OCCUPIED_GREY, UNKNOWN_GREY
 from server.worlds.builtin import builtin_world
 
-LAB = {
-    "name": "console",
-    "world": "lab",
-    "planner": "angle",
-    "robots": [{"name": "a", "kind": "sim"}, {"name": "b", "kind": "sim"}],
-    "panorama_width": 128,
-    "max_panoramas": 3,
-}
+LAB = lab_mission("console")
 GREYS = {EXPLORED_FREE_GREY, OCCUPIED_GREY, UNKNOWN_GREY}
 
 

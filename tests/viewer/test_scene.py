@@ -12,20 +12,13 @@ import pytest
 import viser
 import websockets
 import zstandard
-from live_server import wait_status
+from live_server import lab_mission, wait_status
 
 from server.viewer import layers
 from server.viewer.bench import InProcessServer
 from server.viewer.layers import DIRECTION_COLORS
 
-LAB = {
-    "name": "scene",
-    "world": "lab",
-    "planner": "angle",
-    "robots": [{"name": "a", "kind": "sim"}, {"name": "b", "kind": "sim"}],
-    "panorama_width": 256,
-    "max_panoramas": 4,
-}
+LAB = lab_mission("scene", panorama_width=256, max_panoramas=4)
 
 
 @pytest.fixture(scope="module")
