@@ -8,6 +8,8 @@ import os
 import sys
 from pathlib import Path
 
+from server.explore.registry import DEFAULT_PLANNER, PLANNER_NAMES
+
 SHARED_MAPS = Path(__file__).resolve().parent.parent.parent / "shared" / "maps"
 DEFAULT_BENCH_MAP = "small_house"
 
@@ -215,7 +217,7 @@ def _benchmark(args: argparse.Namespace) -> None:
         _positive_ints([args.seeds], "--seeds", 1)[0] if args.seeds else (1 if args.quick else 3)
     )
     jobs = _positive_ints([args.jobs], "--jobs", 1)[0] if args.jobs else (os.cpu_count() or 1)
-    planners = args.planners or ["angle", "occupancy", "frontier", "augmented-frontier"]
+    planners = args.planners or list(PLANNER_NAMES)
     if "augmented-frontier" in planners and "angle" not in planners:
         raise CliError("augmented-frontier needs angle in --planners (it matches its count)")
     if args.out.exists() and not args.out.is_dir():
@@ -335,8 +337,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     explore.add_argument(
         "--planner",
-        default="angle",
-        choices=["angle", "occupancy", "frontier", "augmented-frontier"],
+        default=DEFAULT_PLANNER,
+        choices=PLANNER_NAMES,
     )
     explore.add_argument("--robots", type=int, default=1)
     explore.add_argument(
@@ -419,7 +421,7 @@ def build_parser() -> argparse.ArgumentParser:
     benchmark.add_argument(
         "--planners",
         nargs="+",
-        choices=["angle", "occupancy", "frontier", "augmented-frontier"],
+        choices=PLANNER_NAMES,
         help="default: all four",
     )
     benchmark.add_argument(

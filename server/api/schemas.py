@@ -6,8 +6,9 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from server.explore.registry import live_planner_spec
+
 NAME_PATTERN = r"^[A-Za-z0-9_.-]{1,64}$"
-LIVE_PLANNERS = ("angle", "occupancy", "frontier")
 
 
 class RobotCreate(BaseModel):
@@ -33,14 +34,7 @@ class MissionCreate(BaseModel):
     @field_validator("planner")
     @classmethod
     def _live_planner(cls, value: str) -> str:
-        if value == "augmented-frontier":
-            raise ValueError(
-                "augmented-frontier places its panoramas after a finished frontier run, so it "
-                "cannot run live; use `vantage explore --planner augmented-frontier`"
-            )
-        if value not in LIVE_PLANNERS:
-            raise ValueError(f"unknown planner {value!r}; choose one of {', '.join(LIVE_PLANNERS)}")
-        return value
+        return live_planner_spec(value).name
 
     @model_validator(mode="after")
     def _unique_names(self) -> MissionCreate:

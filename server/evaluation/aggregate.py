@@ -8,20 +8,11 @@ from collections import defaultdict
 import numpy as np
 
 from server.evaluation.report import PAPER_FIGURES
+from server.explore.registry import PLANNER_NAMES, PLANNERS
 
-PLANNER_ORDER = ("angle", "occupancy", "frontier", "augmented-frontier")
-PLANNER_LABEL = {
-    "angle": "angle-aware",
-    "occupancy": "occupancy CSQMI",
-    "frontier": "frontier",
-    "augmented-frontier": "augmented frontier",
-}
-PLANNER_SHORT = {
-    "angle": "angle",
-    "occupancy": "occupancy",
-    "frontier": "frontier",
-    "augmented-frontier": "aug. frontier",
-}
+PLANNER_ORDER = PLANNER_NAMES
+PLANNER_LABEL = {name: spec.label for name, spec in PLANNERS.items()}
+PLANNER_SHORT = {name: spec.short for name, spec in PLANNERS.items()}
 # docs/results.md's targets: angle-aware's share of seen segments under 20 px, averaged
 # over seeds, at most this share of frontier's and below augmented frontier's; on the
 # paper's hallway also at most the paper's own 11.4 %.

@@ -23,10 +23,12 @@ from pathlib import Path
 
 import numpy as np
 
+from server.explore.registry import PLANNER_NAMES
+
 START_JITTER_M = 0.5
 """Largest distance a seed >= 1 moves a start, metres."""
 JITTER_TRIES = 500
-PLANNERS = ("angle", "occupancy", "frontier", "augmented-frontier")
+PLANNERS = PLANNER_NAMES
 AUGMENTED = "augmented-frontier"
 
 
@@ -206,7 +208,7 @@ def _read_drive(spec: RunSpec, folder: Path, world, options):
     """(MissionResult with the robots' paths, what `augment` reads; panoramas) of the frontier
     run of spec's world and seed, or None when that run has not left its drive file."""
     from server.explore.grid import AngleGrid
-    from server.explore.planners import grid_layers
+    from server.explore.registry import grid_layers
     from server.missions.simulation import MissionResult, RobotState
 
     try:

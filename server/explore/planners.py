@@ -26,8 +26,6 @@ from server.explore.planning import (
 )
 from server.explore.reward import RewardSurface
 
-PLANNERS = ("angle", "occupancy", "frontier", "augmented-frontier")
-
 # Termination reasons a planner can give; the mission layer adds its own (budget, stop).
 NO_REACHABLE_CANDIDATE = "no reachable candidate"
 EXPLORED = "best reward below threshold"
@@ -411,19 +409,3 @@ def evenly_spaced_points(path_xy: np.ndarray, count: int) -> np.ndarray:
     arc = np.concatenate([[0.0], np.cumsum(steps)])
     targets = np.linspace(0.0, arc[-1], count)
     return np.stack([np.interp(targets, arc, path[:, 0]), np.interp(targets, arc, path[:, 1])], 1)
-
-
-def make_planner(name: str, options: PlannerOptions | None = None) -> Planner:
-    """A planner by its CLI / API name (see PLANNERS)."""
-    if name in ("angle", "occupancy"):
-        return CsqmiPlanner(options)
-    if name == "frontier":
-        return FrontierPlanner(options)
-    if name == "augmented-frontier":
-        return AugmentedFrontierPlanner(options)
-    raise ValueError(f"unknown planner {name!r}; choose one of {', '.join(PLANNERS)}")
-
-
-def grid_layers(planner_name: str) -> int:
-    """The grid a planner plans on: angle grid (4 layers) or plain occupancy (1)."""
-    return 1 if planner_name == "occupancy" else 4

@@ -13,7 +13,7 @@ import numpy as np
 from server import __version__
 from server.explore.geometry import FREE
 from server.explore.grid import AngleGrid
-from server.explore.planners import grid_layers
+from server.explore.registry import grid_layers
 from server.robots.protocol import PROTOCOL_VERSION
 from server.robots.stitch import decode_depth_png
 from server.storage import crud

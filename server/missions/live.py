@@ -20,7 +20,8 @@ import numpy as np
 from server.explore.geometry import FREE
 from server.explore.grid import AngleGrid
 from server.explore.patches import serialize_patch
-from server.explore.planners import Decision, PlannerOptions, PlanRequest, grid_layers, make_planner
+from server.explore.planners import Decision, PlannerOptions, PlanRequest
+from server.explore.registry import grid_layers, make_planner
 from server.missions.states import FINAL, MissionStatus, check_action, check_transition
 from server.robots import protocol
 from server.robots.fleet import RobotLink

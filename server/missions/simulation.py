@@ -20,9 +20,8 @@ from server.explore.planners import (
     Decision,
     PlannerOptions,
     PlanRequest,
-    grid_layers,
-    make_planner,
 )
+from server.explore.registry import grid_layers, make_planner
 from server.explore.reward import RewardSurface
 from server.missions.sensing import Observation, SimulatedSensor
 from server.robots.camera import Camera

@@ -19,10 +19,10 @@ from server.explore.geometry import GridGeometry
 from server.explore.grid import AngleGrid
 from server.explore.planners import PlannerOptions
 from server.explore.planning import candidate_cells, traversable_mask
+from server.explore.registry import grid_layers
 from server.explore.reward import RewardSurface
 from server.storage import crud
 
-GRID_LAYERS = {"angle": 4, "occupancy": 1}
 REWARD_CHUNK_POSES = 512
 """Poses per reward kernel call: the kernel holds the GIL, so the event loop waits at most
 one chunk (about 0.1 s on two cores), not the whole surface."""
@@ -166,7 +166,7 @@ class MissionKnowledge:
         geometry, options, panoramas = self._load(mission_id)
         if not panoramas:
             return None
-        entry = self._entry(mission_id, GRID_LAYERS[grid], geometry, options)
+        entry = self._entry(mission_id, grid_layers(grid), geometry, options)
         with entry.lock:
             entry.advance(panoramas)
             cached = entry.reward_map

@@ -17,9 +17,8 @@ from server.explore.planners import (
     PlanRequest,
     _excluded,
     evenly_spaced_points,
-    grid_layers,
-    make_planner,
 )
+from server.explore.registry import grid_layers, make_planner
 from server.robots.lidar import ground_truth_scan
 
 RES = 0.05

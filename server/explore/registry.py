@@ -1,0 +1,149 @@
+"""The planner registry: every planner's name, grid, where it can run and the options it reads.
+
+The CLI's choices, the API schema, the evaluation's tables, the viewer and the docs all
+read this one table, so a planner is named in one place.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from server.explore.planners import (
+    AugmentedFrontierPlanner,
+    CsqmiPlanner,
+    FrontierPlanner,
+    Planner,
+    PlannerOptions,
+)
+
+_CSQMI_OPTIONS = (
+    "robot_radius_m",
+    "candidate_stride",
+    "cost_offset_m",
+    "exclusion_radius_m",
+    "capture_spacing_m",
+    "min_reward",
+    "refine_reward",
+    "beams",
+    "beam_subset",
+    "model",
+    "frontier_min_size",
+    "snap_radius_m",
+)
+_FRONTIER_OPTIONS = (
+    "robot_radius_m",
+    "cost_offset_m",
+    "exclusion_radius_m",
+    "capture_spacing_m",
+    "frontier_min_size",
+    "snap_radius_m",
+)
+
+
+@dataclass(frozen=True)
+class PlannerSpec:
+    """One planner as users and the mission layer see it."""
+
+    name: str
+    """The CLI and API name."""
+    label: str
+    """Its name in reports and tables."""
+    short: str
+    """Its name in figure legends."""
+    layers: int
+    """Angle layers of the grid it plans on: 4 (angle grid) or 1 (occupancy grid)."""
+    drives_as: str
+    """The planner whose goals the robots drive to (augmented frontier drives as frontier)."""
+    live: bool
+    """Whether the server can run it with robots; else it needs a finished run first."""
+    options: tuple[str, ...]
+    """The PlannerOptions fields it reads."""
+    summary: str
+    factory: Callable[[PlannerOptions], Planner]
+    not_live_reason: str = ""
+
+    def make(self, options: PlannerOptions | None = None) -> Planner:
+        return self.factory(options or PlannerOptions())
+
+
+PLANNERS: dict[str, PlannerSpec] = {
+    spec.name: spec
+    for spec in (
+        PlannerSpec(
+            "angle",
+            "angle-aware",
+            "angle",
+            4,
+            "angle",
+            True,
+            _CSQMI_OPTIONS,
+            "the paper's: CSQMI on the 4-layer angle grid divided by path cost (eq. 8)",
+            CsqmiPlanner,
+        ),
+        PlannerSpec(
+            "occupancy",
+            "occupancy CSQMI",
+            "occupancy",
+            1,
+            "occupancy",
+            True,
+            _CSQMI_OPTIONS,
+            "the same selection on a one-layer occupancy grid",
+            CsqmiPlanner,
+        ),
+        PlannerSpec(
+            "frontier",
+            "frontier",
+            "frontier",
+            4,
+            "frontier",
+            True,
+            _FRONTIER_OPTIONS,
+            "Yamauchi's nearest reachable frontier, a panorama at each goal",
+            FrontierPlanner,
+        ),
+        PlannerSpec(
+            "augmented-frontier",
+            "augmented frontier",
+            "aug. frontier",
+            4,
+            "frontier",
+            False,
+            _FRONTIER_OPTIONS,
+            "the frontier path with as many panoramas as the angle run, evenly spaced",
+            AugmentedFrontierPlanner,
+            "augmented-frontier places its panoramas after a finished frontier run, so it "
+            "cannot run live; use `vantage explore --planner augmented-frontier`",
+        ),
+    )
+}
+PLANNER_NAMES: tuple[str, ...] = tuple(PLANNERS)
+LIVE_PLANNERS: tuple[str, ...] = tuple(name for name, spec in PLANNERS.items() if spec.live)
+DEFAULT_PLANNER = "angle"
+
+
+def planner_spec(name: str) -> PlannerSpec:
+    """The planner called `name`; ValueError naming the choices when there is none."""
+    spec = PLANNERS.get(name)
+    if spec is None:
+        raise ValueError(f"unknown planner {name!r}; choose one of {', '.join(PLANNER_NAMES)}")
+    return spec
+
+
+def live_planner_spec(name: str) -> PlannerSpec:
+    """A planner the server can run; ValueError saying why not otherwise."""
+    spec = planner_spec(name)
+    if not spec.live:
+        raise ValueError(spec.not_live_reason)
+    return spec
+
+
+def make_planner(name: str, options: PlannerOptions | None = None) -> Planner:
+    """A planner by its CLI / API name."""
+    return planner_spec(name).make(options)
+
+
+def grid_layers(planner_name: str) -> int:
+    """The grid a planner plans on: angle grid (4 layers) or plain occupancy (1)."""
+    return planner_spec(planner_name).layers
