@@ -1,20 +1,29 @@
-"""The built-in worlds, drawn with numpy at 0.05 m: hallway, office and lab.
+"""The built-in worlds: three drawn with numpy at 0.05 m and the four shipped ROS maps.
 
+Drawn:
 - hallway: the paper's Fig. 3a, a curving hallway bending around an 8 x 14 m
   space, one robot.
 - office: the paper's Fig. 3b, rooms off two corridors and a lobby, about
   570 m2 of free space, five robots.
 - lab: the paper's 5 x 5 m live-experiment room (Fig. 6b), with its two starts.
+
+Shipped maps (shipped.py, maps/NOTICE.md): small_house, willow, depot and
+lse_arena, read from the package's maps/ folder when first asked for.
 """
 
 from __future__ import annotations
 
-from functools import cache
+from collections.abc import Callable
+from functools import cache, partial
 
 import numpy as np
 
 from server.explore.geometry import GridGeometry
-from server.worlds.world import World, WorldError, make_world
+from server.worlds.build import make_world, world_from_map
+from server.worlds.errors import WorldError
+from server.worlds.model import World
+from server.worlds.rosmap import load_map
+from server.worlds.shipped import SHIPPED_MAPS, map_path
 
 RES_M = 0.05
 WALL_M = 0.15  # interior walls
@@ -196,7 +205,20 @@ def lab() -> World:
     return plan.world("lab", [(-2.0, 0.0), (-2.0, 1.5)], lab.__doc__.split("\n")[0], seed=11)
 
 
-BUILTIN_WORLDS = {"hallway": hallway, "office": office, "lab": lab}
+def shipped_map_world(name: str) -> World:
+    """A shipped map as a world, as load_world makes one from its YAML (same starts)."""
+    return world_from_map(load_map(map_path(name)))
+
+
+BUILTIN_WORLDS: dict[str, Callable[[], World]] = {
+    "hallway": hallway,
+    "lab": lab,
+    "office": office,
+    **{name: partial(shipped_map_world, name) for name in SHIPPED_MAPS},
+}
+"""Every world a name stands for, in the order the console lists them: the drawn worlds
+(hallway first, the form's default), then the shipped maps. Nothing is drawn or read
+until builtin_world asks."""
 
 
 @cache
@@ -205,6 +227,6 @@ def builtin_world(name: str) -> World:
     try:
         draw = BUILTIN_WORLDS[name]
     except KeyError:
-        names = ", ".join(sorted(BUILTIN_WORLDS))
+        names = ", ".join(BUILTIN_WORLDS)
         raise WorldError(f"unknown built-in world '{name}'; the built-ins are {names}") from None
     return draw()

@@ -9,7 +9,6 @@ mutually reachable exactly when they are 4-connected through such cells.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit
@@ -18,9 +17,7 @@ from server.explore.distance import distance_to_mask_cells
 from server.explore.geometry import FREE, OCCUPIED, GridGeometry
 from server.explore.planning import path_costs, traversable_mask
 from server.worlds.errors import WorldError
-
-if TYPE_CHECKING:
-    from server.worlds.world import World
+from server.worlds.model import World
 
 DEFAULT_ROBOT_RADIUS_M = 0.2
 # A start whose reachable region is smaller than this is in a closet or a map

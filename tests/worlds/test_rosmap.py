@@ -1,4 +1,4 @@
-"""ROS map_server reading: the shared maps, the pixel rules on tiny hand-made images, errors.
+"""ROS map_server reading: the shipped maps, the pixel rules on tiny hand-made images, errors.
 
 Tiny images are written as the map is seen: the first line is the image's top
 row, which becomes the grid's highest row (row 0 is at the bottom).
@@ -15,13 +15,14 @@ from PIL import Image
 from server.explore.geometry import FREE, OCCUPIED, UNKNOWN
 from server.worlds.errors import WorldError
 from server.worlds.rosmap import MapError, load_map, map_from_bytes, write_map
+from server.worlds.shipped import MAPS_DIR
 from server.worlds.starts import label_regions
 
-MAPS = "/work/shared/maps"
+MAPS = MAPS_DIR
 
 # name: (rows, cols, resolution, free area of the largest 4-connected region, m2),
-# the sizes and areas of /work/shared/maps/README.md.
-SHARED = {
+# the sizes and areas of server/worlds/maps/NOTICE.md.
+SHIPPED = {
     "lse_arena": (60, 80, 0.05, 11),
     "small_house": (500, 500, 0.05, 156),
     "depot": (307, 604, 0.04, 272),
@@ -44,9 +45,9 @@ def write_pair(tmp_path, image: bytes, extra: str = "", name: str = "m", suffix:
     return yaml_path
 
 
-@pytest.mark.parametrize("name", sorted(SHARED))
-def test_shared_maps_load_with_their_sizes_and_free_areas(name):
-    rows, cols, res, area = SHARED[name]
+@pytest.mark.parametrize("name", sorted(SHIPPED))
+def test_shipped_maps_load_with_their_sizes_and_free_areas(name):
+    rows, cols, res, area = SHIPPED[name]
     m = load_map(f"{MAPS}/{name}.yaml")
     assert (m.geometry.rows, m.geometry.cols) == (rows, cols)
     assert m.geometry.resolution_m == res

@@ -12,11 +12,12 @@ from server.explore.geometry import GridGeometry
 from server.worlds.builtin import BUILTIN_WORLDS, builtin_world, hallway, lab, office
 from server.worlds.posters import FACE_NORMALS, place_posters
 from server.worlds.rosmap import MapError, load_map
+from server.worlds.shipped import MAPS_DIR
 from server.worlds.starts import default_starts
 from server.worlds.world import World, WorldError, check_starts, load_world, make_world
 
-MAPS = "/work/shared/maps"
-SHARED = ("lse_arena", "small_house", "depot", "willow")
+MAPS = MAPS_DIR
+SHIPPED = ("lse_arena", "small_house", "depot", "willow")
 
 
 def clearance_m(world: World, x: float, y: float) -> float:
@@ -39,15 +40,15 @@ def rooms_world(name="rooms", res=0.1) -> World:
     return make_world(name, geometry, solid, posters=())
 
 
-@pytest.mark.parametrize("name", SHARED)
-def test_every_shared_map_is_a_world(name):
+@pytest.mark.parametrize("name", SHIPPED)
+def test_every_shipped_map_is_a_world(name):
     m = load_map(f"{MAPS}/{name}.yaml")
     world = load_world(f"{MAPS}/{name}.yaml")
     assert world.geometry == m.geometry  # the map's own resolution, depot's 0.04 included
     assert (world.solid == (m.states != 0)).all()  # occupied and unknown are solid
     assert 1 <= len(world.starts) <= 5
     check_starts(world, world.starts)
-    # The shared maps all have room for the preferred 0.6 m of clearance.
+    # The shipped maps all have room for the preferred 0.6 m of clearance.
     for x, y in world.starts:
         assert clearance_m(world, x, y) >= 0.6
     for (xa, ya), (xb, yb) in zip(world.starts, world.starts[1:], strict=False):

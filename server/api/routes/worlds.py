@@ -11,10 +11,10 @@ from server.api.deps import BlobsDep, SessionDep, SettingsDep
 from server.api.schemas import NAME_PATTERN
 from server.storage import crud
 from server.storage.models import UploadedMap
+from server.worlds.build import world_from_map
 from server.worlds.builtin import BUILTIN_WORLDS
 from server.worlds.errors import WorldError
 from server.worlds.rosmap import map_from_bytes
-from server.worlds.world import world_from_map
 
 router = APIRouter(prefix="/api", tags=["worlds"])
 
