@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from server.explore.geometry import GridGeometry
@@ -17,7 +17,13 @@ RES = 0.1
 
 def oracle_t(solid: np.ndarray, geometry: GridGeometry, x, y, dx, dy) -> float:
     """Distance (per unit of (dx, dy)) to the first solid cell or the grid's edge, by
-    intersecting the ray with every solid cell's box (slab method)."""
+    intersecting the ray with every solid cell's box (slab method). A direction component
+    as small as 1e-313 (hypothesis finds them) puts a slab at an overflowing, infinite t."""
+    with np.errstate(over="ignore"):
+        return _oracle_t(solid, geometry, x, y, dx, dy)
+
+
+def _oracle_t(solid: np.ndarray, geometry: GridGeometry, x, y, dx, dy) -> float:
     x0, y0 = geometry.origin_x_m, geometry.origin_y_m
     rows, cols = solid.shape
     best = math.inf
@@ -57,6 +63,7 @@ def oracle_t(solid: np.ndarray, geometry: GridGeometry, x, y, dx, dy) -> float:
     seed=st.integers(0, 2**31 - 1),
     angle=st.floats(-math.pi, math.pi, allow_nan=False),
 )
+@example(cells=[False] * 144, seed=0, angle=2.2250738585e-313)  # sin(angle) is subnormal
 def test_horizon_depth_is_the_distance_to_the_first_solid_cell(cells, seed, angle):
     solid = np.array(cells, dtype=bool).reshape(12, 12)
     free = np.argwhere(~solid)
