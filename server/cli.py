@@ -55,7 +55,7 @@ def _bench(args: argparse.Namespace) -> None:
     from server.explore.planners import PlannerOptions
 
     if args.what == "stitch":
-        from server.robots.timing import measure
+        from server.bench.stitch import measure
 
         _emit(measure(args.world, repeats=args.repeats), args.json)
         return

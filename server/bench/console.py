@@ -1,6 +1,6 @@
 """Console benchmark: the page's first render and how fast live status reaches the page.
 
-    python -m server.bench.console [--loads 10] [--cycles 6] [--json]
+    python -m server.bench.console [--loads 10] [--cycles 6] [--time-scale 0.2]
 
 Starts `vantage serve` on a free loopback port with a temporary data directory, drives
 Debian's chromium with Playwright, and prints JSON:
@@ -20,26 +20,19 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import socket
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import httpx
+from server.bench.harness import ServeProcess, launch_chromium, optional
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-]
+if TYPE_CHECKING:
+    import httpx
+
 MISSION = {
     "name": "console bench",
     "world": "lab",
@@ -78,12 +71,6 @@ new MutationObserver(() => {
 """
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def _server_ms(iso: str) -> float:
     t = datetime.fromisoformat(iso)
     if t.tzinfo is None:
@@ -102,36 +89,6 @@ def _summary(values_ms: list[float]) -> dict:
         "p95_ms": round(p95, 1),
         "max_ms": round(ordered[-1], 1),
     }
-
-
-class Server:
-    """`vantage serve` on a free port in a temporary data directory."""
-
-    def __init__(self, data_dir: Path, time_scale: float):
-        self.port = _free_port()
-        self.url = f"http://127.0.0.1:{self.port}"
-        env = {**os.environ, "VANTAGE_SIM_TIME_SCALE": str(time_scale)}
-        cmd = [sys.executable, "-m", "server.cli", "serve", "--port", str(self.port)]
-        cmd += ["--data-dir", str(data_dir)]
-        self.log = open(data_dir / "server.log", "ab")  # noqa: SIM115 - closed in stop()
-        self.proc = subprocess.Popen(cmd, env=env, stdout=self.log, stderr=subprocess.STDOUT)
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            try:
-                if httpx.get(f"{self.url}/api/health", timeout=1).status_code == 200:
-                    return
-            except httpx.HTTPError:
-                time.sleep(0.1)
-        self.stop()
-        raise RuntimeError("the server did not come up")
-
-    def stop(self) -> None:
-        self.proc.terminate()
-        try:
-            self.proc.wait(20)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-        self.log.close()
 
 
 def first_render(browser, url: str, loads: int) -> dict:
@@ -156,15 +113,10 @@ def first_render(browser, url: str, loads: int) -> dict:
     return {"first_contentful_paint": _summary(paints), "mission_list_rendered": _summary(listed)}
 
 
-def live_latency(browser, client: httpx.Client, url: str, cycles: int) -> dict:
-    mission = client.post("/api/missions", json=MISSION).json()
-    mid = mission["id"]
-    context = browser.new_context(viewport={"width": 1280, "height": 800})
-    context.add_init_script(PROBES)
-    page = context.new_page()
-    page.goto(f"{url}/#/missions/{mid}")
-    page.wait_for_function("document.querySelector('#stream-state')?.textContent === 'live'")
-    actions = []  # (status the page should show, wall ms when the HTTP call returned)
+def _pause_and_resume(page, client: httpx.Client, mid: int, cycles: int) -> list:
+    """Start, pause and resume the mission from the API, waiting each time until the page
+    shows the status; returns (status, wall ms when the HTTP call returned) per action."""
+    actions = []
     for action, status in [("start", "running")] + [
         ("pause", "paused"),
         ("resume", "running"),
@@ -183,11 +135,11 @@ def live_latency(browser, client: httpx.Client, url: str, cycles: int) -> dict:
         "['stopped', 'completed', 'failed'].includes(__bench.statuses.at(-1).text)", timeout=20_000
     )
     page.wait_for_timeout(500)
-    probes = page.evaluate("() => __bench")
-    context.close()
-    if os.environ.get("BENCH_DEBUG"):
-        print(json.dumps(probes, indent=1)[:3000], actions, file=sys.stderr)
+    return actions
 
+
+def _latencies(probes: dict, actions: list) -> dict:
+    """Event to DOM, HTTP return to DOM and event to socket, in ms, from the page's probes."""
     status_event, status_action, panorama_event, wire = [], [], [], []
     shown = list(probes["statuses"])
     frames = [f for f in probes["frames"] if f["id"] is not None and f["time"]]
@@ -219,12 +171,27 @@ def live_latency(browser, client: httpx.Client, url: str, cycles: int) -> dict:
         if later:
             status_action.append(later[0] - returned_ms)
     return {
-        "mission": mid,
         "status_event_to_dom": _summary(status_event),
         "panorama_event_to_dom": _summary(panorama_event),
         "status_http_return_to_dom": _summary(status_action),
         "event_to_browser_socket": _summary(wire),
     }
+
+
+def live_latency(browser, client: httpx.Client, url: str, cycles: int) -> dict:
+    mission = client.post("/api/missions", json=MISSION).json()
+    mid = mission["id"]
+    context = browser.new_context(viewport={"width": 1280, "height": 800})
+    context.add_init_script(PROBES)
+    page = context.new_page()
+    page.goto(f"{url}/#/missions/{mid}")
+    page.wait_for_function("document.querySelector('#stream-state')?.textContent === 'live'")
+    actions = _pause_and_resume(page, client, mid, cycles)
+    probes = page.evaluate("() => __bench")
+    context.close()
+    if os.environ.get("BENCH_DEBUG"):
+        print(json.dumps(probes, indent=1)[:3000], actions, file=sys.stderr)
+    return {"mission": mid, **_latencies(probes, actions)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -233,17 +200,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cycles", type=int, default=6, help="pause/resume cycles")
     parser.add_argument("--time-scale", type=float, default=0.2, help="VANTAGE_SIM_TIME_SCALE")
     args = parser.parse_args(argv)
-
-    from playwright.sync_api import sync_playwright
+    httpx = optional("httpx")
+    sync_playwright = optional("playwright.sync_api").sync_playwright
 
     with tempfile.TemporaryDirectory(prefix="vantage-console-bench-") as tmp:
-        server = Server(Path(tmp), args.time_scale)
+        env = {"VANTAGE_SIM_TIME_SCALE": str(args.time_scale)}
+        server = ServeProcess(Path(tmp), env).start()
         try:
             with (
                 sync_playwright() as playwright,
                 httpx.Client(base_url=server.url, timeout=60) as client,
             ):
-                browser = playwright.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+                browser = launch_chromium(playwright)
                 # One finished mission, so the list has something to render.
                 client.post("/api/missions", json={**MISSION, "name": "listed"})
                 result = {

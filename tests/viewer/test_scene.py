@@ -12,10 +12,10 @@ import pytest
 import viser
 import websockets
 import zstandard
+from in_process_server import InProcessServer
 from live_server import lab_mission, wait_status
 
 from server.viewer import layers
-from server.viewer.bench import InProcessServer
 from server.viewer.layers import DIRECTION_COLORS
 
 LAB = lab_mission("scene", panorama_width=256, max_panoramas=4)

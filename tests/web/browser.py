@@ -1,4 +1,4 @@
-"""Shared pieces of the browser tests: chromium, the shared maps, screenshots (artifacts)."""
+"""Shared pieces of the browser tests: chromium, the shipped maps, screenshots (artifacts)."""
 
 from __future__ import annotations
 
@@ -12,11 +12,19 @@ from PIL import Image
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "api"))
 from live_server import REPO  # the real-server helpers of tests/api
 
-from server.bench.console import CHROMIUM as CHROMIUM_PATH
-from server.bench.console import CHROMIUM_ARGS
+from server.worlds.shipped import MAPS_DIR
 
-CHROMIUM = Path(CHROMIUM_PATH)
-SHARED_MAPS = REPO.parent / "shared" / "maps"
+CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
+"""Debian's chromium, headless in a container: no sandbox, GPU, updates or first-run UI."""
+SHARED_MAPS = MAPS_DIR
 ARTIFACTS = Path(os.environ.get("VANTAGE_ARTIFACTS", REPO / "tests" / "web" / "artifacts"))
 DOC_SCREENSHOTS = REPO / "docs" / "screenshots"
 DOC_SCREENSHOT_LIMIT_BYTES = 300_000

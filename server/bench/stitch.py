@@ -1,4 +1,6 @@
-"""Times the simulated camera and the stitcher: ``python -m server.robots.timing [--json]``.
+"""Times the simulated camera and the stitcher: `vantage bench stitch [--json]`.
+
+    python -m server.bench.stitch [--world hallway] [--widths 2048 8229] [--repeats 5] [--json]
 
 Capture is 36 frames at 640x480 from a world's first start; stitching is one
 panorama per width from those frames. Each figure is the median of --repeats

@@ -1,6 +1,6 @@
 """Frame rate of the viewer in headless Chromium, with a mission's panoramas all loaded.
 
-    python -m server.viewer.bench --data-dir DIR [--panoramas 150] [--voxel 0.08] [--json]
+    python -m server.bench.viewer --data-dir DIR [--panoramas 150] [--voxel 0.08] [--json]
 
 Serves DIR in this process (uvicorn and viser on free ports), takes the newest mission with
 at least --panoramas panoramas (or runs one: office, 5 sim robots, W = 1024), waits until
@@ -12,17 +12,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import socket
-import threading
 import time
 from pathlib import Path
 
-from server.bench.console import CHROMIUM
-from server.bench.console import CHROMIUM_ARGS as CONSOLE_CHROMIUM_ARGS
+from server.bench.harness import InProcessServer, launch_chromium, optional
 
-CHROMIUM_ARGS = [*CONSOLE_CHROMIUM_ARGS, "--enable-unsafe-swiftshader"]
-"""The console bench's flags; SwiftShader (software WebGL) is what headless Chromium 156
-picks by itself, and the flag keeps later releases from refusing it."""
+WEBGL_ARGS = ("--enable-unsafe-swiftshader",)
+"""SwiftShader (software WebGL) is what headless Chromium 156 picks by itself; the flag
+keeps later releases from refusing it."""
 COUNT_FRAMES_JS = """async (seconds) => {
   let frames = 0;
   const start = performance.now();
@@ -41,51 +38,6 @@ COUNT_FRAMES_JS = """async (seconds) => {
   return {frames, seconds: (last - start) / 1000,
           p95_ms: intervals[Math.floor(intervals.length * 0.95)] || null};
 }"""
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-class InProcessServer:
-    """`vantage serve` in a thread of this process, so its viewer can be inspected."""
-
-    def __init__(self, data_dir: Path, **settings):
-        import uvicorn
-
-        from server.api.app import create_app
-        from server.settings import Settings
-
-        self.port = free_port()
-        self.settings = Settings(data_dir=data_dir, port=self.port, viser_port=0, **settings)
-        self.app = create_app(self.settings)
-        self.app.state.port = self.port
-        config = uvicorn.Config(self.app, host="127.0.0.1", port=self.port, log_level="warning")
-        self.server = uvicorn.Server(config)
-        self.thread = threading.Thread(target=self.server.run, name="uvicorn", daemon=True)
-
-    @property
-    def url(self) -> str:
-        return f"http://127.0.0.1:{self.port}"
-
-    @property
-    def viewer(self):
-        return self.app.state.viewer
-
-    def start(self, timeout_s: float = 30.0) -> InProcessServer:
-        self.thread.start()
-        deadline = time.monotonic() + timeout_s
-        while not self.server.started:
-            if time.monotonic() > deadline or not self.thread.is_alive():
-                raise RuntimeError("the in-process server did not start")
-            time.sleep(0.05)
-        return self
-
-    def stop(self) -> None:
-        self.server.should_exit = True
-        self.thread.join(30)
 
 
 def ensure_mission(client, panoramas: int, world: str, robots: int, width: int) -> int:
@@ -145,10 +97,10 @@ def empty_scene_fps(browser, seconds: float) -> float:
 
 
 def measure(port: int, seconds: float, screenshot: Path | None) -> dict:
-    from playwright.sync_api import sync_playwright
+    sync_playwright = optional("playwright.sync_api").sync_playwright
 
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        browser = launch_chromium(p, WEBGL_ARGS)
         baseline = empty_scene_fps(browser, min(seconds, 5.0))
         page = browser.new_page(viewport={"width": 1280, "height": 800})
         received = {"frames": 0, "bytes": 0, "last": time.monotonic()}
@@ -196,8 +148,8 @@ def main(argv=None) -> None:
     parser.add_argument("--screenshot", type=Path)
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
-    import httpx
-
+    httpx = optional("httpx")
+    optional("playwright.sync_api")  # before the mission runs, not after
     server = InProcessServer(args.data_dir).start()
     try:
         with httpx.Client(base_url=server.url, timeout=60) as client:

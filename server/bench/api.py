@@ -1,4 +1,6 @@
-"""Server benchmark: `python -m server.api.bench [--robots 5] [--streams 10] [--seconds 30]`.
+"""Server benchmark: API latency and protocol bytes while a team of robots explores.
+
+    python -m server.bench.api [--robots 4] [--streams 10] [--seconds 30] [--world office]
 
 Starts `vantage serve` in a subprocess, runs a mission of simulated robots plus one
 remote robot (this process, via the robot client, to count protocol bytes), keeps operator
@@ -10,28 +12,16 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
-import os
-import socket
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-import httpx
 import numpy as np
 import websockets
 
+from server.bench.harness import ServeProcess, optional
 from server.robots.client import RobotClient, SimulatedDriver
 from server.worlds.world import load_world
-
-REPO = Path(__file__).resolve().parents[2]
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 async def _stream(url: str, counts: list[int], k: int) -> None:
@@ -40,10 +30,10 @@ async def _stream(url: str, counts: list[int], k: int) -> None:
             counts[k] += 1
 
 
-async def _bench(base: str, ws_base: str, args) -> dict:
+def _mission_body(args) -> dict:
     robots = [{"name": f"sim{i}", "kind": "sim"} for i in range(args.robots)]
     robots.append({"name": "probe", "kind": "remote"})
-    body = {
+    return {
         "name": "bench",
         "world": args.world,
         "planner": "angle",
@@ -51,8 +41,27 @@ async def _bench(base: str, ws_base: str, args) -> dict:
         "panorama_width": args.width,
         "max_panoramas": args.max_panoramas,
     }
+
+
+async def _time_requests(client, mid: int, seconds: float) -> list[float]:
+    """GET mission, health and panorama list in a loop while the mission runs; seconds each."""
+    latencies, t_end = [], time.monotonic() + seconds
+    status = "running"
+    while time.monotonic() < t_end and status == "running":
+        for path in (f"/api/missions/{mid}", "/api/health", f"/api/missions/{mid}/panoramas"):
+            t0 = time.perf_counter()
+            r = await client.get(path)
+            latencies.append(time.perf_counter() - t0)
+            if path.endswith(str(mid)):
+                status = r.json()["status"]
+        await asyncio.sleep(0.05)
+    return latencies
+
+
+async def _bench(base: str, ws_base: str, args) -> dict:
+    httpx = optional("httpx")
     async with httpx.AsyncClient(base_url=base, timeout=30) as client:
-        created = (await client.post("/api/missions", json=body)).json()
+        created = (await client.post("/api/missions", json=_mission_body(args))).json()
         mid = created["id"]
         token = created["robots"][-1]["token"]
         counts = [0] * args.streams
@@ -64,18 +73,9 @@ async def _bench(base: str, ws_base: str, args) -> dict:
         probe = RobotClient(f"{ws_base}/api/robots/connect", token, driver, name="probe")
         probe_task = asyncio.create_task(probe.run())
         (await client.post(f"/api/missions/{mid}/start")).raise_for_status()
-        latencies, t_end = [], time.monotonic() + args.seconds
-        status = "running"
-        while time.monotonic() < t_end and status == "running":
-            for path in (f"/api/missions/{mid}", "/api/health", f"/api/missions/{mid}/panoramas"):
-                t0 = time.perf_counter()
-                r = await client.get(path)
-                latencies.append(time.perf_counter() - t0)
-                if path.endswith(str(mid)):
-                    status = r.json()["status"]
-            await asyncio.sleep(0.05)
+        latencies = await _time_requests(client, mid, args.seconds)
         mission = (await client.get(f"/api/missions/{mid}")).json()
-        (await client.post(f"/api/missions/{mid}/stop"))
+        await client.post(f"/api/missions/{mid}/stop")
         await asyncio.wait_for(probe_task, 30)
         for task in streams:
             task.cancel()
@@ -98,7 +98,7 @@ async def _bench(base: str, ws_base: str, args) -> dict:
     }
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", type=int, default=4, help="server-run sim robots (+1 probe)")
     parser.add_argument("--streams", type=int, default=10)
@@ -107,26 +107,15 @@ def main() -> None:
     parser.add_argument("--width", type=int, default=512)
     parser.add_argument("--max-panoramas", type=int, default=60)
     parser.add_argument("--time-scale", type=float, default=0.1)
-    args = parser.parse_args()
-    port = _free_port()
+    args = parser.parse_args(argv)
+    optional("httpx")
     with tempfile.TemporaryDirectory() as tmp:
-        env = {**os.environ, "VANTAGE_SIM_TIME_SCALE": str(args.time_scale)}
-        cmd = [sys.executable, "-m", "server.cli", "serve", "--port", str(port), "--data-dir", tmp]
-        proc = subprocess.Popen(
-            cmd, cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
-        )
+        env = {"VANTAGE_SIM_TIME_SCALE": str(args.time_scale)}
+        server = ServeProcess(Path(tmp), env).start(timeout_s=30)
         try:
-            base = f"http://127.0.0.1:{port}"
-            for _ in range(300):
-                try:
-                    httpx.get(f"{base}/api/health", timeout=1)
-                    break
-                except httpx.HTTPError:
-                    time.sleep(0.1)
-            result = asyncio.run(_bench(base, f"ws://127.0.0.1:{port}", args))
+            result = asyncio.run(_bench(server.url, server.ws_url, args))
         finally:
-            proc.terminate()
-            proc.wait(30)
+            server.stop()
     print(json.dumps(result))
 
 
