@@ -27,7 +27,7 @@ serve: setup
 
 # The engine and camera benchmarks of docs/benchmarks.md, one JSON line each.
 bench: setup
-	$(BIN)/vantage bench reward --map ../shared/maps/small_house.yaml --start 0.33,-0.27 \
+	$(BIN)/vantage bench reward --map small_house --start 0.33,-0.27 \
 		--known-radius 6 --stride 1 --beams 360 --json
 	$(BIN)/vantage bench kernel --json
 	$(BIN)/vantage bench incremental --json

@@ -9,8 +9,8 @@ import sys
 from pathlib import Path
 
 from server.explore.registry import DEFAULT_PLANNER, PLANNER_NAMES
+from server.worlds.shipped import MAPS_DIR, SHIPPED_MAPS
 
-SHARED_MAPS = Path(__file__).resolve().parent.parent.parent / "shared" / "maps"
 DEFAULT_BENCH_MAP = "small_house"
 
 
@@ -31,7 +31,7 @@ def _resolve_map(text: str):
 
     path = Path(text)
     if not path.suffix and not path.exists():
-        path = SHARED_MAPS / f"{text}.yaml"
+        path = MAPS_DIR / f"{text}.yaml"
     try:
         return load_map(path)
     except MapError as exc:
@@ -81,13 +81,13 @@ def _bench(args: argparse.Namespace) -> None:
 
 
 def _world_source(text: str) -> str:
-    """What load_world takes for a world argument: a built-in name, a shared map's name,
-    or a map YAML path given with or without its .yaml."""
+    """What load_world takes for a world argument: a built-in name (a drawn world or a
+    shipped map), or a map YAML path given with or without its .yaml."""
     path = Path(text)
-    if path.suffix not in (".yaml", ".yml") and not path.exists():
-        for candidate in (SHARED_MAPS / f"{text}.yaml", path.with_name(f"{path.name}.yaml")):
-            if candidate.exists():
-                return str(candidate)
+    if text not in SHIPPED_MAPS and path.suffix not in (".yaml", ".yml") and not path.exists():
+        candidate = path.with_name(f"{path.name}.yaml")
+        if candidate.exists():
+            return str(candidate)
     return text
 
 
@@ -333,7 +333,7 @@ def build_parser() -> argparse.ArgumentParser:
     explore.add_argument(
         "--world",
         required=True,
-        help="built-in world (hallway, office, lab), shared map name, or YAML",
+        help="built-in world (hallway, office, lab, small_house, willow, ...) or YAML",
     )
     explore.add_argument(
         "--planner",
@@ -368,7 +368,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     bench = commands.add_parser("bench", help="engine benchmarks (see docs/benchmarks.md)")
     bench.add_argument("what", choices=["reward", "kernel", "incremental", "planner", "stitch"])
-    bench.add_argument("--map", default=DEFAULT_BENCH_MAP, help="ROS map YAML or a shared map name")
+    bench.add_argument("--map", default=DEFAULT_BENCH_MAP, help="ROS map YAML or shipped map name")
     bench.add_argument("--start", type=_point, default=(0.33, -0.27), help="X,Y in metres")
     bench.add_argument("--known-radius", type=float, default=6.0, help="metres (reward, kernel)")
     bench.add_argument("--stride", type=int, default=1, help="pose stride in cells (reward)")
@@ -394,7 +394,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate = commands.add_parser(
         "evaluate", help="score a captures.json with the image-quality metric (SPEC 1.6)"
     )
-    evaluate.add_argument("--world", required=True, help="built-in name, shared map or YAML")
+    evaluate.add_argument("--world", required=True, help="built-in name or YAML")
     evaluate.add_argument("--captures", required=True, type=Path, help="a captures.json (2.4)")
     evaluate.add_argument("--out", type=Path, help="folder (default: the captures file's)")
     evaluate.add_argument("--width", type=int, default=8229, help="panorama pixels per 360 deg")
@@ -409,7 +409,7 @@ def build_parser() -> argparse.ArgumentParser:
     benchmark.add_argument(
         "--worlds",
         nargs="+",
-        help="built-in names, shared map names or YAMLs "
+        help="built-in names or YAMLs "
         "(default: hallway office small_house willow; --quick: hallway)",
     )
     benchmark.add_argument(

@@ -15,10 +15,11 @@ from PIL import Image
 from server.evaluation.metric import segment_pixels, wall_segments
 from server.evaluation.report import evaluate_captures
 from server.evaluation.visibility import reachable_free
+from server.worlds.shipped import MAPS_DIR
 from server.worlds.world import load_world
 
 VANTAGE = Path(sys.executable).with_name("vantage")
-SHARED_MAPS = Path("/work/shared/maps")
+SHARED_MAPS = MAPS_DIR
 REPORT_KEYS = {
     "world",
     "planner",

@@ -18,10 +18,11 @@ from server.explore.geometry import FREE, OCCUPIED
 from server.missions.simulation import BUDGET_REACHED, SimOptions, SimulatedMission
 from server.robots.stitch import decode_depth_png
 from server.worlds.rosmap import load_map
+from server.worlds.shipped import MAPS_DIR
 from server.worlds.world import load_world
 
 VANTAGE = Path(sys.executable).with_name("vantage")
-SHARED_MAPS = Path("/work/shared/maps")
+SHARED_MAPS = MAPS_DIR
 CAPTURE_KEYS = {"robot", "index", "x", "y", "yaw", "t"}
 
 
