@@ -316,7 +316,9 @@ def _robot(args: argparse.Namespace) -> None:
     if not args.sim:
         raise CliError("only --sim robots run from the command line; see examples/ for real ones")
     world = _load_world(args.world)
-    driver = SimulatedDriver(world, args.panorama_width, time_scale=args.time_scale)
+    driver = SimulatedDriver(
+        world, args.panorama_width, time_scale=args.time_scale, seed=args.seed
+    )
     token = args.token or os.environ.get("VANTAGE_ROBOT_TOKEN")
     if not token:
         raise CliError("give --token or set VANTAGE_ROBOT_TOKEN")
@@ -460,6 +462,7 @@ def build_parser() -> argparse.ArgumentParser:
     robot.add_argument("--world", required=True, help="the mission's world (simulated robots)")
     robot.add_argument("--panorama-width", type=int, default=1024)
     robot.add_argument("--time-scale", type=float, default=0.0, help="sim driving time factor")
+    robot.add_argument("--seed", type=int, default=0, help="depth noise seed (simulated robots)")
     robot.add_argument("--api-key", help="the server's API key, if it has one")
     robot.set_defaults(run=_robot)
     return parser

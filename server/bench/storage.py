@@ -146,15 +146,14 @@ def _store_mission(service, sessions, width: int) -> int:
 def _derive(service, sessions, mission_id: int) -> tuple[float, float]:
     """Build the map and point cloud an archive needs: (seconds, RSS growth MB)."""
     from server.missions.export import ensure_derived
-    from server.storage import crud
+    from server.missions.replay import stored_panoramas
     from server.storage.models import Mission
 
     with sessions() as session:
         mission = session.get(Mission, mission_id)
-        rows = crud.list_panoramas(session, mission_id=mission_id)
         t0 = time.perf_counter()
         rss0 = _rss_mb()
-        ensure_derived(service, mission, rows)
+        ensure_derived(service, mission, stored_panoramas(session, mission_id))
         return time.perf_counter() - t0, _rss_mb() - rss0
 
 

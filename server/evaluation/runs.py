@@ -151,7 +151,7 @@ def _finished(spec: RunSpec, folder: Path) -> dict | None:
 def _explored(spec: RunSpec, folder: Path, world_name: str) -> tuple[dict, dict] | None:
     """(captures doc, metrics) of a `vantage explore` run in folder made with spec's
     settings, e.g. one started by hand before the benchmark; None if there is none."""
-    from server.missions.simulation import BUDGET_REACHED
+    from server.missions.core import BUDGET_REACHED
 
     try:
         doc = json.loads((folder / "captures.json").read_text())
@@ -218,7 +218,7 @@ def _read_drive(spec: RunSpec, folder: Path, world, options):
     if drive.get("settings") != _frontier_spec(spec).settings():
         return None
     robots = [
-        RobotState(r["index"], tuple(r["xy"]), None, None, t=r["t"], travelled_m=r["travelled_m"],
+        RobotState(r["index"], tuple(r["xy"]), None, t=r["t"], travelled_m=r["travelled_m"],
                    trajectory=[tuple(p) for p in r["trajectory"]])
         for r in drive["robots"]
     ]  # fmt: skip
@@ -234,8 +234,8 @@ def _explore(spec: RunSpec, world, folder: Path) -> tuple[dict, dict]:
     """Run the mission and write the `vantage explore` files; (captures doc, metrics).
     Augmented frontier reuses the frontier run's drive when that run left one."""
     from server.missions.outputs import captures_document, write_outputs
-    from server.missions.sensing import SimulatedSensor
     from server.missions.simulation import SimOptions, SimulatedMission, augment
+    from server.robots.sensing import SimulatedSensor
 
     options = SimOptions(
         planner=spec.planner,

@@ -16,6 +16,7 @@ from server.explore.planners import (
     Planner,
     PlannerOptions,
 )
+from server.explore.reward import RewardSurface
 
 _CSQMI_OPTIONS = (
     "robot_radius_m",
@@ -59,11 +60,18 @@ class PlannerSpec:
     """Whether the server can run it with robots; else it needs a finished run first."""
     options: tuple[str, ...]
     """The PlannerOptions fields it reads."""
+    rewards: bool
+    """Whether it scores candidates by CSQMI (and so can share a reward cache)."""
     summary: str
     factory: Callable[[PlannerOptions], Planner]
     not_live_reason: str = ""
 
-    def make(self, options: PlannerOptions | None = None) -> Planner:
+    def make(
+        self, options: PlannerOptions | None = None, surface: RewardSurface | None = None
+    ) -> Planner:
+        """The planner; `surface` is a reward cache to share (CSQMI planners only)."""
+        if surface is not None and self.rewards:
+            return self.factory(options or PlannerOptions(), surface)
         return self.factory(options or PlannerOptions())
 
 
@@ -78,6 +86,7 @@ PLANNERS: dict[str, PlannerSpec] = {
             "angle",
             True,
             _CSQMI_OPTIONS,
+            True,
             "the paper's: CSQMI on the 4-layer angle grid divided by path cost (eq. 8)",
             CsqmiPlanner,
         ),
@@ -89,6 +98,7 @@ PLANNERS: dict[str, PlannerSpec] = {
             "occupancy",
             True,
             _CSQMI_OPTIONS,
+            True,
             "the same selection on a one-layer occupancy grid",
             CsqmiPlanner,
         ),
@@ -100,6 +110,7 @@ PLANNERS: dict[str, PlannerSpec] = {
             "frontier",
             True,
             _FRONTIER_OPTIONS,
+            False,
             "Yamauchi's nearest reachable frontier, a panorama at each goal",
             FrontierPlanner,
         ),
@@ -111,6 +122,7 @@ PLANNERS: dict[str, PlannerSpec] = {
             "frontier",
             False,
             _FRONTIER_OPTIONS,
+            False,
             "the frontier path with as many panoramas as the angle run, evenly spaced",
             AugmentedFrontierPlanner,
             "augmented-frontier places its panoramas after a finished frontier run, so it "

@@ -8,8 +8,8 @@ from collections.abc import Callable
 from tqdm import tqdm
 
 from server.missions.outputs import write_outputs
-from server.missions.sensing import SimulatedSensor
 from server.missions.simulation import SimOptions, SimulatedMission, augment
+from server.robots.sensing import SimulatedSensor
 from server.worlds.world import World
 
 

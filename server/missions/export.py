@@ -12,8 +12,8 @@ import numpy as np
 
 from server import __version__
 from server.explore.geometry import FREE
-from server.explore.grid import AngleGrid
 from server.explore.registry import grid_layers
+from server.missions.replay import replayed_grid, stored_panoramas
 from server.robots.protocol import PROTOCOL_VERSION
 from server.robots.stitch import decode_depth_png
 from server.storage import crud
@@ -29,6 +29,19 @@ def _json(doc) -> bytes:
     return json.dumps(doc, indent=1).encode()
 
 
+FIXED_MEMBERS = (
+    "captures.json",
+    "metrics.json",
+    "map/map.yaml",
+    "map/map.pgm",
+    "map/layers.npy",
+    "pointcloud.ply",
+)
+"""The members every archive has, manifest.json aside."""
+MEMBERS_PER_PANORAMA = 3
+"""<index>_color.png, <index>_depth.png and <index>.json."""
+
+
 def mission_archive(service, mission_id: int, voxel_m: float = VOXEL_M) -> Iterator[bytes]:
     """The archive's bytes, streamed. Raises LookupError before the first byte if missing."""
     with service.sessions() as session:
@@ -37,14 +50,20 @@ def mission_archive(service, mission_id: int, voxel_m: float = VOXEL_M) -> Itera
             raise LookupError(f"no mission {mission_id}")
         robots = {r.id: r for r in mission.robots}
         # Only the small rows are loaded; images are read one at a time while streaming.
-        panoramas = crud.list_panoramas(session, mission_id=mission_id)
+        panoramas = stored_panoramas(session, mission_id)
         decisions = len(crud.list_decisions(session, mission_id=mission_id))
         session.expunge_all()
     derived = ensure_derived(service, mission, panoramas, voxel_m)
     area_m2 = json.loads((derived / "summary.json").read_text())["area_covered_m2"]
-    blobs = service.blobs
+    captures = _captures_document(mission, robots, panoramas)
+    metrics = _metrics_document(mission, robots, len(panoramas), decisions, area_m2)
+    members = _members(service.blobs, derived, robots, panoramas, captures, metrics)
+    return zip_stream(members, lambda checksums: _manifest(mission, robots, voxel_m, checksums))
 
-    captures = {
+
+def _captures_document(mission, robots: dict, panoramas) -> dict:
+    """captures.json (SPEC 2.4), with each capture's robot name too."""
+    return {
         "world": mission.world,
         "planner": mission.planner,
         "seed": mission.seed,
@@ -63,79 +82,81 @@ def mission_archive(service, mission_id: int, voxel_m: float = VOXEL_M) -> Itera
         ],
         "termination": mission.termination,
     }
+
+
+def _metrics_document(mission, robots: dict, panoramas: int, decisions: int, area_m2) -> dict:
     wall = None
     if mission.started_at and mission.finished_at:
         wall = round((mission.finished_at - mission.started_at).total_seconds(), 2)
-    metrics = {
+    return {
         "version": __version__,
-        "panoramas": len(panoramas),
+        "panoramas": panoramas,
         "area_covered_m2": area_m2,
         "path_length_m": [round(r.travelled_m, 2) for r in robots.values()],
         "bytes_shared": mission.bytes_shared,
         "messages_shared": mission.messages_shared,
-        "bytes_per_panorama": round(mission.bytes_shared / max(1, len(panoramas)), 1),
+        "bytes_per_panorama": round(mission.bytes_shared / max(1, panoramas), 1),
         "decisions": decisions,
         "termination": mission.termination,
         "status": mission.status,
         "wall_seconds": wall,
     }
 
-    def members():
-        yield Member("captures.json", lambda: [_json(captures)])
-        yield Member("metrics.json", lambda: [_json(metrics)])
-        for name in ("map.yaml", "map.pgm", "layers.npy"):
-            yield Member(f"map/{name}", lambda name=name: read_chunks(derived / name))
-        for p in panoramas:
-            folder = f"panoramas/{robots[p.robot_id].name}/{p.index}"
-            meta = {
-                "robot": robots[p.robot_id].name,
-                "robot_index": robots[p.robot_id].index,
-                "index": p.index,
-                "x": p.x,
-                "y": p.y,
-                "yaw": p.yaw,
-                "t": p.t,
-                "width": p.width,
-                "height": p.height,
-                **p.meta,
-            }
-            yield Member(f"{folder}_color.png", lambda p=p: [blobs.get(p.color_sha256)], False)
-            yield Member(f"{folder}_depth.png", lambda p=p: [blobs.get(p.depth_sha256)], False)
-            yield Member(f"{folder}.json", lambda meta=meta: [_json(meta)])
-        yield Member("pointcloud.ply", cloud_chunks, False)
 
-    def cloud_chunks():
-        return read_chunks(derived / "pointcloud.ply")
-
-    def manifest(checksums: dict) -> dict:
-        return {
-            "version": ARCHIVE_VERSION,
-            "software_version": __version__,
-            "protocol_version": PROTOCOL_VERSION,
-            "mission": {
-                "id": mission.id,
-                "name": mission.name,
-                "status": mission.status,
-                "termination": mission.termination,
-                "created_at": mission.created_at.isoformat(),
-            },
-            "parameters": {
-                "world": mission.world,
-                "planner": mission.planner,
-                "seed": mission.seed,
-                "panorama_width": mission.panorama_width,
-                "max_panoramas": mission.max_panoramas,
-                "robots": [
-                    {"name": r.name, "kind": r.kind, "start": [r.start_x, r.start_y]}
-                    for r in robots.values()
-                ],
-                "voxel_m": voxel_m,
-                **mission.parameters,
-            },
-            "files": checksums,
+def _members(blobs, derived: Path, robots: dict, panoramas, captures, metrics):
+    """The archive's members in order (FIXED_MEMBERS and MEMBERS_PER_PANORAMA count them)."""
+    yield Member("captures.json", lambda: [_json(captures)])
+    yield Member("metrics.json", lambda: [_json(metrics)])
+    for name in ("map.yaml", "map.pgm", "layers.npy"):
+        yield Member(f"map/{name}", lambda name=name: read_chunks(derived / name))
+    for p in panoramas:
+        robot = robots[p.robot_id]
+        folder = f"panoramas/{robot.name}/{p.index}"
+        meta = {
+            "robot": robot.name,
+            "robot_index": robot.index,
+            "index": p.index,
+            "x": p.x,
+            "y": p.y,
+            "yaw": p.yaw,
+            "t": p.t,
+            "width": p.width,
+            "height": p.height,
+            **p.meta,
         }
+        yield Member(f"{folder}_color.png", lambda p=p: [blobs.get(p.color_sha256)], False)
+        yield Member(f"{folder}_depth.png", lambda p=p: [blobs.get(p.depth_sha256)], False)
+        yield Member(f"{folder}.json", lambda meta=meta: [_json(meta)])
+    yield Member("pointcloud.ply", lambda: read_chunks(derived / "pointcloud.ply"), False)
 
-    return zip_stream(members(), manifest)
+
+def _manifest(mission, robots: dict, voxel_m: float, checksums: dict) -> dict:
+    return {
+        "version": ARCHIVE_VERSION,
+        "software_version": __version__,
+        "protocol_version": PROTOCOL_VERSION,
+        "mission": {
+            "id": mission.id,
+            "name": mission.name,
+            "status": mission.status,
+            "termination": mission.termination,
+            "created_at": mission.created_at.isoformat(),
+        },
+        "parameters": {
+            "world": mission.world,
+            "planner": mission.planner,
+            "seed": mission.seed,
+            "panorama_width": mission.panorama_width,
+            "max_panoramas": mission.max_panoramas,
+            "robots": [
+                {"name": r.name, "kind": r.kind, "start": [r.start_x, r.start_y]}
+                for r in robots.values()
+            ],
+            "voxel_m": voxel_m,
+            **mission.parameters,
+        },
+        "files": checksums,
+    }
 
 
 def read_chunks(path: Path, size: int = 1 << 20) -> Iterator[bytes]:
@@ -149,6 +170,15 @@ def derived_dir(service, mission_id: int, panoramas) -> Path:
     return service.settings.data_dir / "derived" / f"mission-{mission_id}-{len(panoramas)}-{last}"
 
 
+def prebuild(service, mission_id: int) -> Path:
+    """Build a mission's derived files now (when it ends), so downloads only stream."""
+    with service.sessions() as session:
+        mission = crud.get_mission(session, mission_id=mission_id)
+        panoramas = stored_panoramas(session, mission_id)
+        session.expunge_all()
+    return ensure_derived(service, mission, panoramas)
+
+
 def ensure_derived(service, mission, panoramas, voxel_m: float = VOXEL_M) -> Path:
     """The explored map, raw layers and point cloud of these panoramas, built once, on disk.
 
@@ -159,10 +189,7 @@ def ensure_derived(service, mission, panoramas, voxel_m: float = VOXEL_M) -> Pat
     if (folder / "summary.json").exists():
         return folder
     world = service.catalog.get(mission.world)
-    grid = AngleGrid(world.geometry, grid_layers(mission.planner))
-    for p in panoramas:
-        angles, ranges = crud.scan_arrays(p)
-        grid.apply(grid.panorama_update(p.x, p.y, p.yaw, angles, ranges, p.z_max_m))
+    grid = replayed_grid(world.geometry, grid_layers(mission.planner), panoramas)
     states = grid.collapsed()
     folder.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}-", dir=folder.parent))

@@ -5,11 +5,12 @@ from __future__ import annotations
 import asyncio
 import logging
 from dataclasses import dataclass, field
-from functools import cached_property
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
+from server.missions.archive_sizes import ArchiveSizes
+from server.missions.knowledge import MissionKnowledge, RewardMap
 from server.missions.live import LiveMission
 from server.missions.states import FINAL, MissionStatus, check_action
 from server.missions.worlds_catalog import WorldCatalog
@@ -59,6 +60,10 @@ class MissionService:
         self.runners: dict[int, LiveMission] = {}
         self._locks: dict[int, asyncio.Lock] = {}
         self.robot_url = ""
+        self.knowledge = MissionKnowledge(self)
+        """Grids and reward maps for the console and the viewer, rebuilt from storage."""
+        self.archive_sizes = ArchiveSizes(self)
+        """Archive sizes for the download buttons (exact once a mission is over)."""
 
     def set_address(self, host: str, port: int) -> None:
         connect = "127.0.0.1" if host in ("0.0.0.0", "", "localhost") else host
@@ -108,22 +113,28 @@ class MissionService:
             del self.runners[runner.id]
         runner.executor.shutdown(wait=False)
 
-    async def act(self, mission_id: int, action: str) -> None:
-        """Operator action; raises LookupError (404) or IllegalTransitionError (409)."""
+    async def act(self, mission_id: int, action: str) -> str:
+        """Operator action; the mission's status after it. Raises LookupError (404) or
+        IllegalTransitionError (409)."""
         async with self.lock(mission_id):
             runner = self.runners.get(mission_id)
             if runner is None:
-                status = await asyncio.to_thread(self._status, mission_id)
+                status = await asyncio.to_thread(self.status, mission_id)
                 check_action(status, action)
                 runner = await self.runner(mission_id)
             await runner.act(action)
+            return runner.status.value
 
-    def _status(self, mission_id: int) -> str:
+    def status(self, mission_id: int) -> str:
+        """The stored status; LookupError for an unknown mission."""
         with self.sessions() as session:
             mission = crud.get_mission(session, mission_id=mission_id)
             if mission is None:
                 raise LookupError(f"no mission {mission_id}")
             return mission.status
+
+    def live_count(self) -> int:
+        return len(self.runners)
 
     def live_robots(self, mission_id: int) -> dict[str, dict] | None:
         runner = self.runners.get(mission_id)
@@ -131,19 +142,17 @@ class MissionService:
             return None
         return {r.name: r.public() for r in runner.robots.values()}
 
-    @cached_property
-    def knowledge(self):
-        """The viewer's grids and reward maps of these missions, rebuilt from storage."""
-        from server.viewer.knowledge import MissionKnowledge
+    def mission_grid(self, mission_id: int, layers: int = 4):
+        """(a copy of the team grid with `layers` layers, its panoramas); blocking."""
+        return self.knowledge.grid(mission_id, layers)
 
-        return MissionKnowledge(self)
+    def reward_map(self, mission_id: int, grid: str) -> RewardMap | None:
+        """The reward surface of the mission's team grid; blocking, LookupError if missing."""
+        return self.knowledge.reward_map(mission_id, grid)
 
-    @cached_property
-    def archive_sizes(self):
-        """Archive sizes for the console's download button (exact once a mission is over)."""
-        from server.viewer.downloads import ArchiveSizes
-
-        return ArchiveSizes(self)
+    def archive_size(self, mission_id: int) -> dict:
+        """{"bytes": int, "exact": bool}; blocking, LookupError if missing."""
+        return self.archive_sizes.size(mission_id)
 
     async def shutdown(self) -> None:
         for runner in list(self.runners.values()):

@@ -13,24 +13,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from server.explore.grid import AngleGrid
-from server.explore.patches import serialize_patch
-from server.explore.planners import (
-    AugmentedFrontierPlanner,
-    CsqmiPlanner,
-    Decision,
-    PlannerOptions,
-    PlanRequest,
-)
-from server.explore.registry import grid_layers, make_planner
-from server.explore.reward import RewardSurface
-from server.missions.sensing import Observation, SimulatedSensor
+from server.explore.patches import deserialize_patch, serialize_patch
+from server.explore.planners import AugmentedFrontierPlanner, Decision, PlannerOptions
+from server.missions.core import ALL_IDLE, MissionCore, path_length_m
 from server.robots.camera import Camera
+from server.robots.sensing import Observation, SimulatedSensor
 from server.robots.stitch import Panorama
 from server.worlds.starts import check_starts
 from server.worlds.world import World
-
-BUDGET_REACHED = "panorama budget reached"
-ALL_IDLE = "every robot has stopped"
 
 
 @dataclass(frozen=True)
@@ -81,19 +71,16 @@ class Capture:
 
 @dataclass
 class RobotState:
-    """A simulated robot: its pose, own grid and planner, and what it has done."""
+    """A simulated robot: its pose and clock, its own grid (its panoramas and the patches it
+    received), and where it drove."""
 
     index: int
     xy: tuple[float, float]
-    grid: AngleGrid
-    planner: object
+    grid: AngleGrid | None
     t: float = 0.0
     yaw: float = 0.0
-    goal: tuple[float, float] | None = None
     travelled_m: float = 0.0
     trajectory: list[tuple[float, float]] = field(default_factory=list)
-    stopped: str | None = None
-    replan: bool = False
 
 
 @dataclass
@@ -122,11 +109,12 @@ ProgressFn = Callable[[Capture], None]
 
 
 class SimulatedMission:
-    """Runs one mission of simulated robots to its end.
+    """Drives the mission core with simulated robots on a common simulated clock.
 
     Events are (time, robot) arrivals at goals, handled in time order: the robot captures a
-    panorama, inserts it, broadcasts the patch and its capture, plans, broadcasts its goal
-    and drives. A robot whose planner stops waits for a teammate's patch to plan again.
+    panorama, the core inserts it, the robot broadcasts its patch, the core assigns its next
+    goal (broadcast too) and the robot drives there. Sharing is instant, so every robot's own
+    grid equals the core's team grid at all times (tests/missions check it).
     """
 
     def __init__(self, world: World, options: SimOptions, sensor: SimulatedSensor | None = None):
@@ -147,144 +135,97 @@ class SimulatedMission:
             options.planner_options.beams,
             seed=options.seed,
         )
-        layers = grid_layers(options.planner)
-        # Sharing is instant here, so every robot's grid equals the team grid at all times
-        # (tests/missions check it) and one reward cache can serve every planner: the same
-        # rewards each robot would compute on its own, computed once.
-        self._shared_surface = None
-        if options.planner in ("angle", "occupancy"):
-            o = options.planner_options
-            self._shared_surface = RewardSurface.for_grid(
-                world.geometry, o.beams, o.model, o.beam_subset
-            )
+        self.core = MissionCore.for_team(
+            world.geometry,
+            options.planner,
+            [(str(i), x, y, 0.0) for i, (x, y) in enumerate(self.starts)],
+            options.planner_options,
+            options.max_panoramas,
+        )
+        layers = self.core.grid.layers
         self.robots = [
-            RobotState(i, xy, AngleGrid(world.geometry, layers), self._planner(), trajectory=[xy])
+            RobotState(i, xy, AngleGrid(world.geometry, layers), trajectory=[xy])
             for i, xy in enumerate(self.starts)
         ]
-        self.team_grid = AngleGrid(world.geometry, layers)
         self.captures: list[Capture] = []
-        self.decisions: list[Decision] = []
         self.panoramas: list[Panorama | None] = []
         self.bytes_shared = 0
         self.messages = 0
-
-    def _planner(self):
-        name = self.options.planner
-        if self._shared_surface is not None:
-            return CsqmiPlanner(self.options.planner_options, self._shared_surface)
-        # The augmented baseline drives like frontier; its panoramas are placed afterwards.
-        return make_planner(
-            "frontier" if name == "augmented-frontier" else name, self.options.planner_options
-        )
 
     def _broadcast(self, payload: bytes) -> None:
         self.bytes_shared += len(payload)
         self.messages += 1
 
-    def _capture(self, robot: RobotState) -> Capture:
+    def _capture(self, robot: RobotState) -> tuple[Capture, tuple[int, ...]]:
         z_max = self.options.planner_options.model.z_max_m
         obs: Observation = self.sensor.observe(*robot.xy, robot.yaw)
         robot.t += self.options.capture_seconds
-        index = sum(c.robot == robot.index for c in self.captures)
-        capture = Capture(robot.index, index, *robot.xy, robot.yaw, robot.t)
+        outcome = self.core.record_capture(
+            robot.index, (*robot.xy, robot.yaw), obs.angles_rad, obs.ranges_m, z_max
+        )
+        capture = Capture(robot.index, outcome.capture.index, *robot.xy, robot.yaw, robot.t)
         self.captures.append(capture)
         self.panoramas.append(obs.panorama)
-        update = robot.grid.panorama_update(
-            *robot.xy, robot.yaw, obs.angles_rad, obs.ranges_m, z_max
-        )
-        robot.planner.observe(robot.grid.apply(update))
-        self.team_grid.apply(update)
+        robot.grid.apply(outcome.update)
         if len(self.robots) > 1:
             # Teammates merge the patch: the same bytes they would receive over the radio.
-            self._broadcast(serialize_patch(update))
+            payload = serialize_patch(outcome.update)
+            self._broadcast(payload)
+            received = deserialize_patch(payload)
             for other in self.robots:
                 if other is not robot:
-                    changed = other.grid.apply(update)
-                    if self._shared_surface is None:
-                        other.planner.observe(changed)
-                    other.replan = other.stopped is not None
-        return capture
+                    other.grid.apply(received)
+        return capture, outcome.replan
 
-    def _plan(self, robot: RobotState) -> Decision:
-        others = tuple(r.goal for r in self.robots if r is not robot and r.goal is not None)
-        captures = tuple((c.x, c.y) for c in self.captures)
-        decision = robot.planner.plan(
-            PlanRequest(robot.grid, robot.xy, others, captures, robot.index)
-        )
-        self.decisions.append(decision)
-        if decision.goal_xy is None:
-            robot.goal = None
-            robot.stopped = decision.termination
-            return decision
-        robot.goal = decision.goal_xy
-        robot.stopped = None
-        if len(self.robots) > 1:
-            self._broadcast(json.dumps({"robot": robot.index, "goal": robot.goal}).encode())
-        return decision
-
-    def _drive(self, robot: RobotState, decision: Decision) -> None:
-        path = decision.path_xy
-        length = float(np.sum(np.hypot(*np.diff(path, axis=0).T))) if len(path) > 1 else 0.0
+    def _assign(self, robot: RobotState, events: list) -> None:
+        """Ask the core for the robot's next goal; drive there and queue the arrival."""
+        assignment = self.core.assign(robot.index)
+        if not assignment.go:
+            return
+        if assignment.decision is not None and len(self.robots) > 1:
+            goal = {"robot": robot.index, "goal": assignment.goal_xy}
+            self._broadcast(json.dumps(goal).encode())
+        path = assignment.path_xy
+        length = path_length_m(path)
         robot.travelled_m += length
         robot.trajectory.extend(map(tuple, path[1:].tolist()))
         robot.t += length / self.options.speed_mps
         if len(path) > 1:
             dx, dy = path[-1] - path[-2]
             robot.yaw = math.atan2(dy, dx)
-        robot.xy = tuple(decision.goal_xy)
-
-    def _budget_left(self) -> bool:
-        budget = self.options.max_panoramas
-        return budget is None or len(self.captures) < budget
+        robot.xy = tuple(assignment.goal_xy)
+        heapq.heappush(events, (robot.t, robot.index))
 
     def run(self, progress: ProgressFn | None = None) -> MissionResult:
         started = time.perf_counter()
-        events = [(0.0, r.index) for r in self.robots]
-        heapq.heapify(events)
-        termination = ALL_IDLE
+        events: list[tuple[float, int]] = []
+        for robot in self.robots:
+            self._assign(robot, events)
         while events:
-            if not self._budget_left():
-                termination = BUDGET_REACHED
-                break
             _, i = heapq.heappop(events)
             robot = self.robots[i]
-            capture = self._capture(robot)
+            capture, replan = self._capture(robot)
             if progress:
                 progress(capture)
-            self._schedule(robot, events)
-            for other in self.robots:
-                if other.replan and other is not robot:
-                    other.replan = False
-                    other.t = max(other.t, robot.t)
-                    self._schedule(other, events)
-        if not self._budget_left():
-            # The budget's last capture skips planning, which can also empty the queue.
-            termination = BUDGET_REACHED
-        elif termination == ALL_IDLE:
-            reasons = sorted({r.stopped for r in self.robots if r.stopped})
-            termination = "; ".join(reasons) if reasons else ALL_IDLE
+            self._assign(robot, events)
+            for j in replan:
+                other = self.robots[j]
+                other.t = max(other.t, robot.t)
+                self._assign(other, events)
         return MissionResult(
             self.world,
             self.options,
             self.starts,
             self.captures,
-            self.decisions,
+            self.core.decisions,
             self.panoramas,
-            self.team_grid,
+            self.core.grid,
             self.robots,
-            termination,
+            self.core.termination() or ALL_IDLE,
             self.bytes_shared,
             self.messages,
             time.perf_counter() - started,
         )
-
-    def _schedule(self, robot: RobotState, events: list) -> None:
-        if not self._budget_left():
-            return
-        decision = self._plan(robot)
-        if decision.goal_xy is not None:
-            self._drive(robot, decision)
-            heapq.heappush(events, (robot.t, robot.index))
 
 
 def augment(result: MissionResult, count: int, sensor: SimulatedSensor) -> MissionResult:

@@ -61,8 +61,8 @@ class SimulatedDriver(RobotDriver):
     """A robot in a simulated world: drives in (path length / speed) * time_scale seconds."""
 
     def __init__(self, world, panorama_width: int, speed_mps=0.5, time_scale=0.0, seed=0):
-        from server.missions.sensing import SimulatedSensor
         from server.robots.camera import Camera
+        from server.robots.sensing import SimulatedSensor
 
         self.camera = Camera()
         self.sensor = SimulatedSensor(world, self.camera, panorama_width, seed=seed)
@@ -250,9 +250,13 @@ class RobotClient:
             pass
 
 
-async def run_simulated_robot(url, token, world, panorama_width, settings, name="sim") -> str:
+async def run_simulated_robot(
+    url, token, world, panorama_width, settings, name="sim", seed=0
+) -> str:
     """A `kind: sim` robot, run by the server in its own event loop."""
-    driver = SimulatedDriver(world, panorama_width, settings.sim_speed_mps, settings.sim_time_scale)
+    driver = SimulatedDriver(
+        world, panorama_width, settings.sim_speed_mps, settings.sim_time_scale, seed
+    )
     client = RobotClient(
         url,
         token,
@@ -269,7 +273,7 @@ async def run_simulated_robot(url, token, world, panorama_width, settings, name=
 
 
 async def run_simulated_robot_process(
-    url, token, world_name, panorama_width, settings, name="sim"
+    url, token, world_name, panorama_width, settings, name="sim", seed=0
 ) -> str:
     """A `kind: sim` robot as a `vantage robot --sim` child process (its own GIL and core)."""
     import os
@@ -289,6 +293,8 @@ async def run_simulated_robot_process(
         str(panorama_width),
         "--time-scale",
         str(settings.sim_time_scale),
+        "--seed",
+        str(seed),
     ]
     # The token and key go through the environment, not the command line (ps shows argv).
     env = {**os.environ, "VANTAGE_ROBOT_TOKEN": token}

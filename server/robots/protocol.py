@@ -290,3 +290,17 @@ def decode_scan(data: bytes, max_beams: int = 16384) -> tuple[np.ndarray, np.nda
     if not np.all(np.isfinite(scan[0])):
         raise ProtocolError("scan angles must be finite")
     return scan[0], scan[1]
+
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+PANORAMA_PARTS = ("color", "depth", "scan")
+
+
+def check_panorama_parts(payloads: dict[str, bytes]) -> tuple[np.ndarray, np.ndarray]:
+    """A panorama upload's parts are complete and well formed; returns its decoded scan."""
+    if sorted(payloads) != sorted(PANORAMA_PARTS):
+        raise ProtocolError(f"a panorama needs parts {', '.join(PANORAMA_PARTS)}")
+    for part in ("color", "depth"):
+        if not payloads[part].startswith(PNG_MAGIC):
+            raise ProtocolError(f"panorama part {part} is not a PNG")
+    return decode_scan(payloads["scan"])

@@ -85,6 +85,69 @@ def events_after(session: Session, *, mission_id: int, after_id: int, limit: int
     )
 
 
+def get_robot(session: Session, *, robot_id: int) -> Robot | None:
+    return session.get(Robot, robot_id)
+
+
+def panorama_id(session: Session, *, robot_id: int, index: int) -> int | None:
+    """The id of a robot's panorama `index`, if it is stored."""
+    return session.scalar(
+        select(Panorama.id).where(Panorama.robot_id == robot_id, Panorama.index == index)
+    )
+
+
+def panorama_totals(session: Session, *, mission_id: int) -> tuple[int, int, int]:
+    """(count, last id or 0, colour + depth bytes) of a mission's panoramas."""
+    n, last, png_bytes = session.execute(
+        select(
+            func.count(Panorama.id),
+            func.max(Panorama.id),
+            func.coalesce(func.sum(Panorama.color_bytes + Panorama.depth_bytes), 0),
+        ).where(Panorama.mission_id == mission_id)
+    ).one()
+    return int(n), int(last or 0), int(png_bytes)
+
+
+def last_decision_id(session: Session, *, mission_id: int) -> int:
+    """The newest decision's id, 0 when there is none."""
+    last = session.scalar(select(func.max(Decision.id)).where(Decision.mission_id == mission_id))
+    return int(last or 0)
+
+
+def add_panorama(session: Session, **fields) -> Panorama:
+    """A new panorama row from its column values (see models.Panorama)."""
+    row = Panorama(**fields)
+    session.add(row)
+    return row
+
+
+def add_decision(
+    session: Session,
+    *,
+    mission_id: int,
+    robot_id: int,
+    record: dict,
+    goal: tuple[float, float] | None,
+    termination: str | None,
+) -> Decision:
+    row = Decision(
+        mission_id=mission_id,
+        robot_id=robot_id,
+        record=record,
+        goal_x=None if goal is None else goal[0],
+        goal_y=None if goal is None else goal[1],
+        termination=termination,
+    )
+    session.add(row)
+    return row
+
+
+def add_shared_bytes(session: Session, *, mission_id: int, shared: int, messages: int) -> None:
+    mission = session.get(Mission, mission_id)
+    mission.bytes_shared += shared
+    mission.messages_shared += messages
+
+
 def get_uploaded_map(session: Session, *, name: str) -> UploadedMap | None:
     return session.scalar(select(UploadedMap).where(UploadedMap.name == name))
 

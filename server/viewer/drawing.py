@@ -16,10 +16,11 @@ from dataclasses import replace
 
 import numpy as np
 
+from server.missions import images
+from server.missions.snapshot import MissionSnapshot, RobotView
 from server.storage.pointcloud import VoxelCloud
-from server.viewer import images, layers
+from server.viewer import layers
 from server.viewer.clouds import CloudCache
-from server.viewer.snapshot import MissionSnapshot, RobotView
 
 LAYERS = ("explored", "reward", "angle_marks", "candidates", "robots", "paths", "captures")
 GROUND_Z_M = {"explored": 0.0, "reward": 0.003, "angle_marks": 0.006, "paths": 0.009}
@@ -145,7 +146,7 @@ class MissionDrawing:
         self._image("/map/angle_marks", marks, s.grid.geometry, flipped=True)
 
     def show_reward(self, reward_map) -> None:
-        """The reward heat map (server.viewer.knowledge.RewardMap) as the /map/reward image."""
+        """The reward heat map (server.missions.knowledge.RewardMap) as the /map/reward image."""
         with self._lock:
             if reward_map is None or reward_map.mission_id != self.mission_id:
                 return

@@ -16,9 +16,9 @@ import threading
 import time
 from dataclasses import dataclass, field
 
+from server.missions import snapshot as snapshots
 from server.missions.states import IllegalTransitionError
 from server.settings import Settings
-from server.viewer import snapshot as snapshots
 from server.viewer.clouds import CloudCache, CloudOptions
 from server.viewer.drawing import MissionDrawing
 from server.viewer.gui import ControlPanel
@@ -166,7 +166,7 @@ class Viewer:
             self._version = version
             self.panel.show_mission(s, self.api_url, self._archive_size(mission_id, s))
         if self.ground is not None and self._reward_key != (mission_id, self.ground, version):
-            self.drawing.show_reward(self.service.knowledge.reward_map(mission_id, self.ground))
+            self.drawing.show_reward(self.service.reward_map(mission_id, self.ground))
             self._reward_key = (mission_id, self.ground, version)
         poses = snapshots.live_poses(self.service, mission_id)
         if poses and poses != self._poses:
@@ -195,7 +195,7 @@ class Viewer:
         if not self.service.is_final(s.status):
             return None  # an estimate that changes with every panorama; the console shows it
         try:
-            return self.service.archive_sizes.size(mission_id)
+            return self.service.archive_size(mission_id)
         except Exception:
             log.exception("archive size of mission %s", mission_id)
             return None

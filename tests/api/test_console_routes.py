@@ -9,7 +9,7 @@ import pytest
 from live_server import lab_mission, wait_status
 from PIL import Image
 
-from server.viewer.images import EXPLORED_FREE_GREY, FREE_GREY, OCCUPIED_GREY, UNKNOWN_GREY
+from server.missions.images import EXPLORED_FREE_GREY, FREE_GREY, OCCUPIED_GREY, UNKNOWN_GREY
 from server.worlds.builtin import builtin_world
 
 LAB = lab_mission("console")

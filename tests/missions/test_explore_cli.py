@@ -15,7 +15,8 @@ from PIL import Image
 
 from server.cli import main
 from server.explore.geometry import FREE, OCCUPIED
-from server.missions.simulation import BUDGET_REACHED, SimOptions, SimulatedMission
+from server.missions.core import BUDGET_REACHED
+from server.missions.simulation import SimOptions, SimulatedMission
 from server.robots.stitch import decode_depth_png
 from server.worlds.rosmap import load_map
 from server.worlds.shipped import MAPS_DIR

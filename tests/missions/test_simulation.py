@@ -11,9 +11,10 @@ import pytest
 from server.explore.geometry import FREE
 from server.explore.grid import AngleGrid
 from server.explore.patches import deserialize_patch
+from server.missions.core import BUDGET_REACHED
 from server.missions.outputs import run_metrics
-from server.missions.sensing import SimulatedSensor
-from server.missions.simulation import BUDGET_REACHED, SimOptions, SimulatedMission
+from server.missions.simulation import SimOptions, SimulatedMission
+from server.robots.sensing import SimulatedSensor
 from server.worlds.starts import traversable_of
 from server.worlds.world import load_world
 
@@ -27,8 +28,8 @@ class Recorder:
         self.mission = mission
         self.plans: list[tuple[object, object]] = []  # (PlanRequest, Decision)
         self.payloads: list[bytes] = []
-        for robot in mission.robots:
-            robot.planner.plan = self._wrap(robot.planner.plan)
+        planner = mission.core.planner  # the team's one planner
+        planner.plan = self._wrap(planner.plan)
         broadcast = mission._broadcast
 
         def record(payload: bytes) -> None:

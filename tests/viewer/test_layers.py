@@ -9,7 +9,8 @@ import pytest
 
 from server.explore.geometry import FREE, OCCUPIED, UNKNOWN, GridGeometry
 from server.explore.grid import AngleGrid
-from server.viewer import images, layers
+from server.missions import images
+from server.viewer import layers
 
 G = GridGeometry(origin_x_m=1.0, origin_y_m=2.0, resolution_m=0.1, rows=3, cols=4)
 

@@ -14,7 +14,7 @@ from fastapi import APIRouter, HTTPException
 from fastapi.responses import Response
 
 from server.api.deps import ServiceDep
-from server.viewer import images
+from server.missions import images
 from server.worlds.errors import WorldError
 
 router = APIRouter(prefix="/api", tags=["console"])
@@ -47,7 +47,7 @@ async def world_preview(name: str, service: ServiceDep) -> Response:
 
 
 def _reward_png(service, mission_id: int, grid: str) -> tuple[bytes, object, dict] | None:
-    reward_map = service.knowledge.reward_map(mission_id, grid)
+    reward_map = service.reward_map(mission_id, grid)
     if reward_map is None:
         return None
     m = reward_map
@@ -67,7 +67,6 @@ async def reward_png(
     mission_id: int, service: ServiceDep, grid: Literal["angle", "occupancy"] = "angle"
 ) -> Response:
     """Heat map of the CSQMI reward over the team grid's candidate cells (blue 0, red max)."""
-    service.knowledge  # noqa: B018 - create the shared cache on the event loop's thread
     result = await asyncio.to_thread(_reward_png, service, mission_id, grid)
     if result is None:
         raise HTTPException(404, f"mission {mission_id} has no map yet: no panorama is stored")
@@ -78,5 +77,4 @@ async def reward_png(
 @router.get("/missions/{mission_id}/archive/size")
 async def archive_size(mission_id: int, service: ServiceDep) -> dict:
     """{"bytes": int, "exact": bool}: exact once the mission is over, an estimate before."""
-    sizes = service.archive_sizes
-    return await asyncio.to_thread(sizes.size, mission_id)
+    return await asyncio.to_thread(service.archive_size, mission_id)

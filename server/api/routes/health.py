@@ -15,5 +15,5 @@ def health(service: ServiceDep) -> dict:
         "status": "ok",
         "version": __version__,
         "protocol": PROTOCOL_VERSION,
-        "live_missions": len(service.runners),
+        "live_missions": service.live_count(),
     }

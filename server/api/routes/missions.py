@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import asyncio
 import math
 
 from fastapi import APIRouter
@@ -10,6 +9,7 @@ from fastapi import APIRouter
 from server.api.deps import ServiceDep, SessionDep, SettingsDep, mission_or_404
 from server.api.schemas import MissionCreate
 from server.explore.planners import PlannerOptions
+from server.missions.parameters import options_document
 from server.storage import crud
 from server.storage.models import Mission, Robot
 from server.worlds.errors import WorldError
@@ -91,15 +91,7 @@ def create_mission(
         max_panoramas=body.max_panoramas,
         seed=body.seed,
         parameters={
-            "planner_options": {
-                "robot_radius_m": options.robot_radius_m,
-                "candidate_stride": options.candidate_stride,
-                "cost_offset_m": options.cost_offset_m,
-                "exclusion_radius_m": options.exclusion_radius_m,
-                "capture_spacing_m": options.capture_spacing_m,
-                "min_reward": options.min_reward,
-                "beams": options.beams,
-            },
+            "planner_options": options_document(options),
             "sim_speed_mps": settings.sim_speed_mps,
         },
     )
@@ -150,10 +142,7 @@ def get_mission(mission_id: int, session: SessionDep, service: ServiceDep) -> di
 
 
 async def _act(mission_id: int, action: str, service) -> dict:
-    await service.act(mission_id, action)
-    runner = service.runners.get(mission_id)
-    status = runner.status.value if runner else await asyncio.to_thread(service._status, mission_id)
-    return {"id": mission_id, "status": status}
+    return {"id": mission_id, "status": await service.act(mission_id, action)}
 
 
 @router.post("/{mission_id}/start")

@@ -21,31 +21,13 @@ from server.explore.planners import PlannerOptions
 from server.explore.planning import candidate_cells, traversable_mask
 from server.explore.registry import grid_layers
 from server.explore.reward import RewardSurface
+from server.missions.parameters import planner_options
+from server.missions.replay import StoredPanorama, replay, stored_panoramas
 from server.storage import crud
 
 REWARD_CHUNK_POSES = 512
 """Poses per reward kernel call: the kernel holds the GIL, so the event loop waits at most
 one chunk (about 0.1 s on two cores), not the whole surface."""
-
-
-@dataclass(frozen=True)
-class StoredPanorama:
-    """A panorama row's small part, detached from its session."""
-
-    id: int
-    robot_id: int
-    index: int
-    x: float
-    y: float
-    yaw: float
-    width: int
-    height: int
-    z_max_m: float
-    angles: np.ndarray
-    ranges: np.ndarray
-    meta: dict
-    color_sha256: str
-    depth_sha256: str
 
 
 @dataclass(frozen=True)
@@ -62,43 +44,6 @@ class RewardMap:
     stride: int
 
 
-def stored_panoramas(session, mission_id: int) -> list[StoredPanorama]:
-    out = []
-    for row in crud.list_panoramas(session, mission_id=mission_id):
-        angles, ranges = crud.scan_arrays(row)
-        out.append(
-            StoredPanorama(
-                row.id,
-                row.robot_id,
-                row.index,
-                row.x,
-                row.y,
-                row.yaw,
-                row.width,
-                row.height,
-                row.z_max_m,
-                angles,
-                ranges,
-                dict(row.meta or {}),
-                row.color_sha256,
-                row.depth_sha256,
-            )
-        )
-    return out
-
-
-def planner_options(mission) -> PlannerOptions:
-    """The options the mission was created with (its parameters), defaults elsewhere."""
-    stored = (mission.parameters or {}).get("planner_options", {})
-    defaults = PlannerOptions()
-    return PlannerOptions(
-        robot_radius_m=stored.get("robot_radius_m", defaults.robot_radius_m),
-        candidate_stride=stored.get("candidate_stride", defaults.candidate_stride),
-        beams=stored.get("beams", defaults.beams),
-        exclusion_radius_m=stored.get("exclusion_radius_m", defaults.exclusion_radius_m),
-    )
-
-
 class _Entry:
     """One mission's grid of one kind, advanced panorama by panorama, and its rewards."""
 
@@ -111,9 +56,8 @@ class _Entry:
         self.reward_map: RewardMap | None = None
 
     def advance(self, panoramas: list[StoredPanorama]) -> None:
-        for p in panoramas[len(self.applied) :]:
-            update = self.grid.panorama_update(p.x, p.y, p.yaw, p.angles, p.ranges, p.z_max_m)
-            changed = self.grid.apply(update)
+        new = panoramas[len(self.applied) :]
+        for p, changed in zip(new, replay(self.grid, new), strict=True):
             if self.surface is not None:
                 self.surface.invalidate(changed)
             self.applied.append(p.id)
@@ -136,7 +80,7 @@ class MissionKnowledge:
                 raise LookupError(f"no mission {mission_id}")
             panoramas = stored_panoramas(session, mission_id)
             world = self.service.catalog.get(mission.world)
-            return world.geometry, planner_options(mission), panoramas
+            return world.geometry, planner_options(mission.parameters), panoramas
 
     def _entry(self, mission_id: int, layers: int, geometry, options) -> _Entry:
         key = (mission_id, layers)

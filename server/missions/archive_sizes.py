@@ -11,11 +11,8 @@ from __future__ import annotations
 import threading
 from pathlib import Path
 
-from sqlalchemy import func, select
-
-from server.missions.export import derived_dir, mission_archive
+from server.missions.export import FIXED_MEMBERS, MEMBERS_PER_PANORAMA, derived_dir, mission_archive
 from server.storage import crud
-from server.storage.models import Panorama
 
 MEMBER_FRAMING_BYTES = 180
 """Local header, zip64 extras, data descriptor and central directory entry, per member."""
@@ -42,17 +39,11 @@ class ArchiveSizes:
             mission = crud.get_mission(session, mission_id=mission_id)
             if mission is None:
                 raise LookupError(f"no mission {mission_id}")
-            n, last, png_bytes = session.execute(
-                select(
-                    func.count(Panorama.id),
-                    func.max(Panorama.id),
-                    func.coalesce(func.sum(Panorama.color_bytes + Panorama.depth_bytes), 0),
-                ).where(Panorama.mission_id == mission_id)
-            ).one()
+            n, last, png_bytes = crud.panorama_totals(session, mission_id=mission_id)
             final = self.service.is_final(mission.status)
             geometry = self.service.catalog.get(mission.world).geometry
-        key = (mission_id, n, last or 0)
-        estimate = self._estimate(mission_id, n, last or 0, int(png_bytes), geometry)
+        key = (mission_id, n, last)
+        estimate = self._estimate(mission_id, n, last, png_bytes, geometry)
         if not final or estimate > MAX_EXACT_BYTES:
             return {"bytes": estimate, "exact": False}
         with self._lock:
@@ -61,7 +52,7 @@ class ArchiveSizes:
             return {"bytes": self._exact[key], "exact": True}
 
     def _estimate(self, mission_id: int, n: int, last: int, png_bytes: int, geometry) -> int:
-        members = 3 * n + 6
+        members = MEMBERS_PER_PANORAMA * n + len(FIXED_MEMBERS)
         total = png_bytes + FIXED_BYTES + n * (PANORAMA_JSON_BYTES + CAPTURE_JSON_BYTES)
         total += members * (MEMBER_FRAMING_BYTES + MANIFEST_BYTES_PER_MEMBER)
         derived = self._latest_derived(mission_id)

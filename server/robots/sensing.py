@@ -13,6 +13,12 @@ from server.robots.stitch import Panorama, stitch
 from server.worlds.world import World
 
 
+def as_reported(values: np.ndarray) -> np.ndarray:
+    """Values as a robot reports them: float32, like sensor_msgs/LaserScan and the protocol's
+    scan part, so a simulated mission inserts exactly the scans the server stores."""
+    return np.asarray(values, dtype=np.float32).astype(np.float64)
+
+
 @dataclass(frozen=True)
 class Observation:
     """One capture: the planning scan (map-frame angles, ranges) and, if rendered, the panorama."""
@@ -45,7 +51,7 @@ class SimulatedSensor:
         self.beams = beams
         self.frames = frames
         self.rng = np.random.default_rng(seed)
-        self.angles = 2.0 * math.pi * np.arange(beams) / beams
+        self.angles = as_reported(2.0 * math.pi * np.arange(beams) / beams)
 
     def observe(self, x_m: float, y_m: float, yaw_rad: float) -> Observation:
         cam = self.camera
@@ -54,7 +60,8 @@ class SimulatedSensor:
                 self.world.solid, self.world.geometry, x_m, y_m, self.angles, cam.max_depth_m
             )
             ranges[ranges < cam.min_depth_m] = np.nan
-            return Observation(self.angles, ranges, None)
+            return Observation(self.angles, as_reported(ranges), None)
         frames = capture_frames(self.world, x_m, y_m, yaw_rad, cam, self.frames, self.rng)
         ranges = planning_scan(frames, self.beams, cam.min_depth_m, cam.max_depth_m)
-        return Observation(self.angles, ranges, stitch(frames, self.panorama_width, yaw_rad))
+        panorama = stitch(frames, self.panorama_width, yaw_rad)
+        return Observation(self.angles, as_reported(ranges), panorama)

@@ -4,12 +4,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from sqlalchemy import func, select
-
 from server.explore.grid import AngleGrid
+from server.missions.parameters import planner_options
+from server.missions.replay import StoredPanorama
 from server.storage import crud
-from server.storage.models import Decision
-from server.viewer.knowledge import StoredPanorama, planner_options
 
 
 @dataclass(frozen=True)
@@ -65,27 +63,35 @@ def mission_version(service, mission_id: int) -> tuple | None:
         mission = crud.get_mission(session, mission_id=mission_id)
         if mission is None:
             return None
-        last_decision = session.scalar(
-            select(func.max(Decision.id)).where(Decision.mission_id == mission_id)
-        )
+        last_decision = crud.last_decision_id(session, mission_id=mission_id)
         counts = crud.panorama_counts(session, mission_id=mission_id)
-        return (mission.status, sum(counts.values()), last_decision or 0)
+        return (mission.status, sum(counts.values()), last_decision)
 
 
 def live_poses(service, mission_id: int) -> dict[str, RobotView] | None:
     """Poses of a live mission's robots, from memory; None when it is not live."""
-    runner = service.runners.get(mission_id)
-    if runner is None:
+    live = service.live_robots(mission_id)
+    if live is None:
         return None
-    return {
-        r.name: RobotView(r.id, r.index, r.name, r.state, r.x, r.y, r.yaw, r.goal)
-        for r in list(runner.robots.values())
-    }
+    views = {}
+    for name, r in live.items():
+        pose, goal = r["pose"], r["goal"]
+        views[name] = RobotView(
+            r["id"],
+            r["index"],
+            name,
+            r["state"],
+            pose["x"],
+            pose["y"],
+            pose["yaw"],
+            None if goal is None else tuple(goal),
+        )
+    return views
 
 
 def load_snapshot(service, mission_id: int) -> MissionSnapshot:
     """The mission as stored, with live poses over the stored ones. LookupError if missing."""
-    grid, panoramas = service.knowledge.grid(mission_id, 4)
+    grid, panoramas = service.mission_grid(mission_id, 4)
     with service.sessions() as session:
         mission = crud.get_mission(session, mission_id=mission_id)
         if mission is None:
@@ -99,7 +105,7 @@ def load_snapshot(service, mission_id: int) -> MissionSnapshot:
             for d in crud.list_decisions(session, mission_id=mission_id)
         )
         head = (mission.id, mission.name, mission.status, mission.world)
-        options = planner_options(mission)
+        options = planner_options(mission.parameters)
     live = live_poses(service, mission_id) or {}
     robots = tuple(live.get(r.name, r) for r in robots)
     return MissionSnapshot(

@@ -1,0 +1,254 @@
+"""The mission core: one team's policy, whoever drives it.
+
+`vantage explore` drives it on a simulated clock (missions/simulation.py); the server drives
+it with robots over the protocol (missions/live.py). It holds the team grid and the planner,
+and owns every rule of the policy: a robot's first panorama is taken where it stands,
+teammates' active goals are excluded, the panorama budget counts captures and goals in
+flight, a robot whose planner stopped plans again after a teammate's panorama, and the
+mission ends with a stated reason. It does no I/O and keeps no clock.
+
+Every robot's grid equals the team grid (every patch reaches every robot), so the core keeps
+one grid and one planner (one reward cache) for the team.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from enum import StrEnum
+
+import numpy as np
+
+from server.explore.geometry import FREE, GridGeometry
+from server.explore.grid import AngleGrid, GridUpdate
+from server.explore.planners import Decision, PlannerOptions, PlanRequest
+from server.explore.registry import planner_spec
+from server.explore.reward import RewardSurface
+
+BUDGET_REACHED = "panorama budget reached"
+ALL_IDLE = "every robot has stopped"
+
+
+class Phase(StrEnum):
+    """Where one robot is in the policy."""
+
+    OFFLINE = "offline"
+    """Not connected (server only); takes no part until it connects."""
+    IDLE = "idle"
+    """Waiting for a goal (also when held by the budget or a pause)."""
+    DRIVING = "driving"
+    """Has a goal and will capture a panorama there."""
+    DONE = "done"
+    """Its planner stopped; it plans again after a teammate's panorama."""
+    LOST = "lost"
+    """Its connection dropped; its goal was released."""
+    STOPPED = "stopped"
+
+
+ACTIVE = frozenset({Phase.IDLE, Phase.DRIVING, Phase.DONE})
+
+
+@dataclass
+class TeamRobot:
+    """One robot as the policy sees it (map frame, metres, radians)."""
+
+    index: int
+    name: str
+    x: float
+    y: float
+    yaw: float = 0.0
+    phase: Phase = Phase.IDLE
+    goal: tuple[float, float] | None = None
+    """The goal teammates exclude: a planned goal, not the first capture where it stands."""
+    captures: int = 0
+    """Panoramas it has taken, which is also the index of its next one."""
+    travelled_m: float = 0.0
+    stop_reason: str | None = None
+    """Its planner's reason, while DONE."""
+
+
+@dataclass(frozen=True)
+class TeamCapture:
+    """One panorama of the team, in capture order."""
+
+    robot: int
+    index: int
+    x: float
+    y: float
+    yaw: float
+
+
+@dataclass(frozen=True)
+class Assignment:
+    """What one robot is told: go to goal_xy along path_xy, or hold for hold_reason."""
+
+    robot: int
+    goal_xy: tuple[float, float] | None
+    path_xy: np.ndarray
+    """(n, 2) metres, from the robot to the goal; empty when holding."""
+    decision: Decision | None = None
+    """The planner's record, when the core planned (not for the first capture)."""
+    hold_reason: str | None = None
+
+    @property
+    def go(self) -> bool:
+        return self.goal_xy is not None
+
+
+@dataclass(frozen=True)
+class CaptureOutcome:
+    """What a panorama changed: the grid update (the patch teammates merge) and the robots
+    that may plan again."""
+
+    capture: TeamCapture
+    update: GridUpdate
+    replan: tuple[int, ...]
+
+
+def path_length_m(path_xy: np.ndarray) -> float:
+    """Length of a (n, 2) polyline, metres."""
+    path = np.asarray(path_xy, dtype=float).reshape(-1, 2)
+    return float(np.sum(np.hypot(*np.diff(path, axis=0).T))) if len(path) > 1 else 0.0
+
+
+@dataclass
+class MissionCore:
+    """The policy of one mission. Not thread-safe: one caller at a time (the server calls
+    it from the mission's single worker thread)."""
+
+    geometry: GridGeometry
+    planner_name: str
+    robots: list[TeamRobot]
+    options: PlannerOptions = field(default_factory=PlannerOptions)
+    max_panoramas: int | None = None
+    surface: RewardSurface | None = None
+    """A reward cache to plan with (the CSQMI planners build their own otherwise)."""
+    captures: list[TeamCapture] = field(default_factory=list)
+    decisions: list[Decision] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        spec = planner_spec(self.planner_name)
+        self.spec = spec
+        self.grid = AngleGrid(self.geometry, spec.layers)
+        # Augmented frontier drives as frontier; its panoramas are placed after the run.
+        self.planner = planner_spec(spec.drives_as).make(self.options, self.surface)
+
+    @classmethod
+    def for_team(
+        cls,
+        geometry: GridGeometry,
+        planner: str,
+        poses: Sequence[tuple[str, float, float, float]],
+        options: PlannerOptions | None = None,
+        max_panoramas: int | None = None,
+        phase: Phase = Phase.IDLE,
+    ) -> MissionCore:
+        """A core for robots (name, x, y, yaw), all in `phase`."""
+        robots = [TeamRobot(i, n, x, y, yaw, phase) for i, (n, x, y, yaw) in enumerate(poses)]
+        return cls(geometry, planner, robots, options or PlannerOptions(), max_panoramas)
+
+    # -- what the robots report ---------------------------------------------------------
+
+    def restore(self, robot: int, pose, angles_rad, ranges_m, z_max_m: float) -> None:
+        """Replay a stored panorama (after a restart): the grid and counts, no policy."""
+        self._insert(self.robots[robot], pose, angles_rad, ranges_m, z_max_m)
+
+    def record_capture(
+        self, robot: int, pose, angles_rad, ranges_m, z_max_m: float
+    ) -> CaptureOutcome:
+        """Robot `robot` took a panorama at pose (x, y, yaw) with this planning scan."""
+        r = self.robots[robot]
+        capture, update = self._insert(r, pose, angles_rad, ranges_m, z_max_m)
+        r.goal = None
+        if r.phase in ACTIVE:
+            r.phase = Phase.IDLE
+        replan = tuple(o.index for o in self.robots if o is not r and o.phase is Phase.DONE)
+        return CaptureOutcome(capture, update, replan)
+
+    def _insert(self, r: TeamRobot, pose, angles_rad, ranges_m, z_max_m):
+        x, y, yaw = (float(v) for v in pose)
+        update = self.grid.panorama_update(x, y, yaw, angles_rad, ranges_m, z_max_m)
+        self.planner.observe(self.grid.apply(update))
+        capture = TeamCapture(r.index, r.captures, x, y, yaw)
+        self.captures.append(capture)
+        r.x, r.y, r.yaw = x, y, yaw
+        r.captures += 1
+        return capture, update
+
+    def move(self, robot: int, x: float, y: float, yaw: float) -> None:
+        r = self.robots[robot]
+        r.x, r.y, r.yaw = float(x), float(y), float(yaw)
+
+    # -- connections and the operator ---------------------------------------------------
+
+    def connect(self, robot: int) -> None:
+        self.robots[robot].phase = Phase.IDLE
+
+    def release(self, robot: int, phase: Phase = Phase.IDLE) -> tuple[int, ...]:
+        """Drop the robot's goal (paused, lost, held) and put it in `phase`. Returns the idle
+        robots that may get a goal now that a budget slot it held is free."""
+        r = self.robots[robot]
+        held = r.phase is Phase.DRIVING
+        r.goal, r.phase, r.stop_reason = None, phase, None
+        if not held or self.max_panoramas is None:
+            return ()
+        return tuple(o.index for o in self.robots if o is not r and o.phase is Phase.IDLE)
+
+    def stop(self) -> None:
+        for r in self.robots:
+            r.goal, r.phase = None, Phase.STOPPED
+
+    # -- the policy ---------------------------------------------------------------------
+
+    def budget_spent(self) -> bool:
+        return self.max_panoramas is not None and len(self.captures) >= self.max_panoramas
+
+    def assign(self, robot: int) -> Assignment:
+        """The robot's next goal, or why it holds."""
+        r = self.robots[robot]
+        in_flight = sum(o.phase is Phase.DRIVING for o in self.robots if o is not r)
+        if self.max_panoramas is not None and len(self.captures) + in_flight >= self.max_panoramas:
+            r.phase, r.goal = Phase.IDLE, None
+            return self._hold(r, BUDGET_REACHED)
+        if r.captures == 0:
+            # The first panorama is taken where the robot stands.
+            r.phase = Phase.DRIVING
+            here = (r.x, r.y)
+            return Assignment(r.index, here, np.array([here], dtype=float))
+        captures = tuple((c.x, c.y) for c in self.captures)
+        request = PlanRequest(self.grid, (r.x, r.y), self.goals_except(r.index), captures, r.index)
+        decision = self.planner.plan(request)
+        self.decisions.append(decision)
+        if decision.goal_xy is None:
+            r.phase, r.goal = Phase.DONE, None
+            r.stop_reason = decision.termination
+            return self._hold(r, decision.termination or ALL_IDLE, decision)
+        r.phase, r.goal, r.stop_reason = Phase.DRIVING, tuple(decision.goal_xy), None
+        r.travelled_m += path_length_m(decision.path_xy)
+        return Assignment(r.index, r.goal, decision.path_xy, decision)
+
+    @staticmethod
+    def _hold(r: TeamRobot, reason: str, decision: Decision | None = None) -> Assignment:
+        return Assignment(r.index, None, np.zeros((0, 2)), decision, reason)
+
+    def goals_except(self, robot: int) -> tuple[tuple[float, float], ...]:
+        """Teammates' active goals, which the planner excludes."""
+        return tuple(
+            o.goal
+            for o in self.robots
+            if o.index != robot and o.goal is not None and o.phase is Phase.DRIVING
+        )
+
+    def termination(self) -> str | None:
+        """Why the mission is over, or None while a robot can still capture."""
+        if self.budget_spent():
+            return BUDGET_REACHED
+        active = [r for r in self.robots if r.phase in ACTIVE]
+        if not active or any(r.phase is not Phase.DONE for r in active):
+            return None
+        return "; ".join(sorted({r.stop_reason for r in active if r.stop_reason})) or ALL_IDLE
+
+    def free_area_m2(self) -> float:
+        """Known free area of the team map."""
+        free = np.count_nonzero(self.grid.collapsed() == FREE)
+        return round(free * self.geometry.resolution_m**2, 2)
