@@ -3,16 +3,35 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# Every package of the runtime and the test extra, pinned with the hashes of its files.
+LOCK := requirements.lock
+# The lock's resolver, in a venv of its own so it is not part of the locked set.
+UV_VERSION := 0.13.15
+LOCK_TOOLS := $(VENV)/lock-tools
 
-.PHONY: setup test lint serve bench clean
+.PHONY: setup lock test lint serve bench clean
 
 setup: $(STAMP)
 
-$(STAMP): pyproject.toml
+# The pinned set, then Vantage itself without dependencies: the lock alone says what is
+# installed, and pip check fails when pyproject.toml needs a package the lock lacks (run
+# make lock). Runs again only when pyproject.toml or the lock changes (`make clean setup`
+# also drops packages the lock no longer names).
+$(STAMP): pyproject.toml $(LOCK)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test]'
+	$(BIN)/pip install --quiet --require-hashes -r $(LOCK)
+	$(BIN)/pip install --quiet --no-deps -e .
+	$(BIN)/pip check
 	touch $(STAMP)
+
+# Re-resolve the lock from pyproject.toml, keeping the pins that still fit; for the newest
+# releases: make lock LOCK_FLAGS=--upgrade
+lock:
+	test -x $(LOCK_TOOLS)/bin/uv || { $(PYTHON) -m venv $(LOCK_TOOLS) && \
+		$(LOCK_TOOLS)/bin/pip install --quiet uv==$(UV_VERSION); }
+	$(LOCK_TOOLS)/bin/uv pip compile pyproject.toml --extra test --universal \
+		--python-version 3.11 --generate-hashes --custom-compile-command 'make lock' \
+		--quiet $(LOCK_FLAGS) -o $(LOCK)
 
 lint: setup
 	$(BIN)/ruff check server tests
