@@ -1,0 +1,67 @@
+"""`vantage bench`: the engine and camera benchmarks (docs/benchmarks.md)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from server.cli.common import emit, log, parse_point, resolve_map
+
+DEFAULT_BENCH_MAP = "small_house"
+
+
+def _bench(args: argparse.Namespace) -> None:
+    from server.bench import engine
+    from server.explore.planners import PlannerOptions
+
+    if args.what == "stitch":
+        from server.bench.stitch import measure
+
+        emit(measure(args.world, repeats=args.repeats), args.json)
+        return
+    world = resolve_map(args.map)
+    start = args.start
+    options = PlannerOptions(candidate_stride=args.candidate_stride)
+    if args.what == "reward":
+        result = engine.bench_reward(
+            world, start, args.known_radius, args.stride, args.beams, args.reference, log
+        )
+        if "reference_seconds" in result:
+            ref = result.pop("reference_seconds")
+            log(
+                json.dumps({"reference_seconds": ref, "speedup": round(ref / result["seconds"], 1)})
+            )
+    elif args.what == "kernel":
+        result = engine.bench_kernel(world, start, args.known_radius, args.count, log)
+    elif args.what == "incremental":
+        result = engine.bench_incremental(world, start, args.panoramas, options, log)
+    else:
+        result = engine.bench_planner(world, start, args.panoramas, options, args.count, log)
+    emit(result, args.json)
+
+
+def add_bench(commands) -> None:
+    bench = commands.add_parser("bench", help="engine benchmarks (see docs/benchmarks.md)")
+    bench.add_argument("what", choices=["reward", "kernel", "incremental", "planner", "stitch"])
+    bench.add_argument("--map", default=DEFAULT_BENCH_MAP, help="ROS map YAML or shipped map name")
+    bench.add_argument("--start", type=parse_point, default=(0.33, -0.27), help="X,Y in metres")
+    bench.add_argument("--known-radius", type=float, default=6.0, help="metres (reward, kernel)")
+    bench.add_argument("--stride", type=int, default=1, help="pose stride in cells (reward)")
+    bench.add_argument("--beams", type=int, default=360, help="beams per panorama (reward)")
+    bench.add_argument(
+        "--reference",
+        action="store_true",
+        help="also time the straightforward numba reward surface (reward)",
+    )
+    bench.add_argument("--count", type=int, default=2000, help="beams (kernel), repeats (planner)")
+    bench.add_argument(
+        "--panoramas",
+        type=int,
+        default=12,
+        help="panoramas explored before measuring (incremental, planner)",
+    )
+    bench.add_argument("--candidate-stride", type=int, default=4, help="planner candidate stride")
+    bench.add_argument("--world", default="hallway", help="world for the camera (stitch)")
+    bench.add_argument("--repeats", type=int, default=5, help="timed repeats (stitch)")
+    bench.add_argument("--json", action="store_true", help="print one JSON line last")
+    bench.set_defaults(run=_bench)

@@ -1,0 +1,74 @@
+"""What the `vantage` commands share: the user-error type, X,Y points, world and map
+arguments, and printing a result."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from server.worlds.shipped import MAPS_DIR, SHIPPED_MAPS
+
+
+class CliError(Exception):
+    """A user error: printed as one line, exit status 2."""
+
+
+def parse_point(text: str) -> tuple[float, float]:
+    """An `X,Y` argument in metres."""
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y in metres, got {text!r}") from None
+    return x, y
+
+
+def resolve_map(text: str):
+    """A ROS map for a `--map` argument: a YAML path or a shipped map's name."""
+    from server.worlds.rosmap import MapError, load_map
+
+    path = Path(text)
+    if not path.suffix and not path.exists():
+        path = MAPS_DIR / f"{text}.yaml"
+    try:
+        return load_map(path)
+    except MapError as exc:
+        raise CliError(str(exc)) from exc
+
+
+def world_source(text: str) -> str:
+    """What load_world takes for a world argument: a built-in name (a drawn world or a
+    shipped map), or a map YAML path given with or without its .yaml."""
+    path = Path(text)
+    if text not in SHIPPED_MAPS and path.suffix not in (".yaml", ".yml") and not path.exists():
+        candidate = path.with_name(f"{path.name}.yaml")
+        if candidate.exists():
+            return str(candidate)
+    return text
+
+
+def resolve_world(text: str):
+    """The world a `--world` argument names; CliError when there is none."""
+    from server.worlds.errors import WorldError
+    from server.worlds.world import load_world
+
+    text = world_source(text)
+    try:
+        return load_world(text)
+    except WorldError as exc:
+        raise CliError(str(exc)) from exc
+
+
+def log(message: str) -> None:
+    """Progress and notes go to stderr, so stdout holds only results."""
+    print(message, file=sys.stderr)
+
+
+def emit(result: dict, as_json: bool) -> None:
+    """A result as one JSON line, or as `key: value` lines."""
+    if as_json:
+        print(json.dumps(result))
+    else:
+        for key, value in result.items():
+            print(f"{key}: {value}")

@@ -1,0 +1,77 @@
+"""`vantage serve` (SPEC 2.5) and `vantage robot`: the mission server and one robot process
+speaking the robot protocol to it."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+from server.cli.common import CliError, log, resolve_world
+
+
+def _serve(args: argparse.Namespace) -> None:
+    import uvicorn
+    from pydantic import ValidationError
+
+    from server.api.app import create_app
+    from server.settings import Settings
+
+    flags = {k: v for k, v in vars(args).items() if k in ("host", "port", "viser_port", "data_dir")}
+    try:
+        settings = Settings(**{k: v for k, v in flags.items() if v is not None})
+    except ValidationError as exc:
+        messages = (e["msg"].removeprefix("Value error, ") for e in exc.errors())
+        raise CliError("; ".join(messages)) from None
+    app = create_app(settings)
+    config = uvicorn.Config(
+        app,
+        host=settings.host,
+        port=settings.port,
+        ws_max_size=settings.max_ws_message_bytes,
+        timeout_graceful_shutdown=int(settings.shutdown_timeout_seconds),
+        log_level="info",
+    )
+    server = uvicorn.Server(config)
+    app.state.port = settings.port
+    log(f"vantage: http://{settings.host}:{settings.port}, data in {settings.data_dir}")
+    server.run()
+
+
+def _robot(args: argparse.Namespace) -> None:
+    import asyncio
+
+    from server.robots.client import RobotClient, SimulatedDriver
+
+    if not args.sim:
+        raise CliError("only --sim robots run from the command line; see examples/ for real ones")
+    world = resolve_world(args.world)
+    driver = SimulatedDriver(world, args.panorama_width, time_scale=args.time_scale, seed=args.seed)
+    token = args.token or os.environ.get("VANTAGE_ROBOT_TOKEN")
+    if not token:
+        raise CliError("give --token or set VANTAGE_ROBOT_TOKEN")
+    api_key = args.api_key or os.environ.get("VANTAGE_ROBOT_API_KEY")
+    client = RobotClient(args.server, token, driver, api_key=api_key)
+    print(f"stopped: {asyncio.run(client.run())}")
+
+
+def add_serve(commands) -> None:
+    serve = commands.add_parser("serve", help="run the mission server (SPEC 2.5)")
+    serve.add_argument("--host", help="bind address (default 127.0.0.1, VANTAGE_HOST)")
+    serve.add_argument("--port", type=int, help="HTTP port (default 8000, VANTAGE_PORT)")
+    serve.add_argument("--viser-port", type=int, help="viewer port (default 8080)")
+    serve.add_argument("--data-dir", type=Path, help="database and blobs (default ./data)")
+    serve.set_defaults(run=_serve)
+
+
+def add_robot(commands) -> None:
+    robot = commands.add_parser("robot", help="run one robot against a server")
+    robot.add_argument("--sim", action="store_true", help="a simulated robot")
+    robot.add_argument("--server", required=True, help="ws://HOST:PORT/api/robots/connect")
+    robot.add_argument("--token", help="the robot's token (or VANTAGE_ROBOT_TOKEN)")
+    robot.add_argument("--world", required=True, help="the mission's world (simulated robots)")
+    robot.add_argument("--panorama-width", type=int, default=1024)
+    robot.add_argument("--time-scale", type=float, default=0.0, help="sim driving time factor")
+    robot.add_argument("--seed", type=int, default=0, help="depth noise seed (simulated robots)")
+    robot.add_argument("--api-key", help="the server's API key, if it has one")
+    robot.set_defaults(run=_robot)
