@@ -147,6 +147,63 @@ def segment_pixels(
     return out
 
 
+@njit(parallel=True, cache=True, nogil=True)
+def _improve(solid, ox, oy, res, p0, p1, normal, sx, sy, px_per_rad, max_range, best):
+    """best[i] = max(best[i], pixels of segment i from the capture at (sx, sy))."""
+    nudge = 1e-4
+    for i in prange(p0.shape[0]):
+        cx = 0.5 * (p0[i, 0] + p1[i, 0]) + nudge * normal[i, 0]
+        cy = 0.5 * (p0[i, 1] + p1[i, 1]) + nudge * normal[i, 1]
+        if (sx - cx) * normal[i, 0] + (sy - cy) * normal[i, 1] <= 0.0:
+            continue
+        if max_range > 0.0 and math.hypot(cx - sx, cy - sy) > max_range:
+            continue
+        a0 = math.atan2(p0[i, 1] - sy, p0[i, 0] - sx)
+        a1 = math.atan2(p1[i, 1] - sy, p1[i, 0] - sx)
+        pixels = abs(math.atan2(math.sin(a1 - a0), math.cos(a1 - a0))) * px_per_rad
+        if pixels <= best[i]:
+            continue
+        if line_is_clear(solid, (sx - ox) / res, (sy - oy) / res, (cx - ox) / res, (cy - oy) / res):
+            best[i] = pixels
+
+
+def quality_curve(
+    solid: np.ndarray,
+    geometry: GridGeometry,
+    segments: WallSegments,
+    captures_xy,
+    width_px: int = PAPER_WIDTH_PX,
+    threshold_px: float = DEFAULT_THRESHOLD_PX,
+    max_range_m: float | None = None,
+) -> dict[str, np.ndarray]:
+    """The blind-spot shares after each of the first k captures, k = 0..n.
+
+    {"all": float (n + 1,), "seen": float (n + 1,)}: the share of all segments unseen or under
+    the threshold, and the share of seen segments under it (NaN while none is seen). Entry k
+    equals quality_summary(segment_pixels(..., captures_xy[:k])) (tests check it).
+    """
+    captures = np.asarray(captures_xy, dtype=np.float64).reshape(-1, 2)
+    n = len(segments)
+    best = np.zeros(n)
+    shares_all = np.ones(len(captures) + 1)
+    shares_seen = np.full(len(captures) + 1, np.nan)
+    g = geometry
+    solid = np.ascontiguousarray(solid, dtype=np.bool_)
+    px_per_rad = width_px / (2.0 * math.pi)
+    for k, (sx, sy) in enumerate(captures, start=1):
+        if n:
+            _improve(
+                solid, g.origin_x_m, g.origin_y_m, g.resolution_m, segments.p0, segments.p1,
+                segments.normal, sx, sy, px_per_rad, max_range_m or 0.0, best,
+            )  # fmt: skip
+        seen = best > 0
+        low = np.count_nonzero(seen & (best < threshold_px))
+        n_seen = np.count_nonzero(seen)
+        shares_all[k] = (n - n_seen + low) / n if n else np.nan
+        shares_seen[k] = low / n_seen if n_seen else np.nan
+    return {"all": shares_all, "seen": shares_seen}
+
+
 def quality_summary(pixels: np.ndarray, threshold_px: float = DEFAULT_THRESHOLD_PX) -> dict:
     """Shares under the threshold and the histogram of pixels per decimetre."""
     seen = pixels > 0

@@ -173,3 +173,25 @@ def test_quality_summary_with_nothing_seen():
     summary = quality_summary(np.zeros(4))
     assert summary["share_seen_under_threshold"] is None
     assert summary["share_all_unseen_or_under"] == 1.0
+
+
+def test_the_quality_curve_equals_scoring_every_prefix_of_the_captures():
+    """Entry k of the curve is the summary of the first k captures, scored from scratch."""
+    from server.evaluation.metric import quality_curve
+    from server.worlds.world import load_world
+
+    world = load_world("lab")
+    reachable = reachable_free(world.solid, world.geometry, world.starts[0])
+    segments = wall_segments(world.solid, world.geometry, reachable)
+    rng = np.random.default_rng(4)
+    free = np.argwhere(reachable)
+    cells = free[rng.choice(len(free), 9, replace=False)]
+    captures = np.stack(world.geometry.world_from_cell(cells[:, 0], cells[:, 1]), axis=1)
+    curve = quality_curve(world.solid, world.geometry, segments, captures, width_px=W)
+    assert curve["all"][0] == 1.0 and math.isnan(curve["seen"][0])
+    for k in range(1, len(captures) + 1):
+        pixels = segment_pixels(world.solid, world.geometry, segments, captures[:k], width_px=W)
+        summary = quality_summary(pixels)
+        assert curve["all"][k] == pytest.approx(summary["share_all_unseen_or_under"], abs=5e-5)
+        assert curve["seen"][k] == pytest.approx(summary["share_seen_under_threshold"], abs=5e-5)
+    assert np.all(np.diff(curve["all"]) <= 0), "more captures never leave more blind spots"
