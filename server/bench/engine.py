@@ -16,14 +16,9 @@ from server.explore.csqmi import BeamModel, beam_csqmi, beam_csqmi_banded, beam_
 from server.explore.geometry import GridGeometry
 from server.explore.grid import AngleGrid
 from server.explore.planners import CsqmiPlanner, PlannerOptions, PlanRequest
-from server.explore.reward import (
-    RewardSurface,
-    _beam_value,
-    _gather,
-    padded_occupancy,
-    reward_at_cells,
-    template_reach,
-)
+from server.explore.reward import RewardSurface, padded_occupancy, reward_at_cells, template_reach
+from server.explore.reward_kernels import beam_value as _beam_value
+from server.explore.reward_kernels import gather as _gather
 from server.robots.lidar import ground_truth_scan
 from server.worlds.rosmap import OccupancyMap
 

@@ -5,210 +5,21 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from server.explore.beams import BeamTemplates, beam_templates
-from server.explore.csqmi import BeamModel, beam_csqmi_banded, csqmi_from_sums, error_bound
+from server.explore.csqmi import BeamModel, beam_csqmi_banded
 from server.explore.geometry import GridGeometry
 from server.explore.grid import incidence_layer
 from server.explore.raycast import max_cells_on_segment, traverse_segment
+from server.explore.reward_kernels import beam_table, mark_dirty, sum_rows, surface
 
 UNKNOWN_PROBABILITY = 0.5  # what a beam reads outside the grid
-
-
-@njit(cache=True)
-def _gather(flat, base, lo, n_cells, cell_flat, stop_tol, p, q_upto):
-    """Pass 1 for one pose-beam: first-hit masses p and running products of q.
-
-    flat: the padded occupancy grid, raveled; base: the pose's flat index in its layer;
-    cell_flat: the template's cell offsets in that flat array. Returns (n, rho, q_prod): n
-    events kept (n_cells + 1 when the beam ran to its end; then its e_0 slot is filled).
-    """
-    rho = 1.0
-    q_prod = 1.0
-    for i in range(n_cells):
-        o = np.float64(flat[base + cell_flat[lo + i]])
-        p[i] = o * rho
-        q_prod *= o * o + (1.0 - o) * (1.0 - o)
-        q_upto[i] = q_prod
-        rho *= 1.0 - o
-        if rho < stop_tol and rho * rho < stop_tol * q_prod:
-            return i + 1, rho, q_prod
-    p[n_cells] = rho
-    q_upto[n_cells] = q_prod
-    return n_cells + 1, rho, q_prod
-
-
-@njit(cache=True, fastmath={"reassoc", "contract"})
-def _beam_value(
-    p, q_upto, r, n, n_cells, rho, q_prod, lo, n_elem, near, k_near, band, width, kernel_tol
-):
-    """Passes 2-3 for one pose-beam: tilted masses, the near group, the band of pairs.
-
-    Returns (I, error bound). band: the beam's diagonals, (width, n_elem) flattened.
-    """
-    if n == n_cells + 1:
-        rho = 0.0
-        phi = 0.0
-    else:
-        phi = rho * rho / q_prod
-    for i in range(n):
-        r[i] = p[i] * p[i] / q_upto[i]
-    a = 0.0
-    s = 0.0
-    c = 0.0
-    p_near = 0.0
-    r_near = 0.0
-    p_k0 = 0.0
-    r_k0 = 0.0
-    for i in range(n):
-        in_near = near[lo + i]
-        far = 1.0 - in_near
-        a += r[i]
-        p_near += in_near * p[i]
-        r_near += in_near * r[i]
-        s += far * p[i] * p[i]
-        c += far * r[i] * p[i]
-        p_k0 += k_near[lo + i] * p[i]
-        r_k0 += k_near[lo + i] * r[i]
-    # The near group as one event at mean 0, and its kernel to the other cells.
-    s += p_near * p_near + 2.0 * p_near * p_k0
-    c += r_near * p_near + r_near * p_k0 + p_near * r_k0
-    for m in range(width):
-        count = n - m - 1
-        if count <= 0:
-            break
-        # Contiguous slices let the diagonal's dot products vectorize.
-        k_m = band[m * n_elem : m * n_elem + count]
-        p_l = p[:count]
-        r_l = r[:count]
-        p_j = p[m + 1 : n]
-        r_j = r[m + 1 : n]
-        s2 = 0.0
-        c2 = 0.0
-        for l in range(count):
-            s2 += k_m[l] * p_l[l] * p_j[l]
-            c2 += k_m[l] * (r_l[l] * p_j[l] + p_l[l] * r_j[l])
-        s += 2.0 * s2
-        c += c2
-    return csqmi_from_sums(a, s, c), error_bound(a, s, c, rho, phi, kernel_tol)
-
-
-@njit(cache=True)
-def _pose_beam(flat, base, lo, n_cells, cell_flat, near, k_near, band, width, tols, p, q_upto, r):
-    """One pose-beam: (I, error bound, cells read). tols: (stop_tol, kernel_tol)."""
-    n, rho, q_prod = _gather(flat, base, lo, n_cells, cell_flat, tols[0], p, q_upto)
-    value, err = _beam_value(
-        p, q_upto, r, n, n_cells, rho, q_prod, lo, n_cells + 1, near, k_near, band, width, tols[1]
-    )
-    return value, err, min(n, n_cells)
-
-
-POSE_BLOCK = 64
-
-
-@njit(parallel=True, cache=True)
-def _surface(flat, plane, cols, pose_rows, pose_cols, beam_layer, t, tols, rewards, bounds):
-    """Rewards at poses (rows, cols of the padded grid). Within a block of neighbouring
-    poses the beam loop is outermost, so one beam's shifted copies share cache lines.
-
-    t: the template arrays (elem_start, cell_flat, near, k_near, band_start, band_width,
-    band_k, max_elements) as packed by `_template_arrays`.
-    """
-    elem_start, cell_flat, near, k_near, band_start, band_width, band_k, max_elements = t
-    n_poses = pose_rows.shape[0]
-    n_blocks = (n_poses + POSE_BLOCK - 1) // POSE_BLOCK
-    for blk in prange(n_blocks):
-        p = np.empty(max_elements)
-        q_upto = np.empty(max_elements)
-        r = np.empty(max_elements)
-        first = blk * POSE_BLOCK
-        last = min(n_poses, first + POSE_BLOCK)
-        for i in range(first, last):
-            rewards[i] = 0.0
-            bounds[i] = 0.0
-        for b in range(beam_layer.shape[0]):
-            lo = elem_start[b]
-            n_cells = elem_start[b + 1] - lo - 1
-            band = band_k[band_start[b] : band_start[b + 1]]
-            for i in range(first, last):
-                base = beam_layer[b] * plane + pose_rows[i] * cols + pose_cols[i]
-                value, err, _ = _pose_beam(
-                    flat, base, lo, n_cells, cell_flat, near, k_near, band, band_width[b],
-                    tols, p, q_upto, r,
-                )  # fmt: skip
-                rewards[i] += value
-                bounds[i] += err
-
-
-@njit(parallel=True, cache=True, nogil=True)
-def _beam_table(flat, plane, cols, pose_rows, pose_cols, slots, beam_layer, t, tols, todo,
-                values, reads):  # fmt: skip
-    """Per-beam values of poses into rows `slots` of (values, reads), only where todo is set
-    (todo is cleared as it goes). reads: how many template cells each beam looked at."""
-    elem_start, cell_flat, near, k_near, band_start, band_width, band_k, max_elements = t
-    n_poses = pose_rows.shape[0]
-    n_blocks = (n_poses + POSE_BLOCK - 1) // POSE_BLOCK
-    for blk in prange(n_blocks):
-        p = np.empty(max_elements)
-        q_upto = np.empty(max_elements)
-        r = np.empty(max_elements)
-        first = blk * POSE_BLOCK
-        last = min(n_poses, first + POSE_BLOCK)
-        for b in range(beam_layer.shape[0]):
-            lo = elem_start[b]
-            n_cells = elem_start[b + 1] - lo - 1
-            band = band_k[band_start[b] : band_start[b + 1]]
-            for i in range(first, last):
-                s = slots[i]
-                if not todo[s, b]:
-                    continue
-                base = beam_layer[b] * plane + pose_rows[i] * cols + pose_cols[i]
-                value, _, n_read = _pose_beam(
-                    flat, base, lo, n_cells, cell_flat, near, k_near, band, band_width[b],
-                    tols, p, q_upto, r,
-                )  # fmt: skip
-                values[s, b] = value
-                reads[s, b] = n_read
-                todo[s, b] = False
-
-
-@njit(parallel=True, cache=True, nogil=True)
-def _mark_dirty(changed, tiles, cells, crossings, reads, dirty):
-    """Flag the beams of cached poses that read a changed cell.
-
-    cells: int64 (n, 2), the cached poses, row i of reads and dirty being pose i.
-    changed: int64 (m, 2) changed cells, grouped by square tile; tiles: (tile size, tile
-    columns, CSR starts of each tile's cells); crossings: (reach, CSR starts per offset,
-    beam, element) listing which template beams cross each cell offset and at which element.
-    Per pose only the changed cells within reach are visited, through their tiles.
-    """
-    size, tile_cols, tile_start = tiles
-    reach, cross_start, cross_beam, cross_k = crossings
-    width = 2 * reach + 1
-    tile_rows = (tile_start.shape[0] - 1) // tile_cols
-    for s in prange(cells.shape[0]):
-        pr, pc = cells[s, 0], cells[s, 1]
-        for tr in range(max(0, (pr - reach) // size), min(tile_rows, (pr + reach) // size + 1)):
-            for tc in range(max(0, (pc - reach) // size), min(tile_cols, (pc + reach) // size + 1)):
-                key = tr * tile_cols + tc
-                for j in range(tile_start[key], tile_start[key + 1]):
-                    dr = changed[j, 0] - pr
-                    dc = changed[j, 1] - pc
-                    if abs(dr) > reach or abs(dc) > reach:
-                        continue
-                    o = (dr + reach) * width + dc + reach
-                    for e in range(cross_start[o], cross_start[o + 1]):
-                        b = cross_beam[e]
-                        if cross_k[e] < reads[s, b]:
-                            dirty[s, b] = True
-
-
 TILE_CELLS = 16
 
 
 def changed_tiles(changed: np.ndarray) -> tuple[np.ndarray, tuple[int, int, np.ndarray]]:
-    """The changed cells of a bool (rows, cols) mask grouped by tile, for `_mark_dirty`."""
+    """The changed cells of a bool (rows, cols) mask grouped by tile, for `mark_dirty`."""
     cells = np.argwhere(changed)
     tile_cols = -(-changed.shape[1] // TILE_CELLS)
     tile_rows = -(-changed.shape[0] // TILE_CELLS)
@@ -236,16 +47,6 @@ def beam_crossings(templates: BeamTemplates) -> tuple[int, np.ndarray, np.ndarra
     order = np.argsort(offset, kind="stable")
     start = np.searchsorted(offset[order], np.arange(width * width + 1))
     return reach, start.astype(np.int64), beam[order], element[order]
-
-
-@njit(cache=True, nogil=True)
-def _sum_rows(values, slots, out):
-    """Sums of rows `slots` in beam order, so they equal `_surface`'s running sums exactly."""
-    for i in range(slots.shape[0]):
-        total = 0.0
-        for b in range(values.shape[1]):
-            total += values[slots[i], b]
-        out[i] = total
 
 
 def template_reach(templates: BeamTemplates) -> int:
@@ -277,7 +78,7 @@ def reward_at_cells(prob: np.ndarray, cells: np.ndarray, templates: BeamTemplate
         frame = PaddedFrame(prob.shape, templates)
         occ = padded_occupancy(prob, frame.pad)
         rows, cols = frame.pose_cells(cells)
-        _surface(
+        surface(
             occ.ravel(),
             frame.plane,
             frame.cols,
@@ -426,7 +227,7 @@ class RewardSurface:
             return 0
         cells = self._cells[: self._used]
         changed_cells, tiles = changed_tiles(changed)
-        _mark_dirty(changed_cells, tiles, cells, self._crossings, self._reads, self._dirty)
+        mark_dirty(changed_cells, tiles, cells, self._crossings, self._reads, self._dirty)
         dirty = self._dirty[: self._used]
         stale = dirty.any(axis=1)
         self.rewards[cells[stale, 0], cells[stale, 1]] = np.nan
@@ -448,7 +249,7 @@ class RewardSurface:
             grid_prob = prob() if callable(prob) else prob
             f = self._frame
             rows, cols = f.pose_cells(todo)
-            _beam_table(
+            beam_table(
                 padded_occupancy(grid_prob, f.pad).ravel(),
                 f.plane,
                 f.cols,
@@ -463,7 +264,7 @@ class RewardSurface:
                 self._reads,
             )
             fresh = np.empty(len(todo))
-            _sum_rows(self._values, slots, fresh)
+            sum_rows(self._values, slots, fresh)
             self.rewards[todo[:, 0], todo[:, 1]] = fresh
             values = self.rewards[cells[:, 0], cells[:, 1]]
         return values

@@ -1,0 +1,205 @@
+"""The numba kernels of the reward surface: one pose-beam's CSQMI read through a beam
+template, whole surfaces, per-beam tables, and flagging the beams a map change reaches."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from server.explore.csqmi import csqmi_from_sums, error_bound
+
+
+@njit(cache=True)
+def gather(flat, base, lo, n_cells, cell_flat, stop_tol, p, q_upto):
+    """Pass 1 for one pose-beam: first-hit masses p and running products of q.
+
+    flat: the padded occupancy grid, raveled; base: the pose's flat index in its layer;
+    cell_flat: the template's cell offsets in that flat array. Returns (n, rho, q_prod): n
+    events kept (n_cells + 1 when the beam ran to its end; then its e_0 slot is filled).
+    """
+    rho = 1.0
+    q_prod = 1.0
+    for i in range(n_cells):
+        o = np.float64(flat[base + cell_flat[lo + i]])
+        p[i] = o * rho
+        q_prod *= o * o + (1.0 - o) * (1.0 - o)
+        q_upto[i] = q_prod
+        rho *= 1.0 - o
+        if rho < stop_tol and rho * rho < stop_tol * q_prod:
+            return i + 1, rho, q_prod
+    p[n_cells] = rho
+    q_upto[n_cells] = q_prod
+    return n_cells + 1, rho, q_prod
+
+
+@njit(cache=True, fastmath={"reassoc", "contract"})
+def beam_value(
+    p, q_upto, r, n, n_cells, rho, q_prod, lo, n_elem, near, k_near, band, width, kernel_tol
+):
+    """Passes 2-3 for one pose-beam: tilted masses, the near group, the band of pairs.
+
+    Returns (I, error bound). band: the beam's diagonals, (width, n_elem) flattened.
+    """
+    if n == n_cells + 1:
+        rho = 0.0
+        phi = 0.0
+    else:
+        phi = rho * rho / q_prod
+    for i in range(n):
+        r[i] = p[i] * p[i] / q_upto[i]
+    a = 0.0
+    s = 0.0
+    c = 0.0
+    p_near = 0.0
+    r_near = 0.0
+    p_k0 = 0.0
+    r_k0 = 0.0
+    for i in range(n):
+        in_near = near[lo + i]
+        far = 1.0 - in_near
+        a += r[i]
+        p_near += in_near * p[i]
+        r_near += in_near * r[i]
+        s += far * p[i] * p[i]
+        c += far * r[i] * p[i]
+        p_k0 += k_near[lo + i] * p[i]
+        r_k0 += k_near[lo + i] * r[i]
+    # The near group as one event at mean 0, and its kernel to the other cells.
+    s += p_near * p_near + 2.0 * p_near * p_k0
+    c += r_near * p_near + r_near * p_k0 + p_near * r_k0
+    for m in range(width):
+        count = n - m - 1
+        if count <= 0:
+            break
+        # Contiguous slices let the diagonal's dot products vectorize.
+        k_m = band[m * n_elem : m * n_elem + count]
+        p_l = p[:count]
+        r_l = r[:count]
+        p_j = p[m + 1 : n]
+        r_j = r[m + 1 : n]
+        s2 = 0.0
+        c2 = 0.0
+        for l in range(count):
+            s2 += k_m[l] * p_l[l] * p_j[l]
+            c2 += k_m[l] * (r_l[l] * p_j[l] + p_l[l] * r_j[l])
+        s += 2.0 * s2
+        c += c2
+    return csqmi_from_sums(a, s, c), error_bound(a, s, c, rho, phi, kernel_tol)
+
+
+@njit(cache=True)
+def _pose_beam(flat, base, lo, n_cells, cell_flat, near, k_near, band, width, tols, p, q_upto, r):
+    """One pose-beam: (I, error bound, cells read). tols: (stop_tol, kernel_tol)."""
+    n, rho, q_prod = gather(flat, base, lo, n_cells, cell_flat, tols[0], p, q_upto)
+    value, err = beam_value(
+        p, q_upto, r, n, n_cells, rho, q_prod, lo, n_cells + 1, near, k_near, band, width, tols[1]
+    )
+    return value, err, min(n, n_cells)
+
+
+POSE_BLOCK = 64
+
+
+@njit(cache=True)
+def _pose_block(blk, n_poses, max_elements):
+    """Block blk of neighbouring poses: (first, last + 1, and the scratch p, q_upto, r)."""
+    first = blk * POSE_BLOCK
+    last = min(n_poses, first + POSE_BLOCK)
+    return first, last, np.empty(max_elements), np.empty(max_elements), np.empty(max_elements)
+
+
+@njit(parallel=True, cache=True)
+def surface(flat, plane, cols, pose_rows, pose_cols, beam_layer, t, tols, rewards, bounds):
+    """Rewards at poses (rows, cols of the padded grid). Within a block of neighbouring
+    poses the beam loop is outermost, so one beam's shifted copies share cache lines.
+
+    t: the template arrays (elem_start, cell_flat, near, k_near, band_start, band_width,
+    band_k, max_elements) as packed by `PaddedFrame`.
+    """
+    elem_start, cell_flat, near, k_near, band_start, band_width, band_k, max_elements = t
+    n_poses = pose_rows.shape[0]
+    for blk in prange((n_poses + POSE_BLOCK - 1) // POSE_BLOCK):
+        first, last, p, q_upto, r = _pose_block(blk, n_poses, max_elements)
+        for i in range(first, last):
+            rewards[i] = 0.0
+            bounds[i] = 0.0
+        for b in range(beam_layer.shape[0]):
+            lo = elem_start[b]
+            n_cells = elem_start[b + 1] - lo - 1
+            band = band_k[band_start[b] : band_start[b + 1]]
+            for i in range(first, last):
+                base = beam_layer[b] * plane + pose_rows[i] * cols + pose_cols[i]
+                value, err, _ = _pose_beam(
+                    flat, base, lo, n_cells, cell_flat, near, k_near, band, band_width[b],
+                    tols, p, q_upto, r,
+                )  # fmt: skip
+                rewards[i] += value
+                bounds[i] += err
+
+
+@njit(parallel=True, cache=True, nogil=True)
+def beam_table(flat, plane, cols, pose_rows, pose_cols, slots, beam_layer, t, tols, todo,
+               values, reads):  # fmt: skip
+    """Per-beam values of poses into rows `slots` of (values, reads), only where todo is set
+    (todo is cleared as it goes). reads: how many template cells each beam looked at."""
+    elem_start, cell_flat, near, k_near, band_start, band_width, band_k, max_elements = t
+    n_poses = pose_rows.shape[0]
+    for blk in prange((n_poses + POSE_BLOCK - 1) // POSE_BLOCK):
+        first, last, p, q_upto, r = _pose_block(blk, n_poses, max_elements)
+        for b in range(beam_layer.shape[0]):
+            lo = elem_start[b]
+            n_cells = elem_start[b + 1] - lo - 1
+            band = band_k[band_start[b] : band_start[b + 1]]
+            for i in range(first, last):
+                s = slots[i]
+                if not todo[s, b]:
+                    continue
+                base = beam_layer[b] * plane + pose_rows[i] * cols + pose_cols[i]
+                value, _, n_read = _pose_beam(
+                    flat, base, lo, n_cells, cell_flat, near, k_near, band, band_width[b],
+                    tols, p, q_upto, r,
+                )  # fmt: skip
+                values[s, b] = value
+                reads[s, b] = n_read
+                todo[s, b] = False
+
+
+@njit(cache=True, nogil=True)
+def sum_rows(values, slots, out):
+    """Sums of rows `slots` in beam order, so they equal `surface`'s running sums exactly."""
+    for i in range(slots.shape[0]):
+        total = 0.0
+        for b in range(values.shape[1]):
+            total += values[slots[i], b]
+        out[i] = total
+
+
+@njit(parallel=True, cache=True, nogil=True)
+def mark_dirty(changed, tiles, cells, crossings, reads, dirty):
+    """Flag the beams of cached poses that read a changed cell.
+
+    cells: int64 (n, 2), the cached poses, row i of reads and dirty being pose i.
+    changed: int64 (m, 2) changed cells, grouped by square tile; tiles: (tile size, tile
+    columns, CSR starts of each tile's cells); crossings: (reach, CSR starts per offset,
+    beam, element) listing which template beams cross each cell offset and at which element.
+    Per pose only the changed cells within reach are visited, through their tiles.
+    """
+    size, tile_cols, tile_start = tiles
+    reach, cross_start, cross_beam, cross_k = crossings
+    width = 2 * reach + 1
+    tile_rows = (tile_start.shape[0] - 1) // tile_cols
+    for s in prange(cells.shape[0]):
+        pr, pc = cells[s, 0], cells[s, 1]
+        for tr in range(max(0, (pr - reach) // size), min(tile_rows, (pr + reach) // size + 1)):
+            for tc in range(max(0, (pc - reach) // size), min(tile_cols, (pc + reach) // size + 1)):
+                key = tr * tile_cols + tc
+                for j in range(tile_start[key], tile_start[key + 1]):
+                    dr = changed[j, 0] - pr
+                    dc = changed[j, 1] - pc
+                    if abs(dr) > reach or abs(dc) > reach:
+                        continue
+                    o = (dr + reach) * width + dc + reach
+                    for e in range(cross_start[o], cross_start[o + 1]):
+                        b = cross_beam[e]
+                        if cross_k[e] < reads[s, b]:
+                            dirty[s, b] = True
