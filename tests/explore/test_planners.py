@@ -7,6 +7,7 @@ import pytest
 
 from server.explore.geometry import GridGeometry
 from server.explore.grid import AngleGrid
+from server.explore.ground import excluded_mask as _excluded
 from server.explore.planners import (
     EXPLORED,
     NO_FRONTIER,
@@ -15,7 +16,6 @@ from server.explore.planners import (
     FrontierPlanner,
     PlannerOptions,
     PlanRequest,
-    _excluded,
     evenly_spaced_points,
 )
 from server.explore.registry import grid_layers, make_planner

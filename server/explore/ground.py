@@ -1,0 +1,90 @@
+"""Where a robot can go and which goals are taken: the traversable ground and path costs
+from the robot, paths to goals, the open frontiers, and the candidates excluded near other
+robots' goals and the team's earlier panoramas."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from server.explore.decision import PlannerOptions, PlanRequest
+from server.explore.frontier import choose_frontier_goal, frontier_groups
+from server.explore.grid import AngleGrid
+from server.explore.planning import (
+    astar_path,
+    nearest_traversable,
+    path_costs,
+    traversable_mask,
+)
+
+
+@dataclass(frozen=True)
+class Ground:
+    """Where the robot can go: traversable mask, its start cell and path costs."""
+
+    collapsed: np.ndarray
+    traversable: np.ndarray
+    start: tuple[int, int] | None
+    costs: np.ndarray
+
+
+def robot_ground(grid: AngleGrid, robot_xy, options: PlannerOptions) -> Ground:
+    g = grid.geometry
+    radius_cells = round(options.robot_radius_m / g.resolution_m, 6)
+    collapsed = grid.collapsed()
+    traversable = traversable_mask(collapsed, radius_cells)
+    row, col = g.cell_of_point(*robot_xy)
+    start: tuple[int, int] | None = (row, col)
+    if not (g.contains(row, col) and traversable[row, col]):
+        start = nearest_traversable(traversable, (row, col), options.start_snap_m / g.resolution_m)
+    if start is None:
+        return Ground(collapsed, traversable, None, np.full(g.shape, np.inf))
+    return Ground(collapsed, traversable, start, path_costs(traversable, start, g.resolution_m))
+
+
+def open_frontiers(grid: AngleGrid, ground: Ground, request: PlanRequest, o: PlannerOptions):
+    """Reachable frontier goals, with the group sizes, not excluded (see excluded_mask)."""
+    groups = frontier_groups(ground.collapsed, o.frontier_min_size)
+    radius = o.snap_radius_m / grid.geometry.resolution_m
+    goals = choose_frontier_goal(groups, ground.traversable, ground.costs, radius)
+    out = []
+    for goal in goals:
+        x, y = grid.geometry.world_from_cell(*goal.goal_cell)
+        # A frontier still there after a panorama at its goal cannot be seen from there.
+        taken = bool(excluded_mask(np.array([x]), np.array([y]), request, o)[0])
+        out.append((goal, float(x), float(y), groups[goal.group_index].size, taken))
+    return out
+
+
+def excluded_mask(
+    x: np.ndarray, y: np.ndarray, request: PlanRequest, o: PlannerOptions
+) -> np.ndarray:
+    """bool (n,): candidates near another robot's goal or an earlier panorama."""
+    goals = np.asarray(request.other_goals, dtype=np.float64).reshape(-1, 2)
+    captures = np.asarray(request.captures, dtype=np.float64).reshape(-1, 2)
+    excluded = np.zeros(len(x), dtype=bool)
+    _mark_near(x, y, goals, o.exclusion_radius_m, True, excluded)
+    _mark_near(x, y, captures, o.capture_spacing_m, False, excluded)
+    return excluded
+
+
+@njit(cache=True, nogil=True)
+def _mark_near(x, y, points, radius, inclusive, out):
+    """out[i] |= point i lies within radius of one of points (or at it, when inclusive)."""
+    r2 = radius * radius
+    for i in range(x.shape[0]):
+        if out[i]:
+            continue
+        for k in range(points.shape[0]):
+            d2 = (x[i] - points[k, 0]) ** 2 + (y[i] - points[k, 1]) ** 2
+            if d2 < r2 or (inclusive and d2 == r2):
+                out[i] = True
+                break
+
+
+def path_xy(grid: AngleGrid, ground: Ground, goal: tuple[int, int]) -> np.ndarray:
+    cells = astar_path(ground.traversable, ground.start, goal, grid.geometry.resolution_m)
+    x, y = grid.geometry.world_from_cell(cells[:, 0], cells[:, 1])
+    return np.stack([x, y], axis=1)
