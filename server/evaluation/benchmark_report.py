@@ -1,5 +1,6 @@
 """The benchmark's report: report.json, report.md (Table 1, the blind-spot table, the paper's
-figures beside ours, panorama efficiency, targets) and its figures."""
+figures beside ours, panorama efficiency, targets, the quality curves' tables) and its
+figures."""
 
 from __future__ import annotations
 
@@ -11,14 +12,17 @@ from server.evaluation.aggregate import (
     PLANNER_LABEL,
     PLANNER_ORDER,
     PLANNER_SHORT,
+    TARGET_GAP_PP,
     aggregate,
     fmt_spread,
     matched_counts,
     paper_rows,
+    quality_curves,
     targets,
 )
 from server.evaluation.figures import (
     SERIES_COLORS,
+    curves_png,
     efficiency_png,
     overlaid_histogram_png,
     side_by_side_png,
@@ -134,6 +138,140 @@ def table_runs(summaries: list[dict]) -> list[str]:
     return _table([*header, "stop"], body)
 
 
+def _curve_name(planner: str, info: dict) -> str:
+    text = PLANNER_LABEL[planner]
+    if info["capped"]:
+        text += f" (capped in {info['capped']} of {info['finish_panoramas']['n']})"
+    return text
+
+
+def _share(value: dict | None) -> str:
+    return "-" if value is None else fmt_spread(value, 100.0) + " %"
+
+
+def _minutes(seconds: float) -> str:
+    return f"{seconds / 60:.1f}"
+
+
+def tables_curves(world: dict) -> list[str]:
+    """One world's curve tables: "all" shares at equal budgets and at equal mission times,
+    the mean share to the common horizon and each planner's worst gap to the best other."""
+    planners = world["planners"]
+    ref = world["reference"]
+    basis = f"{PLANNER_LABEL[ref]}'s mean finish" if ref else "the largest finish (no frontier run)"
+    header = ["planner"] + [
+        f"{b['panoramas']} panorama{'s' * (b['panoramas'] != 1)} ({100 * b['fraction']:.0f} %)"
+        for b in world["at_panoramas"]
+    ]
+    body = [
+        [_curve_name(p, info)] + [_share(b["shares"].get(p)) for b in world["at_panoramas"]]
+        for p, info in planners.items()
+    ]
+    lines = [
+        f"### {world['world']}, {world['robots']} robot(s)",
+        "",
+        f"All segments unseen or under 20 px after n panoramas, n = 25-100 % of {basis} "
+        f"({world['reference_panoramas']:.1f} panoramas):",
+        "",
+        *_table(header, body),
+        "",
+    ]
+    header = ["planner"] + [
+        f"{_minutes(t['t_s'])} min ({100 * t['fraction']:.0f} %)" for t in world["at_time"]
+    ]
+    body = [
+        [_curve_name(p, info)] + [_share(t["shares"].get(p)) for t in world["at_time"]]
+        for p, info in planners.items()
+    ]
+    lines += [
+        f"The same share at mission time t (captures made by t), t = 25-100 % of {basis} in "
+        f"time ({_minutes(world['reference_s'])} min):",
+        "",
+        *_table(header, body),
+        "",
+    ]
+    n, t = world["horizon_panoramas"], _minutes(world["horizon_s"])
+    header = ["planner", "panoramas", "mission time (min)", f"mean share, panoramas 1-{n}"]
+    header += [f"mean share, 0-{t} min", "worst gap to the best other (pp)", "at panoramas"]
+    header.append("best other there")
+    body = []
+    for p, info in planners.items():
+        gap = info["worst_gap"]
+        body.append(
+            [
+                _curve_name(p, info),
+                fmt_spread(info["finish_panoramas"]),
+                fmt_spread(info["finish_s"], 1 / 60),
+                _share(info["mean_all_to_horizon"]),
+                _share(info["time_mean_all_to_horizon"]),
+                "-" if gap is None else f"{gap['pp']:+.2f}",
+                "-" if gap is None else str(gap["panoramas"]),
+                "-" if gap is None else PLANNER_LABEL[gap["best_other"]],
+            ]
+        )
+    lines += [
+        f"Mean share over the curve (the area under it) to the common horizon: {n} panoramas "
+        f"(the largest finish) and {t} min (the longest run); the worst gap is the mean "
+        "curve's largest lead over the lowest of the other planners' mean curves at any "
+        "budget from 1 panorama to its own last seed's finish (positive: more blind spots):",
+        "",
+        *_table(header, body),
+        "",
+    ]
+    target = world["gap_target"]
+    if target is not None:
+        verdict = "met" if target["met"] else "**not met**"
+        lines += [
+            f"Target, {target['target']}: {verdict}; its worst gap is "
+            f"{target['pp']:+.2f} pp (bound {TARGET_GAP_PP:g}) at "
+            f"{target['panoramas']} panoramas ({100 * target['share']:.1f} % against "
+            f"{PLANNER_LABEL[target['best_other']]}'s {100 * target['best_other_share']:.1f} %).",
+            "",
+        ]
+    return lines
+
+
+def write_curve_figures(curves: list[dict], summaries, figures: Path) -> dict[str, list[str]]:
+    """Per world: the planners' mean "all" curves overlaid, against panoramas and against
+    mission time (minutes), each seed a thin line. Returns {world key: [file names]}."""
+    figures.mkdir(parents=True, exist_ok=True)
+    names: dict[str, list[str]] = {}
+    for world in curves:
+        key = f"{world['world']}-{world['robots']}r"
+        by_k, by_t = [], []
+        for planner, info in world["planners"].items():
+            runs = [
+                s
+                for s in summaries
+                if (s["world"], s["robots"], s["planner"])
+                == (world["world"], world["robots"], planner)
+                and "error" not in s
+                and s.get("curve_all")
+            ]
+            color, label = PLANNER_COLOR[planner], PLANNER_SHORT[planner]
+            mean = info["by_panoramas"]["mean"]
+            seeds = [(list(range(len(s["curve_all"]))), s["curve_all"]) for s in runs]
+            last = info["finish_panoramas"]["max"]
+            by_k.append((label, color, (list(range(len(mean))), mean), seeds, last))
+            minutes = [t / 60 for t in info["by_time"]["t_s"]]
+            seeds = [
+                (
+                    [0.0, *(t / 60 for t in s["curve_t"]), s["curve_end_s"] / 60],
+                    [*s["curve_all"], s["curve_all"][-1]],
+                )
+                for s in runs
+            ]
+            end = info["finish_s"]["max"] / 60
+            by_t.append((label, color, (minutes, info["by_time"]["mean"]), seeds, end))
+        title = f"{world['world']}, {world['robots']} robot(s): mean over seeds (thin: each seed)"
+        (figures / f"{key}_curves_panoramas.png").write_bytes(curves_png(by_k, "panoramas", title))
+        (figures / f"{key}_curves_time.png").write_bytes(
+            curves_png(by_t, "mission time (min)", title, steps=True)
+        )
+        names[key] = [f"{key}_curves_panoramas.png", f"{key}_curves_time.png"]
+    return names
+
+
 def write_figures(rows, summaries, root: Path, figures: Path) -> dict[str, list[str]]:
     """Per world: overlaid histograms and the Fig. 4 row of seed 0's maps; one efficiency
     figure for all worlds. Returns {world key: [file names]} ("" for the shared figure)."""
@@ -198,12 +336,16 @@ def write_benchmark_report(
     rows = aggregate(summaries)
     checks = targets(rows)
     matched = matched_counts(summaries)
+    curves = quality_curves(summaries)
     names = write_figures(rows, summaries, root, figures)
+    for key, files in write_curve_figures(curves, summaries, figures).items():
+        names.setdefault(key, []).extend(files)
     doc = {
         **meta,
         "rows": rows,
         "targets": checks,
         "matched_panoramas": matched,
+        "curves": curves,
         "runs": summaries,
     }
     (root / "report.json").write_text(json.dumps(doc, indent=1))
@@ -246,6 +388,19 @@ def write_benchmark_report(
             + ", ".join(f"{m['world']} seed {m['seed']}" for m in matched if not m["ok"])
         ),
         "",
+    ]
+    if curves:
+        md += [
+            "## Quality curves: all segments unseen or under 20 px, by panoramas and by time",
+            "",
+            "Each run's share after its first k captures in time order (the team's state at "
+            "mission time t is the captures made by t); means ± sd over seeds, a run that has "
+            "finished keeping its final share.",
+            "",
+        ]
+        for world in curves:
+            md += tables_curves(world)
+    md += [
         "## Figures",
         "",
     ]

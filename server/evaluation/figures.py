@@ -1,8 +1,10 @@
-"""The report's pictures, drawn with numpy + Pillow: the histogram and a Fig. 4 style map."""
+"""The report's pictures, drawn with numpy + Pillow: the histogram, a Fig. 4 style map and the
+quality curves."""
 
 from __future__ import annotations
 
 import io
+import math
 
 import numpy as np
 from PIL import Image, ImageDraw
@@ -237,3 +239,104 @@ def side_by_side_png(pngs, titles=(), max_width_px: int = 1800) -> bytes:
             draw.text((x + 4, 2), titles[k], fill=INK)
         x += im.width
     return _png(row)
+
+
+CURVE_FLOOR = 1e-3
+"""Lowest share on the curve figures' log axis (0.1 %); lower shares are drawn on it."""
+
+
+def _pale(color, keep: float = 0.35):
+    return tuple(round(255 - keep * (255 - c)) for c in color)
+
+
+def _nice_step(span: float, ticks: int = 6) -> float:
+    """A 1, 2 or 5 times a power of ten step giving at most about `ticks` axis labels."""
+    raw = max(span, 1e-9) / ticks
+    magnitude = 10.0 ** math.floor(math.log10(raw))
+    return next(m * magnitude for m in (1, 2, 5, 10) if m * magnitude >= raw)
+
+
+def _step_points(x, y) -> list[tuple[float, float]]:
+    """A step function's corners: y[k] holds from x[k] to x[k + 1]."""
+    points = []
+    for k in range(len(x)):
+        if k:
+            points.append((x[k], y[k - 1]))
+        points.append((x[k], y[k]))
+    return points
+
+
+def curves_png(
+    series, x_label: str, title: str = "", steps: bool = False, size=(760, 460)
+) -> bytes:
+    """Blind-spot shares against panoramas or mission time, several planners overlaid.
+
+    series: [(label, rgb, (x, y) of the mean over seeds, [(x, y) per seed], finish x)], y in
+    0..1. A log y axis from the decade under the smallest share (at least CURVE_FLOOR) to
+    100 %; each seed a thin pale line, the mean a thick one, a dot where the planner's last
+    seed finished (beyond it the curve keeps its final share). steps draws each y[k] flat
+    from x[k] to x[k + 1] (shares over time); else the points are joined.
+    """
+    width, height = size
+    left, right, top, bottom = 64, 20, 56, 46
+    image = Image.new("RGB", size, BACKGROUND)
+    draw = ImageDraw.Draw(image)
+    xs = [float(v) for _, _, (x, _), seeds, _ in series for v in x]
+    ys = [float(v) for _, _, (_, y), seeds, _ in series for v in y if v is not None and v > 0]
+    ys += [float(v) for *_, seeds, _ in series for _, y in seeds for v in y if v and v > 0]
+    x_max = max([1e-9, *xs])
+    lo = 10.0 ** math.floor(math.log10(max(CURVE_FLOOR, min([1.0, *ys]))))
+    span = -math.log10(lo)
+
+    def at(x: float, y: float) -> tuple[float, float]:
+        fy = (math.log10(max(lo, min(1.0, y))) - math.log10(lo)) / span if span else 0.0
+        return (
+            left + (width - left - right) * x / x_max,
+            height - bottom - (height - top - bottom) * fy,
+        )
+
+    decade = lo
+    while decade <= 1.0 + 1e-12:
+        for m in (1, 2, 5):
+            v = m * decade
+            if v > 1.0 + 1e-12:
+                break
+            _, y = at(0.0, v)
+            draw.line([left, y, width - right, y], fill=(235, 235, 235))
+            draw.text((4, y - 6), f"{100 * v:g} %", fill=INK)
+        decade *= 10.0
+    tick = _nice_step(x_max)
+    for k in range(int(x_max / tick + 1e-9) + 1):
+        x, _ = at(k * tick, lo)
+        draw.line([x, height - bottom, x, height - bottom + 3], fill=INK)
+        draw.text((x - 8, height - bottom + 6), f"{k * tick:g}", fill=INK)
+    draw.line([left, height - bottom, width - right, height - bottom], fill=INK)
+    draw.line([left, top, left, height - bottom], fill=INK)
+
+    def polyline(x, y, color, line_width: int) -> None:
+        pairs = [(a, b) for a, b in zip(x, y, strict=True) if b is not None]
+        if steps:
+            pairs = _step_points([a for a, _ in pairs], [b for _, b in pairs])
+        points = [at(a, b) for a, b in pairs]
+        if len(points) >= 2:
+            draw.line(points, fill=color, width=line_width)
+
+    for _, color, _, seeds, _ in series:
+        for x, y in seeds:
+            polyline(x, y, _pale(color), 1)
+    for _, color, (x, y), _, finish_x in series:
+        polyline(x, y, tuple(color), 3)
+        if finish_x is not None and len(x):
+            k = min(range(len(x)), key=lambda j: abs(float(x[j]) - finish_x))
+            cx, cy = at(float(x[k]), float(y[k]))
+            draw.ellipse([cx - 5, cy - 5, cx + 5, cy + 5], outline=tuple(color), width=2)
+    draw.text(
+        (left, height - 18), f"x: {x_label}    y: all segments unseen or under 20 px", fill=INK
+    )
+    draw.text((left, 6), title, fill=INK)
+    x = left
+    for label, color, *_ in series:
+        draw.rectangle([x, 28, x + 12, 40], fill=tuple(color))
+        draw.text((x + 16, 28), label, fill=INK)
+        x += 24 + 7 * len(label)
+    return _png(image)

@@ -1,31 +1,39 @@
 """`vantage benchmark`: seeds, aggregation over seeds, the matched augmented count, the
-report's tables, a real tiny run, and one-line CLI errors."""
+report's tables, the quality curves, a real tiny run, and one-line CLI errors."""
 
 from __future__ import annotations
 
 import json
 import math
+import shutil
 import subprocess
 import sys
 import time
+from itertools import pairwise
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from server.evaluation.aggregate import (
     PLANNER_LABEL,
     aggregate,
     matched_counts,
+    quality_curves,
     spread,
     targets,
+    worst_gap,
 )
 from server.evaluation.benchmark import first_runs, follow_up, run_benchmark
 from server.evaluation.benchmark_report import write_benchmark_report
+from server.evaluation.metric import quality_curve
+from server.evaluation.report import score_captures
 from server.evaluation.runs import (
     NOT_RUN,
     START_JITTER_M,
     RunSpec,
     WorldSpec,
+    curve_fields,
     run_one,
     seeded_starts,
 )
@@ -278,6 +286,8 @@ def test_the_command_runs_a_process_pool_end_to_end(tmp_path):
     report = json.loads((tmp_path / "report.json").read_text())
     assert report["jobs"] == 2 and len(report["runs"]) == 4
     assert "vantage benchmark --worlds lab --seeds 1" in (tmp_path / "report.md").read_text()
+    assert [(c["world"], len(c["planners"])) for c in report["curves"]] == [("lab", 4)]
+    assert all(len(s["curve_all"]) == s["panoramas"] + 1 for s in report["runs"])
     print(f"lab benchmark, 4 runs on 2 processes: {seconds:.1f} s")
     assert seconds < 60
 
@@ -312,3 +322,173 @@ def test_quick_is_hallway_one_seed_with_a_panorama_budget(tmp_path):
     ]
     assert report["seeds"] == 1 and len(report["runs"]) == 4
     assert all(s["error"] == NOT_RUN for s in report["runs"])
+    assert (
+        report["curves"] == [] and "## Quality curves" not in (tmp_path / "report.md").read_text()
+    )
+
+
+# Quality curves (issue 11).
+
+
+def test_a_runs_curve_is_the_quality_curve_of_its_time_sorted_captures(lab_benchmark):
+    root, runs = lab_benchmark
+    world = load_world("lab")
+    for s in runs:
+        folder = root / "runs" / "lab-1r" / s["planner"] / "seed0"
+        doc = json.loads((folder / "captures.json").read_text())
+        ordered = sorted(doc["captures"], key=lambda c: c["t"])
+        segments, *_ = score_captures(world, {**doc, "captures": []})
+        xy = [(c["x"], c["y"]) for c in ordered]
+        curve = quality_curve(world.solid, world.geometry, segments, xy)
+        assert s["curve_all"] == [round(float(v), 4) for v in curve["all"]]
+        assert s["curve_seen"] == [None, *(round(float(v), 4) for v in curve["seen"][1:])]
+        assert s["curve_t"] == [c["t"] for c in ordered] and len(s["curve_t"]) == s["panoramas"]
+        # The last entry is the run's final share, as its report.json gives it.
+        report = json.loads((folder / "report.json").read_text())
+        assert s["curve_all"][-1] == report["share_all_unseen_or_under"]
+        assert s["curve_seen"][-1] == report["share_seen_under_threshold"]
+        assert s["curve_all"][-1] == s["share_all_unseen_or_under"]
+        mean = sum(s["curve_all"][1:]) / s["panoramas"]
+        assert s["curve_mean_all"] == pytest.approx(mean, abs=5e-5)  # stored to 4 decimals
+        assert s["curve_end_s"] >= s["curve_t"][-1] and s["curve_end_s"] >= s["sim_seconds"]
+        edges = [0.0, *s["curve_t"], s["curve_end_s"]]
+        widths = [b - a for a, b in pairwise(edges)]
+        weighted = sum(v * w for v, w in zip(s["curve_all"], widths, strict=True))
+        assert s["curve_time_mean_all"] == pytest.approx(weighted / s["curve_end_s"], abs=1e-4)
+
+
+def test_the_curve_follows_capture_times_not_the_files_order(lab_benchmark):
+    """Captures listed out of time order (as several robots' can be) are scored by time."""
+    root, runs = lab_benchmark
+    world = load_world("lab")
+    doc = json.loads((root / "runs/lab-1r/angle/seed0/captures.json").read_text())
+    shuffled = {**doc, "captures": doc["captures"][::-1]}
+    angle = next(s for s in runs if s["planner"] == "angle")
+    fields = curve_fields(world, shuffled, angle["sim_seconds"])
+    assert fields["curve_all"] == angle["curve_all"] and fields["curve_t"] == angle["curve_t"]
+
+
+def test_a_reused_run_from_before_the_curves_gets_them_from_its_captures(lab_benchmark, tmp_path):
+    root, runs = lab_benchmark
+    for planner in ("angle", "frontier"):
+        source = root / "runs" / "lab-1r" / planner / "seed0"
+        shutil.copytree(source, tmp_path / "runs" / "lab-1r" / planner / "seed0")
+        path = tmp_path / "runs" / "lab-1r" / planner / "seed0" / "summary.json"
+        old = {k: v for k, v in json.loads(path.read_text()).items() if not k.startswith("curve")}
+        path.write_text(json.dumps(old))
+    angle = next(s for s in runs if s["planner"] == "angle")
+    spec = RunSpec(WorldSpec("lab", "lab", 1), "angle", 0, tuple(map(tuple, angle["starts"])))
+    again = run_one(spec, tmp_path)
+    assert again["reused"] and again["curve_all"] == angle["curve_all"]
+    assert again["curve_time_mean_all"] == angle["curve_time_mean_all"]
+    saved = json.loads((spec.folder(tmp_path) / "summary.json").read_text())
+    assert saved["curve_t"] == angle["curve_t"] and saved["wall_seconds"] == angle["wall_seconds"]
+    collected = run_benchmark(
+        [WorldSpec("lab", "lab", 1)], ("angle", "frontier"), 1, tmp_path, report_only=True
+    )
+    assert all("error" not in s and s["curve_all"] for s in collected)
+
+
+def curved(planner, seed, curve, t_s, end_s, **kw):
+    """A run summary with hand-picked curves ("seen" taken equal to "all")."""
+    return summary(
+        world="w", planner=planner, seed=seed, panoramas=len(t_s), share=curve[-1],
+        curve_all=curve, curve_seen=[None, *curve[1:]], curve_t=t_s, curve_end_s=end_s,
+        **kw,
+    )  # fmt: skip
+
+
+CURVED_RUNS = [
+    curved("frontier", 0, [1.0, 0.6, 0.4, 0.2, 0.1], [10.0, 20.0, 30.0, 40.0], 40.0),
+    curved("frontier", 1, [1.0, 0.5, 0.3, 0.1], [5.0, 15.0, 25.0], 36.0),
+    curved("angle", 0, [1.0, 0.8, 0.5, 0.3, 0.2, 0.1, 0.05], [10.0, 20, 30, 40, 50, 60], 60.0),
+    curved("angle", 1, [1.0, 0.7, 0.4, 0.2, 0.1, 0.04], [10.0, 20.0, 30.0, 40.0, 50.0], 50.0),
+]
+
+
+def test_the_mean_curve_keeps_a_finished_runs_final_share_beyond_its_end():
+    (world,) = quality_curves(CURVED_RUNS)
+    assert (world["reference"], world["reference_panoramas"]) == ("frontier", 3.5)
+    assert world["horizon_panoramas"] == 6 and world["horizon_s"] == 60.0
+    frontier, angle = world["planners"]["frontier"], world["planners"]["angle"]
+    # Frontier's seed 1 finished at 3 panoramas and keeps 0.1 from there on.
+    assert frontier["by_panoramas"]["mean"] == [1.0, 0.55, 0.35, 0.15, 0.1, 0.1, 0.1]
+    assert frontier["by_panoramas"]["max"] == [1.0, 0.6, 0.4, 0.2, 0.1, 0.1, 0.1]
+    assert angle["by_panoramas"]["mean"] == [1.0, 0.75, 0.45, 0.25, 0.15, 0.07, 0.045]
+    assert frontier["by_time"]["t_s"] == [0.0, 5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 40.0, 60.0]
+    assert frontier["by_time"]["mean"] == [1.0, 0.75, 0.55, 0.45, 0.35, 0.25, 0.15, 0.1, 0.1]
+    # Budgets 25-100 % of frontier's mean finish, 3.5 panoramas: 0.875, 1.75, 2.625 and 3.5.
+    budgets = world["at_panoramas"]
+    assert [b["panoramas"] for b in budgets] == [1, 2, 3, 4]
+    shares = [b["shares"]["frontier"]["mean"] for b in budgets]
+    assert shares == pytest.approx([0.55, 0.35, 0.15, 0.1])
+    # Mission times 25-100 % of frontier's mean 38 s: 9.5, 19, 28.5 and 38 s.
+    assert [t["t_s"] for t in world["at_time"]] == [9.5, 19.0, 28.5, 38.0]
+    shares = [t["shares"]["frontier"]["mean"] for t in world["at_time"]]
+    assert shares == pytest.approx([0.75, 0.45, 0.25, 0.15])
+    assert frontier["mean_all_to_horizon"]["mean"] == pytest.approx(1.35 / 6)
+    assert angle["mean_all_to_horizon"]["mean"] == pytest.approx(1.715 / 6)
+    # Over 0-60 s, seed 0: 1 for 10 s, then 0.6, 0.4, 0.2 for 10 s each and 0.1 for 20 s;
+    # seed 1: 1 for 5 s, 0.5 and 0.3 for 10 s each, 0.1 for 35 s.
+    time_mean = frontier["time_mean_all_to_horizon"]
+    assert (time_mean["max"], time_mean["min"]) == (pytest.approx(0.4), pytest.approx(0.275))
+    # Angle-aware leads frontier by 20 pp after 1 panorama, its worst gap.
+    target = world["gap_target"]
+    assert (target["pp"], target["panoramas"], target["best_other"]) == (20.0, 1, "frontier")
+    assert not target["met"]
+    assert frontier["worst_gap"]["pp"] == -5.0 and frontier["worst_gap"]["panoramas"] == 4
+
+
+def test_the_curve_tables_in_the_report(tmp_path):
+    doc = write_benchmark_report(CURVED_RUNS, tmp_path, {"command": "x"})
+    md = (tmp_path / "report.md").read_text()
+    curves = section(md, "## Quality curves")
+    header = "| planner | 1 panorama (25 %) | 2 panoramas (50 %) | 3 panoramas (75 %) |"
+    assert header + " 4 panoramas (100 %) |" in curves
+    assert "| angle-aware | 75.0 ± 7.1 % | 45.0 ± 7.1 % | 25.0 ± 7.1 % | 15.0 ± 7.1 % |" in curves
+    assert "| frontier | 55.0 ± 7.1 % | 35.0 ± 7.1 % | 15.0 ± 7.1 % | 10.0 ± 0.0 % |" in curves
+    assert "| planner | 0.2 min (25 %) | 0.3 min (50 %) | 0.5 min (75 %) | 0.6 min (100 %) |" in md
+    assert "| frontier | 75.0 ± 35.4 % | 45.0 ± 21.2 % | 25.0 ± 21.2 % | 15.0 ± 7.1 % |" in curves
+    gaps = row(curves, "| angle-aware | 5.5 ± 0.7 | 0.9 ± 0.1 | 28.6 ± ")
+    assert gaps.endswith("| +20.00 | 1 | frontier |")
+    assert "angle-aware within 2 pp of the best other planner" in curves
+    assert "**not met**; its worst gap is +20.00 pp" in curves
+    assert json.loads((tmp_path / "report.json").read_text())["curves"] == json.loads(
+        json.dumps(doc["curves"])
+    )
+    for name in ("w-1r_curves_panoramas.png", "w-1r_curves_time.png"):
+        assert (tmp_path / "figures" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert f"(figures/{name})" in md
+
+
+def test_the_worst_gap_is_to_the_best_other_planner_at_each_budget():
+    means = {
+        "angle": np.array([1.0, 0.42, 0.33, 0.20, 0.10]),
+        "occupancy": np.array([1.0, 0.40, 0.35, 0.25, 0.25]),
+        "frontier": np.array([1.0, 0.60, 0.25, 0.22, 0.22]),
+    }
+    # Best other: 0.40 (occupancy), 0.25, 0.22, 0.22 (frontier); gaps 2, 8, -2, -12 pp.
+    gap = worst_gap(means, "angle", 4)
+    assert (gap["pp"], gap["panoramas"], gap["best_other"]) == (8.0, 2, "frontier")
+    assert (gap["share"], gap["best_other_share"]) == (0.33, 0.25)
+    first = worst_gap(means, "angle", 1)
+    assert (first["pp"], first["panoramas"], first["best_other"]) == (2.0, 1, "occupancy")
+    assert worst_gap({"angle": means["angle"]}, "angle", 4) is None
+
+
+def test_the_real_report_has_the_curve_tables_and_figures(lab_benchmark):
+    root, runs = lab_benchmark
+    doc = write_benchmark_report(runs, root, {"command": "vantage benchmark --worlds lab"})
+    (world,) = doc["curves"]
+    assert set(world["planners"]) == {s["planner"] for s in runs}
+    final = {s["planner"]: s["share_all_unseen_or_under"] for s in runs}
+    for planner, info in world["planners"].items():
+        assert info["by_panoramas"]["mean"][int(info["finish_panoramas"]["max"])] == final[planner]
+        assert info["by_time"]["mean"][-1] == final[planner]
+    at_full = world["at_panoramas"][-1]
+    assert at_full["panoramas"] == next(s["panoramas"] for s in runs if s["planner"] == "frontier")
+    assert at_full["shares"]["frontier"]["mean"] == final["frontier"]
+    md = (root / "report.md").read_text()
+    assert "### lab, 1 robot(s)" in section(md, "## Quality curves")
+    for name in ("lab-1r_curves_panoramas.png", "lab-1r_curves_time.png"):
+        assert (root / "figures" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

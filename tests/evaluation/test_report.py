@@ -143,3 +143,24 @@ def test_metric_speed_on_willow_with_150_captures():
         f"\nwillow metric: {len(segments)} segments x 150 captures in {seconds:.2f} s"
         f" (full report incl. coverage {full:.2f} s); {int((pixels > 0).sum())} seen"
     )
+
+
+def test_a_runs_quality_curve_ends_at_its_reports_shares_and_steps_through_its_prefixes(
+    lab_run: Path,
+):
+    """Entry k of the benchmark's curve is the report of the first k captures in time order;
+    the last is the report of the whole run."""
+    from server.evaluation.runs import curve_fields
+
+    world = load_world("lab")
+    doc = json.loads((lab_run / "captures.json").read_text())
+    metrics = json.loads((lab_run / "metrics.json").read_text())
+    fields = curve_fields(world, doc, metrics["sim_seconds"])
+    ordered = sorted(doc["captures"], key=lambda c: c["t"])
+    assert fields["curve_t"] == [c["t"] for c in ordered] and len(ordered) == 3
+    for k in range(1, len(ordered) + 1):
+        report = evaluate_captures(world, {**doc, "captures": ordered[:k]})
+        assert fields["curve_all"][k] == report["share_all_unseen_or_under"]
+        assert fields["curve_seen"][k] == report["share_seen_under_threshold"]
+    assert fields["curve_all"][0] == 1.0 and fields["curve_seen"][0] is None
+    assert fields["curve_end_s"] == pytest.approx(max(metrics["sim_seconds"], ordered[-1]["t"]))
