@@ -79,6 +79,21 @@ def _offsets(width):
 
 
 @njit(cache=True, nogil=True)
+def _step_cost(m, to_state, side_a_state, side_b_state, su, du):
+    """The move model for move m (see _offsets) from a cell reached in su straight and du
+    diagonal steps, given the states of the cell it reaches and of the two cells a diagonal
+    passes between: (cost in cells, diagonal steps) there; cost +inf where the cell is not
+    open or the diagonal would cut a corner."""
+    if to_state != _OPEN:
+        return np.inf, du
+    if m < 4:
+        return (su + 1) + du * SQRT2, du
+    if side_a_state != _BLOCKED and side_b_state != _BLOCKED:
+        return su + (du + 1) * SQRT2, du + 1
+    return np.inf, du
+
+
+@njit(cache=True, nogil=True)
 def _dijkstra(traversable, start_r, start_c, resolution_m):
     """Cost in metres from the start to every cell, (rows, cols) float64, +inf unreached.
 
@@ -118,17 +133,9 @@ def _dijkstra(traversable, start_r, start_c, resolution_m):
             su = round(cost[u] - du * SQRT2)
             for m in range(8):
                 v = u + step[m]
-                if state[v] != _OPEN:
-                    continue
-                if m < 4:
-                    s = su + 1
-                    d = du
-                elif state[u + side_a[m]] != _BLOCKED and state[u + side_b[m]] != _BLOCKED:
-                    s = su
-                    d = du + 1
-                else:
-                    continue
-                c_new = s + d * SQRT2
+                c_new, d = _step_cost(
+                    m, state[v], state[u + side_a[m]], state[u + side_b[m]], su, du
+                )
                 if c_new < cost[v]:
                     # Entries name cells, not keys: a cell already in its new bucket stays put.
                     moved = cost[v] == np.inf or int(cost[v]) != int(c_new)
@@ -231,17 +238,7 @@ def _astar(traversable, start_r, start_c, goal_r, goal_c):
         su = round(cost[u] - du * SQRT2)
         for m in range(8):
             v = u + step[m]
-            if state[v] != _OPEN:
-                continue
-            if m < 4:
-                s = su + 1
-                d = du
-            elif state[u + side_a[m]] != _BLOCKED and state[u + side_b[m]] != _BLOCKED:
-                s = su
-                d = du + 1
-            else:
-                continue
-            c_new = s + d * SQRT2
+            c_new, d = _step_cost(m, state[v], state[u + side_a[m]], state[u + side_b[m]], su, du)
             if c_new < cost[v]:
                 cost[v] = c_new
                 diagonal[v] = d
