@@ -90,6 +90,18 @@ def _hash01(i, j, salt):
     return (h & 0xFFFF) / 65536.0
 
 
+@njit(cache=True, inline="always")
+def _axis_start(d, cell, origin, res, p):
+    """One axis of the grid walk: a ray from p (metres) in cell, direction component d: the
+    cell step (-1, 0, 1), the ray parameter at the first cell edge it crosses, and the
+    parameter per cell."""
+    if d > 0:
+        return 1, (origin + (cell + 1) * res - p) / d, res / d
+    if d < 0:
+        return -1, (origin + cell * res - p) / d, -res / d
+    return 0, math.inf, math.inf
+
+
 @njit(cache=True, parallel=True, nogil=True)
 def _cast(solid, ox, oy, res, px, py, dir_x, dir_y, t_hit, r_hit, c_hit, face_hit):
     """First solid cell along each column's horizontal ray: t, (row, col) (-1 when the
@@ -113,30 +125,8 @@ def _cast(solid, ox, oy, res, px, py, dir_x, dir_y, t_hit, r_hit, c_hit, face_hi
         dy = dir_y[f, u]
         col = c0
         row = r0
-        if dx > 0:
-            step_c = 1
-            t_max_x = (ox + (col + 1) * res - px) / dx
-            t_dx = res / dx
-        elif dx < 0:
-            step_c = -1
-            t_max_x = (ox + col * res - px) / dx
-            t_dx = -res / dx
-        else:
-            step_c = 0
-            t_max_x = math.inf
-            t_dx = math.inf
-        if dy > 0:
-            step_r = 1
-            t_max_y = (oy + (row + 1) * res - py) / dy
-            t_dy = res / dy
-        elif dy < 0:
-            step_r = -1
-            t_max_y = (oy + row * res - py) / dy
-            t_dy = -res / dy
-        else:
-            step_r = 0
-            t_max_y = math.inf
-            t_dy = math.inf
+        step_c, t_max_x, t_dx = _axis_start(dx, col, ox, res, px)
+        step_r, t_max_y, t_dy = _axis_start(dy, row, oy, res, py)
         t = 0.0
         face = -1
         for _ in range(rows + cols + 2):
@@ -242,15 +232,16 @@ def _shade(
     dir_x,
     dir_y,
     rise,
-    t_hit,
-    r_hit,
-    c_hit,
-    face_hit,
-    color,
-    depth,
+    hits,
 ):
+    """Colour uint8 (n_views, n_rows, n_cols, 3) and t float32 (n_views, n_rows, n_cols) of
+    the first surface each pixel's ray meets: the wall _cast found (hits: its t, row, col
+    and face per view and column), or the floor or ceiling before it."""
+    t_hit, r_hit, c_hit, face_hit = hits
     n_views, n_cols = dir_x.shape
     n_rows = rise.shape[0]
+    color = np.empty((n_views, n_rows, n_cols, 3), dtype=np.uint8)
+    depth = np.empty((n_views, n_rows, n_cols), dtype=np.float32)
     wall_h = params[3]
     for j in prange(n_views * n_rows):
         f = j // n_rows
@@ -292,6 +283,7 @@ def _shade(
             color[f, v, u, 1] = _to_u8(g)
             color[f, v, u, 2] = _to_u8(b)
             depth[f, v, u] = t
+    return color, depth
 
 
 def render_views(world, x_m: float, y_m: float, height_m: float, dir_x, dir_y, rise):
@@ -310,15 +302,16 @@ def render_views(world, x_m: float, y_m: float, height_m: float, dir_x, dir_y, r
     n_views, n_cols = dir_x.shape
     if not 0.0 < height_m < world.wall_height_m:
         raise ValueError(f"camera height {height_m} m must be inside (0, {world.wall_height_m})")
-    t_hit = np.empty((n_views, n_cols))
-    r_hit = np.empty((n_views, n_cols), dtype=np.int64)
-    c_hit = np.empty((n_views, n_cols), dtype=np.int64)
-    face = np.empty((n_views, n_cols), dtype=np.int64)
+    # The first wall along each column's ray: its t, row and column (-1 off the map), face.
+    hits = (
+        np.empty((n_views, n_cols)),
+        np.empty((n_views, n_cols), dtype=np.int64),
+        np.empty((n_views, n_cols), dtype=np.int64),
+        np.empty((n_views, n_cols), dtype=np.int64),
+    )
     ox, oy, res = scene.params[0], scene.params[1], scene.params[2]
-    _cast(scene.solid, ox, oy, res, float(x_m), float(y_m), dir_x, dir_y, t_hit, r_hit, c_hit, face)
-    color = np.empty((n_views, rise.shape[0], n_cols, 3), dtype=np.uint8)
-    depth = np.empty((n_views, rise.shape[0], n_cols), dtype=np.float32)
-    _shade(
+    _cast(scene.solid, ox, oy, res, float(x_m), float(y_m), dir_x, dir_y, *hits)
+    return _shade(
         scene.base_color,
         scene.poster_index,
         scene.poster_params,
@@ -331,11 +324,5 @@ def render_views(world, x_m: float, y_m: float, height_m: float, dir_x, dir_y, r
         dir_x,
         dir_y,
         rise,
-        t_hit,
-        r_hit,
-        c_hit,
-        face,
-        color,
-        depth,
+        hits,
     )
-    return color, depth
