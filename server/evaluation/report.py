@@ -149,10 +149,16 @@ def evaluate_captures(
     max_range_m: float | None = None,
 ) -> dict:
     """The SPEC 1.6 report of a captures document on world; ValueError on a malformed doc."""
-    _, pixels, xy, reachable = score_captures(world, captures_doc, width_px, max_range_m)
-    return build_report(
+    return _scored_report(world, captures_doc, width_px, threshold_px, max_range_m)[0]
+
+
+def _scored_report(world, captures_doc, width_px, threshold_px, max_range_m):
+    """The report and the score it was built from: (report, segments, pixels, xy, reachable)."""
+    segments, pixels, xy, reachable = score_captures(world, captures_doc, width_px, max_range_m)
+    report = build_report(
         world, captures_doc, pixels, xy, reachable, width_px, threshold_px, max_range_m
     )
+    return report, segments, pixels, xy, reachable
 
 
 def capture_sequences(captures_doc) -> list[np.ndarray]:
@@ -180,9 +186,8 @@ def write_evaluation(
 
     from server.evaluation.figures import histogram_png, map_png
 
-    segments, pixels, xy, reachable = score_captures(world, captures_doc, width_px, max_range_m)
-    report = build_report(
-        world, captures_doc, pixels, xy, reachable, width_px, threshold_px, max_range_m
+    report, segments, pixels, xy, reachable = _scored_report(
+        world, captures_doc, width_px, threshold_px, max_range_m
     )
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
