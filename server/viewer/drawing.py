@@ -155,54 +155,50 @@ class MissionDrawing:
             rgb = images.reward_cells_rgb(m.states, m.cells, m.rewards, m.stride, vmax)
             self._image("/map/reward", rgb, m.geometry)
 
+    def _clickable_marks(self, name, mesh, positions, colors, layer, on_click, scales=None):
+        """One batched mesh instance per position (n, 3), on layer `layer`; a click on
+        instance i calls on_click(i)."""
+        handle = self.scene.add_batched_meshes_simple(
+            name,
+            *mesh,
+            batched_wxyzs=np.tile([1.0, 0, 0, 0], (len(positions), 1)),
+            batched_positions=positions,
+            batched_scales=scales,
+            batched_colors=colors,
+            lod="off",
+            cast_shadow=False,
+            receive_shadow=False,
+            visible=self.visible[layer],
+        )
+
+        @handle.on_click
+        def _(event) -> None:
+            if event.instance_index is not None:
+                on_click(int(event.instance_index))
+
+        self._put(name, handle)
+
     def _draw_captures(self, s: MissionSnapshot) -> None:
         self._drop("/captures")
         if not s.panoramas:
             return
         xy = np.array([(p.x, p.y, 0.0) for p in s.panoramas], dtype=np.float32)
         colors = np.array([layers.robot_color(self._robot_index(p)) for p in s.panoramas])
-        handle = self.scene.add_batched_meshes_simple(
-            "/captures",
-            *CAPTURE_MESH,
-            batched_wxyzs=np.tile([1.0, 0, 0, 0], (len(xy), 1)),
-            batched_positions=xy,
-            batched_colors=colors,
-            lod="off",
-            cast_shadow=False,
-            receive_shadow=False,
-            visible=self.visible["captures"],
-        )
-
-        @handle.on_click
-        def _(event) -> None:
-            if event.instance_index is not None:
-                self.on_capture(int(event.instance_index))
-
-        self._put("/captures", handle)
+        self._clickable_marks("/captures", CAPTURE_MESH, xy, colors, "captures", self.on_capture)
 
     def _draw_decisions(self, s: MissionSnapshot) -> None:
         marks = layers.candidate_marks(list(s.decisions), s.exclusion_radius_m)
         self._drop("/goals/candidates")
         if len(marks.positions):
-            handle = self.scene.add_batched_meshes_simple(
+            self._clickable_marks(
                 "/goals/candidates",
-                *CANDIDATE_MESH,
-                batched_wxyzs=np.tile([1.0, 0, 0, 0], (len(marks.positions), 1)),
-                batched_positions=marks.positions,
-                batched_scales=marks.scales,
-                batched_colors=marks.colors,
-                lod="off",
-                cast_shadow=False,
-                receive_shadow=False,
-                visible=self.visible["candidates"],
+                CANDIDATE_MESH,
+                marks.positions,
+                marks.colors,
+                "candidates",
+                lambda i: self.on_candidate(marks.info[i]),
+                scales=marks.scales,
             )
-
-            @handle.on_click
-            def _(event) -> None:
-                if event.instance_index is not None:
-                    self.on_candidate(marks.info[int(event.instance_index)])
-
-            self._put("/goals/candidates", handle)
         index = {r.name: r.index for r in s.robots}
         k = layers.marks_pixels_per_cell(s.grid.geometry)
         paths = layers.paths_rgba(list(s.decisions), index, s.grid.geometry, k)
