@@ -11,8 +11,17 @@ from fastapi.staticfiles import StaticFiles
 
 from server import __version__
 from server.api.deps import require_api_key
-from server.api.errors import install_error_handlers
-from server.api.routes import console, health, missions, panoramas, sockets, viewer, worlds
+from server.api.errors import error_responses, install_error_handlers
+from server.api.routes import (
+    console,
+    health,
+    missions,
+    panoramas,
+    planners,
+    sockets,
+    viewer,
+    worlds,
+)
 from server.missions.service import MissionService
 from server.settings import Settings
 from server.storage.blobs import BlobStore
@@ -58,8 +67,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     install_error_handlers(app)
     app.include_router(health.router)
     protected = [Depends(require_api_key)]
-    for router in (worlds.router, missions.router, panoramas.router, console.router, viewer.router):
-        app.include_router(router, dependencies=protected)
+    for router in (
+        worlds.router,
+        planners.router,
+        missions.router,
+        panoramas.router,
+        console.router,
+        viewer.router,
+    ):
+        app.include_router(router, dependencies=protected, responses=error_responses(401))
     app.include_router(sockets.router)  # sockets check the key themselves (close 4401)
     mount_console(app)
     return app

@@ -8,10 +8,30 @@ from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 
+from server.api.schemas import ErrorMessage, ValidationErrorMessage
 from server.missions.states import IllegalTransitionError
 from server.worlds.errors import WorldError
 
 log = logging.getLogger("vantage.api")
+
+ERROR_DESCRIPTIONS = {
+    401: "Missing or wrong API key (send 'Authorization: Bearer <key>')",
+    404: "No such mission, panorama, world or map",
+    409: "The mission's state does not allow it, or the name is taken",
+    413: "The upload is larger than the server's limit",
+    422: "Invalid request: a malformed body or parameter, an unreadable map, a bad start",
+}
+
+
+def error_responses(*statuses: int) -> dict[int | str, dict]:
+    """OpenAPI `responses=` for the errors a route answers with, in the handlers' shape."""
+    return {
+        status: {
+            "model": ValidationErrorMessage if status == 422 else ErrorMessage,
+            "description": ERROR_DESCRIPTIONS[status],
+        }
+        for status in statuses
+    }
 
 
 def _validation_message(exc: RequestValidationError) -> str:

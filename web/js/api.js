@@ -90,6 +90,7 @@ async function getJson(path, options) {
 export const api = {
   health: () => getJson("/api/health"),
   worlds: () => getJson("/api/worlds"),
+  planners: () => getJson("/api/planners"),
   viewer: () => getJson("/api/viewer"),
   missions: () => getJson("/api/missions"),
   mission: (id) => getJson(`/api/missions/${id}`),

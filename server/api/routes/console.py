@@ -14,10 +14,23 @@ from fastapi import APIRouter, HTTPException
 from fastapi.responses import Response
 
 from server.api.deps import ServiceDep
+from server.api.errors import error_responses
+from server.api.schemas import ArchiveSize, binary_response
 from server.missions import images
 from server.worlds.errors import WorldError
 
 router = APIRouter(prefix="/api", tags=["console"])
+FRAME_HEADERS = {
+    "X-Pixel-Metres": "Metres per pixel (the cell size, times k on downscaled maps)",
+    "X-Origin": "x,y: map-frame metres of the image's lower-left corner",
+}
+REWARD_HEADERS = {
+    **FRAME_HEADERS,
+    "X-Reward-Grid": "The grid scored: angle or occupancy",
+    "X-Reward-Max": "The largest reward shown (red), nats",
+    "X-Reward-Candidates": "Candidate cells scored",
+    "X-Panoramas": "Panoramas in the team grid",
+}
 
 
 @lru_cache(maxsize=32)
@@ -36,7 +49,14 @@ def _png(data: bytes, geometry, extra: dict | None = None) -> Response:
     return Response(data, media_type="image/png", headers=headers)
 
 
-@router.get("/worlds/{name}/preview.png")
+@router.get(
+    "/worlds/{name}/preview.png",
+    response_class=Response,
+    responses={
+        **binary_response("image/png", "Grey PNG, row 0 on top: walls dark", FRAME_HEADERS),
+        **error_responses(404, 422),
+    },
+)
 async def world_preview(name: str, service: ServiceDep) -> Response:
     """The world's ground truth, one pixel per cell (or per k x k cells on large maps)."""
     try:
@@ -62,7 +82,14 @@ def _reward_png(service, mission_id: int, grid: str) -> tuple[bytes, object, dic
     return images.png_bytes(pixels), m.geometry, headers
 
 
-@router.get("/missions/{mission_id}/reward.png")
+@router.get(
+    "/missions/{mission_id}/reward.png",
+    response_class=Response,
+    responses={
+        **binary_response("image/png", "RGB PNG, row 0 on top: blue 0, red max", REWARD_HEADERS),
+        **error_responses(404, 422),
+    },
+)
 async def reward_png(
     mission_id: int, service: ServiceDep, grid: Literal["angle", "occupancy"] = "angle"
 ) -> Response:
@@ -74,7 +101,11 @@ async def reward_png(
     return _png(data, geometry, headers)
 
 
-@router.get("/missions/{mission_id}/archive/size")
+@router.get(
+    "/missions/{mission_id}/archive/size",
+    response_model=ArchiveSize,
+    responses=error_responses(404, 422),
+)
 async def archive_size(mission_id: int, service: ServiceDep) -> dict:
-    """{"bytes": int, "exact": bool}: exact once the mission is over, an estimate before."""
+    """Exact once the mission is over, an estimate before."""
     return await asyncio.to_thread(service.archive_size, mission_id)

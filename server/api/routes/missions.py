@@ -7,9 +7,11 @@ import math
 from fastapi import APIRouter
 
 from server.api.deps import ServiceDep, SessionDep, SettingsDep, mission_or_404
-from server.api.schemas import MissionCreate
+from server.api.errors import error_responses
+from server.api.schemas import ActionResult, MissionCreate, MissionCreated, MissionPublic
 from server.explore.planners import PlannerOptions
 from server.missions.parameters import options_document
+from server.missions.states import ACTIONS
 from server.storage import crud
 from server.storage.models import Mission, Robot
 from server.worlds.errors import WorldError
@@ -39,9 +41,11 @@ def _starts(body: MissionCreate, world, radius_m: float) -> list[tuple[float, fl
 
 
 def mission_public(mission: Mission, counts: dict[int, int], live: dict | None) -> dict:
+    """A MissionPublic body: the stored mission, its robots updated from the live runner."""
     robots = []
     for r in mission.robots:
         stored = {
+            "id": r.id,
             "name": r.name,
             "index": r.index,
             "kind": r.kind,
@@ -75,10 +79,11 @@ def mission_public(mission: Mission, counts: dict[int, int], live: dict | None) 
     }
 
 
-@router.post("", status_code=201)
+@router.post("", status_code=201, response_model=MissionCreated, responses=error_responses(422))
 def create_mission(
     body: MissionCreate, session: SessionDep, service: ServiceDep, settings: SettingsDep
 ) -> dict:
+    """A mission in state `created`, its robots at their starts (checked against the world)."""
     world = service.catalog.get(body.world)
     options = PlannerOptions()
     starts = _starts(body, world, options.robot_radius_m)
@@ -126,7 +131,7 @@ def create_mission(
     return out
 
 
-@router.get("")
+@router.get("", response_model=list[MissionPublic])
 def list_missions(session: SessionDep, service: ServiceDep) -> list[dict]:
     return [
         mission_public(m, crud.panorama_counts(session, mission_id=m.id), service.live_robots(m.id))
@@ -134,32 +139,29 @@ def list_missions(session: SessionDep, service: ServiceDep) -> list[dict]:
     ]
 
 
-@router.get("/{mission_id}")
+@router.get("/{mission_id}", response_model=MissionPublic, responses=error_responses(404, 422))
 def get_mission(mission_id: int, session: SessionDep, service: ServiceDep) -> dict:
     mission = mission_or_404(session, mission_id)
     counts = crud.panorama_counts(session, mission_id=mission_id)
     return mission_public(mission, counts, service.live_robots(mission_id))
 
 
-async def _act(mission_id: int, action: str, service) -> dict:
-    return {"id": mission_id, "status": await service.act(mission_id, action)}
+def _action_route(action: str):
+    """POST /{mission_id}/<action>: the operator's verb; 409 if the state does not allow it."""
+
+    async def act(mission_id: int, service: ServiceDep) -> ActionResult:
+        return ActionResult(id=mission_id, status=await service.act(mission_id, action))
+
+    act.__doc__ = f"{action.capitalize()} the mission; its status after it."
+    return act
 
 
-@router.post("/{mission_id}/start")
-async def start(mission_id: int, service: ServiceDep) -> dict:
-    return await _act(mission_id, "start", service)
-
-
-@router.post("/{mission_id}/pause")
-async def pause(mission_id: int, service: ServiceDep) -> dict:
-    return await _act(mission_id, "pause", service)
-
-
-@router.post("/{mission_id}/resume")
-async def resume(mission_id: int, service: ServiceDep) -> dict:
-    return await _act(mission_id, "resume", service)
-
-
-@router.post("/{mission_id}/stop")
-async def stop(mission_id: int, service: ServiceDep) -> dict:
-    return await _act(mission_id, "stop", service)
+for _action in ACTIONS:
+    router.add_api_route(
+        f"/{{mission_id}}/{_action}",
+        _action_route(_action),
+        methods=["POST"],
+        name=f"{_action}_mission",
+        response_model=ActionResult,
+        responses=error_responses(404, 409, 422),
+    )

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Request
 
+from server.api.schemas import ViewerInfo
+
 router = APIRouter(prefix="/api", tags=["viewer"])
 
 
-@router.get("/viewer")
-def viewer_info(request: Request) -> dict:
-    """{"enabled": bool, "port": int | None}: the console embeds http://<page host>:<port>/."""
+@router.get("/viewer", response_model=ViewerInfo)
+def viewer_info(request: Request) -> ViewerInfo:
+    """The console embeds http://<page host>:<port>/ when the view is enabled."""
     viewer = getattr(request.app.state, "viewer", None)
-    return {"enabled": viewer is not None, "port": getattr(viewer, "port", None)}
+    return ViewerInfo(enabled=viewer is not None, port=getattr(viewer, "port", None))

@@ -7,8 +7,14 @@ from typing import Annotated
 
 from fastapi import APIRouter, File, Form, HTTPException, Request, UploadFile
 
-from server.api.deps import BlobsDep, SessionDep, SettingsDep
-from server.api.schemas import NAME_PATTERN
+from server.api.deps import BlobsDep, ServiceDep, SessionDep, SettingsDep
+from server.api.errors import error_responses
+from server.api.schemas import (
+    NAME_PATTERN,
+    BuiltinWorldPublic,
+    UploadedWorldPublic,
+    WorldPublic,
+)
 from server.storage import crud
 from server.storage.models import UploadedMap
 from server.worlds.build import world_from_map
@@ -26,7 +32,12 @@ async def _read_limited(upload: UploadFile, limit: int, what: str) -> bytes:
     return data
 
 
-@router.post("/maps", status_code=201)
+@router.post(
+    "/maps",
+    status_code=201,
+    response_model=UploadedWorldPublic,
+    responses=error_responses(409, 413, 422),
+)
 async def upload_map(
     request: Request,
     session: SessionDep,
@@ -35,7 +46,8 @@ async def upload_map(
     name: Annotated[str, Form()],
     yaml: Annotated[UploadFile, File()],
     image: Annotated[UploadFile, File()],
-) -> dict:
+) -> UploadedWorldPublic:
+    """A ROS map_server map (YAML and PGM/PNG image) becomes a world called `name`."""
     limit = settings.max_map_upload_bytes
     declared = request.headers.get("content-length")
     if declared and declared.isdigit() and int(declared) > limit + 64 * 1024:
@@ -74,27 +86,16 @@ async def upload_map(
     )
     session.add(row)
     session.commit()
-    return {"id": row.id, "name": name, "kind": "uploaded", **_geometry(world)}
+    return UploadedWorldPublic.from_world(name, world, id=row.id)
 
 
-def _geometry(world) -> dict:
-    g = world.geometry
-    return {
-        "rows": g.rows,
-        "cols": g.cols,
-        "resolution_m": g.resolution_m,
-        "origin": [g.origin_x_m, g.origin_y_m],
-        "starts": [list(s) for s in world.starts],
-        "free_area_m2": round(world.free_area_m2, 2),
-    }
-
-
-@router.get("/worlds")
-def list_worlds(request: Request, session: SessionDep) -> list[dict]:
-    catalog = request.app.state.service.catalog
-    out = [{"name": n, "kind": "builtin", **_geometry(catalog.get(n))} for n in catalog.names()]
-    for row in crud.list_uploaded_maps(session):
-        out.append(
-            {"id": row.id, "name": row.name, "kind": "uploaded", **_geometry(catalog.get(row.name))}
-        )
-    return out
+@router.get("/worlds", response_model=list[WorldPublic])
+def list_worlds(session: SessionDep, service: ServiceDep) -> list[WorldPublic]:
+    """The built-in worlds, then the uploaded maps, with their geometry and default starts."""
+    catalog = service.catalog
+    builtin = [BuiltinWorldPublic.from_world(n, catalog.get(n)) for n in catalog.names()]
+    uploaded = [
+        UploadedWorldPublic.from_world(row.name, catalog.get(row.name), id=row.id)
+        for row in crud.list_uploaded_maps(session)
+    ]
+    return [*builtin, *uploaded]

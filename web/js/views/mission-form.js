@@ -7,11 +7,6 @@ import { field } from "./fields.js";
 import { MapPicker, robotColour } from "./map-picker.js";
 import { MapUpload } from "./map-upload.js";
 
-const PLANNERS = [
-  ["angle", "Angle occupancy (the paper's CSQMI on the angle-enhanced grid)"],
-  ["occupancy", "Occupancy (CSQMI on a one-layer grid)"],
-  ["frontier", "Frontier (nearest frontier, Yamauchi)"],
-];
 const ROBOT_NAMES = ["alpha", "bravo", "charlie", "delta", "echo", "foxtrot", "golf", "hotel"];
 
 /** Builds the form into container; onCreated(mission) runs after a 201. */
@@ -32,6 +27,7 @@ export class MissionForm {
     this.activeRobot = 0;
     this.renderRobots();
     this.loadWorlds();
+    this.loadPlanners();
   }
 
   build() {
@@ -42,6 +38,12 @@ export class MissionForm {
       onchange: () => this.worldChanged(),
     });
     this.robotRows = h("div", { class: "robot-rows", id: "robot-rows" });
+    this.plannerChoice = h(
+      "fieldset",
+      { class: "planner-choice", id: "planner-choice" },
+      h("legend", {}, "Planner"),
+      h("p", { class: "muted" }, "Loading the planners…"),
+    );
     this.form = h(
       "form",
       { class: "mission-form", id: "mission-form", onsubmit: (event) => this.submit(event) },
@@ -65,19 +67,7 @@ export class MissionForm {
             field("World", this.worldSelect),
             new MapUpload({ onUploaded: (name) => this.loadWorlds(name) }).element,
           ),
-          h(
-            "fieldset",
-            { class: "planner-choice" },
-            h("legend", {}, "Planner"),
-            PLANNERS.map(([value, text], i) =>
-              h(
-                "label",
-                { class: "inline" },
-                h("input", { type: "radio", name: "planner", value, checked: i === 0 }),
-                ` ${text}`,
-              ),
-            ),
-          ),
+          this.plannerChoice,
           h(
             "fieldset",
             {},
@@ -155,6 +145,35 @@ export class MissionForm {
       group("uploaded", "Uploaded maps"),
     );
     this.worldChanged();
+  }
+
+  /** The planner choices: the live planners of GET /api/planners, the first one checked. */
+  async loadPlanners() {
+    let planners;
+    try {
+      planners = (await api.planners()).filter((planner) => planner.live);
+    } catch (error) {
+      showError("Could not list the planners", error);
+      return;
+    }
+    replaceChildren(
+      this.plannerChoice,
+      h("legend", {}, "Planner"),
+      planners.map((planner, i) =>
+        h(
+          "label",
+          { class: "inline" },
+          h("input", {
+            type: "radio",
+            name: "planner",
+            value: planner.name,
+            required: true,
+            checked: i === 0,
+          }),
+          h("span", {}, planner.label, h("span", { class: "muted" }, ` – ${planner.summary}`)),
+        ),
+      ),
+    );
   }
 
   get world() {
