@@ -136,7 +136,7 @@ class PlannerPublic(Body):
             layers=spec.layers,
             live=spec.live,
             not_live_reason=spec.not_live_reason or None,
-            options=list(spec.options),
+            options=list(spec.option_names),
         )
 
 

@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from server.cli.common import CliError, log, resolve_world, world_source
-from server.explore.registry import PLANNER_NAMES
+from server.explore.registry import BENCHMARK_PLANNERS, PLANNER_NAMES
 
 DEFAULT_BENCHMARK = (("hallway", 1), ("office", 5), ("small_house", 1), ("willow", 5))
 QUICK_BENCHMARK = (("hallway", 1),)
@@ -91,7 +91,7 @@ def _benchmark(args: argparse.Namespace) -> None:
         _positive_ints([args.seeds], "--seeds", 1)[0] if args.seeds else (1 if args.quick else 3)
     )
     jobs = _positive_ints([args.jobs], "--jobs", 1)[0] if args.jobs else (os.cpu_count() or 1)
-    planners = args.planners or list(PLANNER_NAMES)
+    planners = args.planners or list(BENCHMARK_PLANNERS)
     if "augmented-frontier" in planners and "angle" not in planners:
         raise CliError("augmented-frontier needs angle in --planners (it matches its count)")
     if args.out.exists() and not args.out.is_dir():
@@ -163,7 +163,7 @@ def add_benchmark(commands) -> None:
         "--planners",
         nargs="+",
         choices=PLANNER_NAMES,
-        help="default: all four",
+        help=f"default: {' '.join(BENCHMARK_PLANNERS)}",
     )
     benchmark.add_argument(
         "--max-panoramas",

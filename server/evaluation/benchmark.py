@@ -17,7 +17,6 @@ from pathlib import Path
 from server.evaluation.runs import (
     AUGMENTED,
     NOT_RUN,
-    PLANNERS,
     RunSpec,
     WorldSpec,
     code_version,
@@ -26,9 +25,8 @@ from server.evaluation.runs import (
     seeded_starts,
     world_of,
 )
-
-# Rough relative cost of a run, for queueing the longest first (measured, docs/results.md).
-PLANNER_COST = {"angle": 1.0, "occupancy": 1.0, "frontier": 0.15, AUGMENTED: 0.2}
+from server.explore.registry import BENCHMARK_PLANNERS
+from server.explore.registry import PLANNERS as PLANNERS_BY_NAME
 
 
 def _init_worker(threads: int) -> None:
@@ -52,9 +50,8 @@ def first_runs(worlds, planners, seeds: int) -> list[RunSpec]:
             starts = seeded_starts(world, spec.robots, seed)
             for planner in planners:
                 if planner != AUGMENTED:
-                    runs.append(
-                        (size * PLANNER_COST[planner], RunSpec(spec, planner, seed, starts))
-                    )
+                    cost = size * PLANNERS_BY_NAME[planner].run_cost
+                    runs.append((cost, RunSpec(spec, planner, seed, starts)))
     runs.sort(key=lambda item: -item[0])
     return [run for _, run in runs]
 
@@ -79,7 +76,7 @@ def follow_up(done: dict, runs_by_key: dict, planners, finished: dict) -> RunSpe
 
 def run_benchmark(
     worlds: list[WorldSpec],
-    planners=PLANNERS,
+    planners=BENCHMARK_PLANNERS,
     seeds: int = 3,
     root: Path = Path("out/benchmark"),
     jobs: int | None = None,

@@ -27,12 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-from server.explore.registry import PLANNER_NAMES
-
 START_JITTER_M = 0.5
 """Largest distance a seed >= 1 moves a start, metres."""
 JITTER_TRIES = 500
-PLANNERS = PLANNER_NAMES
 AUGMENTED = "augmented-frontier"
 
 

@@ -17,33 +17,54 @@ NO_FRONTIER = "no reachable frontier"
 ROBOT_BLOCKED = "robot is not on traversable ground"
 
 
+COSTS = {"time": "s", "path": "m"}
+"""The candidate costs a planner can divide by, and their units."""
+
+
 @dataclass(frozen=True)
 class PlannerOptions:
-    """Planner settings (metres, nats).
+    """Planner settings (metres, seconds, nats).
 
-    cost_offset_m: added to every path length so the robot's own cell has a finite cost
-    (eq. 8 divides by it) and a short hop is not preferred for its shortness alone.
+    cost: what a candidate costs. "time" (the default planner): the mission time it takes,
+    path / speed_mps + capture_s seconds. A panorama's own capture (36 s) dominates a short
+    hop, so a nearby candidate is not preferred for its nearness alone and the robot does
+    not creep. "path" (the paper's eq. 8): path length + cost_offset_m metres.
+    cost_offset_m: added to every path length under the "path" cost, so the robot's own
+    cell has a finite cost (eq. 8 divides by it).
     exclusion_radius_m: candidates this close to another robot's active goal are excluded.
     capture_spacing_m: candidates this close to an earlier panorama of the team are
     excluded. A beam's CSQMI hardly depends on how much unknown space lies beyond the known
     free space it crosses, so without this the reward / cost ratio favours creeping a few
     centimetres past the last panorama's range.
-    min_reward: the planner stops when no candidate is worth at least this much (about
-    the reward of 15 beams that each end in unseen space or an unseen side of a wall).
-    refine_reward: once no reachable frontier is left (the free space is mapped), the
-    angle planner keeps capturing new perspectives only while one is worth this much
-    (about 200 beams ending on wall sides not seen yet). While frontiers remain, a frontier
-    pose in a narrow corridor scores no more than a pose that sees old walls anew, so one
-    threshold could not tell "explored" from "refining".
+    min_reward: a candidate within frontier_reach_m of an open frontier's goal (exploring)
+    is worth a panorama at this reward (about 15 beams that each end in unseen space or an
+    unseen side of a wall).
+    refine_reward: every other candidate (refining: new perspectives on known walls) must be
+    worth this much. With refine_while_exploring False (the paper code's rule) it applies
+    only once no reachable frontier is left, and min_reward to every candidate before: a
+    frontier pose in a narrow corridor scores no more than a pose that sees old walls anew,
+    so one threshold could not tell "explored" from "refining". That rule lets a team
+    refine at min_reward for as long as any frontier remains anywhere.
+    explore_first: while a candidate that explores is eligible, the best of those is chosen
+    and refining waits. A new room shows more unseen wall per panorama than a new view of a
+    known wall, so a mission stopped early has imaged more of the building; the refinement
+    that follows images the walls exploration saw only from afar or askew.
+    frontier_reach_m: how close to an open frontier's goal a candidate explores.
     """
 
     robot_radius_m: float = 0.2
     candidate_stride: int = 4
+    cost: str = "time"
+    speed_mps: float = 0.5
+    capture_s: float = 36.0
     cost_offset_m: float = 0.5
     exclusion_radius_m: float = 1.0
     capture_spacing_m: float = 1.0
     min_reward: float = 10.0
-    refine_reward: float = 150.0
+    refine_reward: float = 60.0
+    refine_while_exploring: bool = True
+    frontier_reach_m: float = 1.0
+    explore_first: bool = True
     top_k: int = 10
     beams: int = 360
     beam_subset: str = "all"
@@ -57,6 +78,21 @@ class PlannerOptions:
             raise ValueError("candidate stride must be >= 1 cell")
         if self.robot_radius_m < 0 or self.cost_offset_m <= 0:
             raise ValueError("robot radius must be >= 0 and the cost offset > 0")
+        if self.cost not in COSTS:
+            raise ValueError(f"cost must be one of {', '.join(COSTS)}, got {self.cost!r}")
+        if self.speed_mps <= 0 or self.capture_s <= 0:
+            raise ValueError("speed and capture time must be positive")
+
+    @property
+    def cost_unit(self) -> str:
+        """The unit of candidates' costs: "s" (mission time) or "m" (path length)."""
+        return COSTS[self.cost]
+
+    def candidate_cost(self, path_m: np.ndarray) -> np.ndarray:
+        """The cost of candidates `path_m` metres away, in cost_unit."""
+        if self.cost == "time":
+            return path_m / self.speed_mps + self.capture_s
+        return path_m + self.cost_offset_m
 
 
 @dataclass(frozen=True)
@@ -66,7 +102,8 @@ class ScoredCandidate:
     x_m: float
     y_m: float
     reward: float
-    cost_m: float
+    cost: float
+    """In the planner's cost unit (PlannerOptions.cost_unit)."""
     ratio: float
     excluded: bool = False
 
@@ -75,7 +112,7 @@ class ScoredCandidate:
             "x": round(self.x_m, 4),
             "y": round(self.y_m, 4),
             "reward": self.reward,
-            "cost": self.cost_m,
+            "cost": self.cost,
             "ratio": self.ratio,
             "excluded": self.excluded,
         }
@@ -102,16 +139,32 @@ class Decision:
     goal_xy: tuple[float, float] | None
     path_xy: np.ndarray  # (n, 2) metres, robot to goal; empty when stopping
     reward: float
-    cost_m: float
+    cost: float
+    """In cost_unit: mission time (s) or path length (m)."""
     candidates: tuple[ScoredCandidate, ...]
     candidate_count: int
     excluded_count: int
     termination: str | None
+    """Why the planner stopped (one of the reasons above), None with a goal."""
     seconds: dict[str, float]
+    cost_unit: str = "m"
+    phase: str | None = None
+    """"explore" (the goal is near an open frontier) or "refine" (new views of known walls)."""
+    threshold: float | None = None
+    """The reward the goal had to reach (nats)."""
+    stop_detail: str | None = None
+    """The stop's numbers, e.g. "best candidate 41.2 nats < refine threshold 60 nats"."""
 
     @property
     def ratio(self) -> float:
-        return self.reward / self.cost_m if self.cost_m > 0 else 0.0
+        return self.reward / self.cost if self.cost > 0 else 0.0
+
+    @property
+    def stop_reason(self) -> str | None:
+        """termination with its numbers, when the planner stopped."""
+        if self.termination is None or not self.stop_detail:
+            return self.termination
+        return f"{self.termination}: {self.stop_detail}"
 
     def to_dict(self) -> dict:
         return {
@@ -121,11 +174,15 @@ class Decision:
             "goal": None if self.goal_xy is None else list(self.goal_xy),
             "path": np.round(self.path_xy, 4).tolist(),
             "reward": self.reward,
-            "cost": self.cost_m,
+            "cost": self.cost,
+            "cost_unit": self.cost_unit,
             "ratio": self.ratio,
+            "phase": self.phase,
+            "threshold": self.threshold,
             "candidates": [c.to_dict() for c in self.candidates],
             "candidate_count": self.candidate_count,
             "excluded_count": self.excluded_count,
             "termination": self.termination,
+            "stop_detail": self.stop_detail,
             "seconds": self.seconds,
         }

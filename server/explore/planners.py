@@ -61,7 +61,9 @@ class Planner(ABC):
         """Tell the planner which cells of its grid changed (bool (rows, cols), from apply)."""
 
 
-def _stop(name, request, reason, candidates=(), count=0, excluded=0, seconds=None) -> Decision:
+def _stop(
+    name, request, reason, candidates=(), count=0, excluded=0, seconds=None, detail=None, unit="m"
+) -> Decision:
     return Decision(
         name,
         request.robot,
@@ -75,6 +77,8 @@ def _stop(name, request, reason, candidates=(), count=0, excluded=0, seconds=Non
         excluded,
         reason,
         seconds or {},
+        unit,
+        stop_detail=detail,
     )
 
 
@@ -117,9 +121,9 @@ class CsqmiPlanner(Planner):
         if ground.start is None:
             return _stop(self.name, request, ROBOT_BLOCKED)
         cells = candidate_cells(ground.traversable, o.candidate_stride)
-        cost = ground.costs[cells[:, 0], cells[:, 1]] if len(cells) else np.zeros(0)
-        reachable = np.isfinite(cost)
-        cells, cost = cells[reachable], cost[reachable] + o.cost_offset_m
+        path_m = ground.costs[cells[:, 0], cells[:, 1]] if len(cells) else np.zeros(0)
+        reachable = np.isfinite(path_m)
+        cells, cost = cells[reachable], o.candidate_cost(path_m[reachable])
         t1 = time.perf_counter()
         if len(cells) == 0:
             return _stop(self.name, request, NO_REACHABLE_CANDIDATE, seconds={"ground": t1 - t0})
@@ -127,50 +131,64 @@ class CsqmiPlanner(Planner):
         t2 = time.perf_counter()
         x, y = g.world_from_cell(cells[:, 0], cells[:, 1])
         excluded = excluded_mask(x, y, request, o)
-        ratio = reward / cost
-        threshold = o.min_reward
-        if not any(not f[-1] for f in open_frontiers(grid, ground, request, o)):
-            threshold = max(threshold, o.refine_reward)
+        exploring = self._exploring(x, y, open_frontiers(grid, ground, request, o))
+        threshold = np.where(exploring, o.min_reward, o.refine_reward)
         eligible = ~excluded & (reward >= threshold)
+        if o.explore_first and (eligible & exploring).any():
+            eligible &= exploring
+        ratio = reward / cost
         order = np.argsort(-ratio, kind="stable")
         top = order[: o.top_k]
-        if eligible.any():
-            best = int(order[np.flatnonzero(eligible[order])[0]])
-            if best not in top:
-                top = np.append(top, best)
+        best = int(order[np.flatnonzero(eligible[order])[0]]) if eligible.any() else None
+        if best is not None and best not in top:
+            top = np.append(top, best)
         records = tuple(
             ScoredCandidate(
-                float(x[i]),
-                float(y[i]),
-                float(reward[i]),
-                float(cost[i]),
-                float(ratio[i]),
+                float(x[i]), float(y[i]), float(reward[i]), float(cost[i]), float(ratio[i]),
                 bool(excluded[i]),
             )
             for i in top
-        )
+        )  # fmt: skip
         seconds = {"ground": t1 - t0, "reward": t2 - t1}
-        n_excluded = int(excluded.sum())
-        if not eligible.any():
-            reason = EXPLORED if (~excluded).any() else NO_REACHABLE_CANDIDATE
-            return _stop(self.name, request, reason, records, len(cells), n_excluded, seconds)
-        goal = (int(cells[best, 0]), int(cells[best, 1]))
-        path = path_xy(grid, ground, goal)
+        counts = (len(cells), int(excluded.sum()))
+        if best is None:
+            reason, detail = _why_stopped(reward, threshold, excluded, o)
+            return _stop(self.name, request, reason, records, *counts, seconds, detail, o.cost_unit)
+        path = path_xy(grid, ground, (int(cells[best, 0]), int(cells[best, 1])))
         seconds["total"] = time.perf_counter() - t0
+        goal = (float(x[best]), float(y[best]))
+        phase = "explore" if exploring[best] else "refine"
         return Decision(
-            self.name,
-            request.robot,
-            tuple(request.robot_xy),
-            (float(x[best]), float(y[best])),
-            path,
-            float(reward[best]),
-            float(cost[best]),
-            records,
-            len(cells),
-            n_excluded,
-            None,
-            seconds,
+            self.name, request.robot, tuple(request.robot_xy), goal, path, float(reward[best]),
+            float(cost[best]), records, *counts, None, seconds, o.cost_unit, phase,
+            float(threshold[best]),
+        )  # fmt: skip
+
+    def _exploring(self, x: np.ndarray, y: np.ndarray, frontiers) -> np.ndarray:
+        """bool (n,): candidates that explore, and so need only min_reward."""
+        o = self.options
+        goals = np.array([(fx, fy) for _, fx, fy, _, taken in frontiers if not taken])
+        if not o.refine_while_exploring:  # the paper code's rule: all or nothing
+            return np.full(len(x), len(goals) > 0)
+        near = np.zeros(len(x), dtype=bool)
+        for fx, fy in goals.reshape(-1, 2):
+            near |= np.hypot(x - fx, y - fy) <= o.frontier_reach_m
+        return near
+
+
+def _why_stopped(reward, threshold, excluded, o: PlannerOptions) -> tuple[str, str]:
+    """The stop reason and its numbers, when no candidate is eligible."""
+    if excluded.all():
+        return NO_REACHABLE_CANDIDATE, (
+            f"all {len(reward)} candidates lie within {o.exclusion_radius_m} m of a "
+            f"teammate's goal or {o.capture_spacing_m} m of an earlier panorama"
         )
+    free = np.flatnonzero(~excluded)
+    i = free[np.argmax(reward[free] - threshold[free])]
+    kind = "minimum" if threshold[i] == o.min_reward else "refine"
+    return EXPLORED, (
+        f"best candidate {reward[i]:.1f} nats < {kind} threshold {threshold[i]:.0f} nats"
+    )
 
 
 class FrontierPlanner(Planner):

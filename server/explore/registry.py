@@ -7,7 +7,7 @@ read this one table, so a planner is named in one place.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from server.explore.planners import (
     AugmentedFrontierPlanner,
@@ -21,11 +21,17 @@ from server.explore.reward import RewardSurface
 _CSQMI_OPTIONS = (
     "robot_radius_m",
     "candidate_stride",
+    "cost",
+    "speed_mps",
+    "capture_s",
     "cost_offset_m",
     "exclusion_radius_m",
     "capture_spacing_m",
     "min_reward",
     "refine_reward",
+    "refine_while_exploring",
+    "explore_first",
+    "frontier_reach_m",
     "beams",
     "beam_subset",
     "model",
@@ -58,21 +64,32 @@ class PlannerSpec:
     """The planner whose goals the robots drive to (augmented frontier drives as frontier)."""
     live: bool
     """Whether the server can run it with robots; else it needs a finished run first."""
-    options: tuple[str, ...]
+    option_names: tuple[str, ...]
     """The PlannerOptions fields it reads."""
     rewards: bool
     """Whether it scores candidates by CSQMI (and so can share a reward cache)."""
     summary: str
     factory: Callable[[PlannerOptions], Planner]
     not_live_reason: str = ""
+    defaults: tuple[tuple[str, object], ...] = ()
+    """PlannerOptions this planner sets differently from the class defaults."""
+    in_benchmark: bool = True
+    """Whether `vantage benchmark` runs it by default."""
+    run_cost: float = 1.0
+    """Its run time relative to the angle planner's, so the benchmark queues long runs first."""
+
+    def options(self, **overrides) -> PlannerOptions:
+        """This planner's default options, with `overrides`."""
+        return replace(PlannerOptions(), **dict(self.defaults), **overrides)
 
     def make(
         self, options: PlannerOptions | None = None, surface: RewardSurface | None = None
     ) -> Planner:
         """The planner; `surface` is a reward cache to share (CSQMI planners only)."""
+        options = options or self.options()
         if surface is not None and self.rewards:
-            return self.factory(options or PlannerOptions(), surface)
-        return self.factory(options or PlannerOptions())
+            return self.factory(options, surface)
+        return self.factory(options)
 
 
 PLANNERS: dict[str, PlannerSpec] = {
@@ -87,7 +104,9 @@ PLANNERS: dict[str, PlannerSpec] = {
             True,
             _CSQMI_OPTIONS,
             True,
-            "the paper's: CSQMI on the 4-layer angle grid divided by path cost (eq. 8)",
+            "CSQMI on the 4-layer angle grid per second of mission time: explores while "
+            "frontiers remain, then refines views of known walls while one is worth "
+            "refine_reward",
             CsqmiPlanner,
         ),
         PlannerSpec(
@@ -99,7 +118,7 @@ PLANNERS: dict[str, PlannerSpec] = {
             True,
             _CSQMI_OPTIONS,
             True,
-            "the same selection on a one-layer occupancy grid",
+            "the angle planner on a one-layer occupancy grid (the angle grid's ablation)",
             CsqmiPlanner,
         ),
         PlannerSpec(
@@ -113,6 +132,7 @@ PLANNERS: dict[str, PlannerSpec] = {
             False,
             "Yamauchi's nearest reachable frontier, a panorama at each goal",
             FrontierPlanner,
+            run_cost=0.15,
         ),
         PlannerSpec(
             "augmented-frontier",
@@ -127,10 +147,32 @@ PLANNERS: dict[str, PlannerSpec] = {
             AugmentedFrontierPlanner,
             "augmented-frontier places its panoramas after a finished frontier run, so it "
             "cannot run live; use `vantage explore --planner augmented-frontier`",
+            run_cost=0.2,
+        ),
+        PlannerSpec(
+            "paper",
+            "paper's eq. 8",
+            "eq. 8",
+            4,
+            "paper",
+            True,
+            _CSQMI_OPTIONS,
+            True,
+            "the paper's selection: CSQMI on the angle grid / (path length + 0.5 m); refines "
+            "only once no frontier is left, while a view is worth 150 nats",
+            CsqmiPlanner,
+            defaults=(
+                ("cost", "path"),
+                ("refine_reward", 150.0),
+                ("refine_while_exploring", False),
+                ("explore_first", False),
+            ),
+            in_benchmark=False,
         ),
     )
 }
 PLANNER_NAMES: tuple[str, ...] = tuple(PLANNERS)
+BENCHMARK_PLANNERS: tuple[str, ...] = tuple(n for n, spec in PLANNERS.items() if spec.in_benchmark)
 LIVE_PLANNERS: tuple[str, ...] = tuple(name for name, spec in PLANNERS.items() if spec.live)
 DEFAULT_PLANNER = "angle"
 

@@ -64,7 +64,7 @@ class TeamRobot:
     """Panoramas it has taken, which is also the index of its next one."""
     travelled_m: float = 0.0
     stop_reason: str | None = None
-    """Its planner's reason, while DONE."""
+    """Its planner's reason with its numbers, while DONE."""
 
 
 @dataclass(frozen=True)
@@ -119,7 +119,8 @@ class MissionCore:
     geometry: GridGeometry
     planner_name: str
     robots: list[TeamRobot]
-    options: PlannerOptions = field(default_factory=PlannerOptions)
+    options: PlannerOptions | None = None
+    """None: the planner's defaults."""
     max_panoramas: int | None = None
     surface: RewardSurface | None = None
     """A reward cache to plan with (the CSQMI planners build their own otherwise)."""
@@ -129,6 +130,8 @@ class MissionCore:
     def __post_init__(self) -> None:
         spec = planner_spec(self.planner_name)
         self.spec = spec
+        if self.options is None:
+            self.options = spec.options()
         self.grid = AngleGrid(self.geometry, spec.layers)
         # Augmented frontier drives as frontier; its panoramas are placed after the run.
         self.planner = planner_spec(spec.drives_as).make(self.options, self.surface)
@@ -145,7 +148,7 @@ class MissionCore:
     ) -> MissionCore:
         """A core for robots (name, x, y, yaw), all in `phase`."""
         robots = [TeamRobot(i, n, x, y, yaw, phase) for i, (n, x, y, yaw) in enumerate(poses)]
-        return cls(geometry, planner, robots, options or PlannerOptions(), max_panoramas)
+        return cls(geometry, planner, robots, options, max_panoramas)
 
     # -- what the robots report ---------------------------------------------------------
 
@@ -221,8 +224,8 @@ class MissionCore:
         self.decisions.append(decision)
         if decision.goal_xy is None:
             r.phase, r.goal = Phase.DONE, None
-            r.stop_reason = decision.termination
-            return self._hold(r, decision.termination or ALL_IDLE, decision)
+            r.stop_reason = decision.stop_reason
+            return self._hold(r, decision.stop_reason or ALL_IDLE, decision)
         r.phase, r.goal, r.stop_reason = Phase.DRIVING, tuple(decision.goal_xy), None
         r.travelled_m += path_length_m(decision.path_xy)
         return Assignment(r.index, r.goal, decision.path_xy, decision)

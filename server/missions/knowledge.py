@@ -80,7 +80,7 @@ class MissionKnowledge:
                 raise LookupError(f"no mission {mission_id}")
             panoramas = stored_panoramas(session, mission_id)
             world = self.service.catalog.get(mission.world)
-            return world.geometry, planner_options(mission.parameters), panoramas
+            return world.geometry, planner_options(mission.parameters, mission.planner), panoramas
 
     def _entry(self, mission_id: int, layers: int, geometry, options) -> _Entry:
         key = (mission_id, layers)

@@ -5,8 +5,11 @@ from __future__ import annotations
 from dataclasses import fields, replace
 
 from server.explore.planners import PlannerOptions
+from server.explore.registry import planner_spec
 
-STORED_OPTIONS = tuple(f.name for f in fields(PlannerOptions) if f.type in ("int", "float", "str"))
+STORED_OPTIONS = tuple(
+    f.name for f in fields(PlannerOptions) if f.type in ("int", "float", "str", "bool")
+)
 """The scalar options, which a mission keeps; the beam model keeps its defaults."""
 
 
@@ -16,8 +19,9 @@ def options_document(options: PlannerOptions) -> dict:
     return {name: getattr(options, name) for name in STORED_OPTIONS}
 
 
-def planner_options(parameters: dict | None) -> PlannerOptions:
-    """The options a mission was created with; defaults for any it does not name."""
+def planner_options(parameters: dict | None, planner: str) -> PlannerOptions:
+    """The options a mission was created with; the planner's defaults for any it does not
+    name (missions stored before an option existed)."""
     stored = (parameters or {}).get("planner_options", {})
     known = {k: v for k, v in stored.items() if k in STORED_OPTIONS}
-    return replace(PlannerOptions(), **known)
+    return replace(planner_spec(planner).options(), **known)

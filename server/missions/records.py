@@ -90,7 +90,7 @@ class MissionRecords:
                 m.max_panoramas,
                 m.panorama_width,
                 self.started_at,
-                planner_options(m.parameters),
+                planner_options(m.parameters, m.planner),
                 robots,
                 panoramas,
             )

@@ -15,6 +15,7 @@ import numpy as np
 from server.explore.grid import AngleGrid
 from server.explore.patches import deserialize_patch, serialize_patch
 from server.explore.planners import AugmentedFrontierPlanner, Decision, PlannerOptions
+from server.explore.registry import planner_spec
 from server.missions.core import ALL_IDLE, MissionCore, path_length_m
 from server.robots.camera import Camera
 from server.robots.sensing import Observation, SimulatedSensor
@@ -36,9 +37,15 @@ class SimOptions:
     speed_mps: float = 0.5
     capture_seconds: float = 36.0
     camera: Camera = field(default_factory=Camera)
-    planner_options: PlannerOptions = field(default_factory=PlannerOptions)
+    planner_options: PlannerOptions | None = None
+    """None: the planner's defaults, costing time at this speed and capture time."""
 
     def __post_init__(self) -> None:
+        if self.planner_options is None:
+            options = planner_spec(self.planner).options(
+                speed_mps=self.speed_mps, capture_s=self.capture_seconds
+            )
+            object.__setattr__(self, "planner_options", options)
         if self.robots < 1:
             raise ValueError("a mission needs at least one robot")
         if self.speed_mps <= 0 or self.capture_seconds < 0:

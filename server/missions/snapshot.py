@@ -105,7 +105,7 @@ def load_snapshot(service, mission_id: int) -> MissionSnapshot:
             for d in crud.list_decisions(session, mission_id=mission_id)
         )
         head = (mission.id, mission.name, mission.status, mission.world)
-        options = planner_options(mission.parameters)
+        options = planner_options(mission.parameters, mission.planner)
     live = live_poses(service, mission_id) or {}
     robots = tuple(live.get(r.name, r) for r in robots)
     return MissionSnapshot(

@@ -64,9 +64,11 @@ def test_kill_9_mid_mission_then_restart_and_resume(start_server, tmp_path):
 
 def test_dropped_robot_is_lost_and_resumes_on_reconnect(start_server):
     server = start_server(SLOW)
+    # The office, not the lab: alone, the simulated robot could map the whole lab (and so
+    # complete the mission) before the dropped robot is back.
     body = {
         "name": "drop",
-        "world": "lab",
+        "world": "office",
         "planner": "frontier",
         "panorama_width": 128,
         "max_panoramas": 6,
@@ -101,7 +103,12 @@ def test_dropped_robot_is_lost_and_resumes_on_reconnect(start_server):
         assert lost["goal"] is None
         assert client.get(f"/api/missions/{mid}").json()["status"] == "running"
 
-        driver = SimulatedDriver(load_world("lab"), 128)
+        # The simulated teammate is a process that takes a few seconds to start.
+        sim_started = lambda: next(  # noqa: E731
+            r for r in client.get(f"/api/missions/{mid}").json()["robots"] if r["name"] == "sim1"
+        )["panoramas"] >= 1
+        wait_for(sim_started, what="the simulated robot's first panorama")
+        driver = SimulatedDriver(load_world("office"), 128)
         robot = RobotClient(url, token, driver, name="field")
         reason = asyncio.run(asyncio.wait_for(robot.run(), 90))
         assert reason == "panorama budget reached"

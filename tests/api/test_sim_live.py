@@ -6,8 +6,9 @@ a `vantage robot --sim` process that renders the same frames (same camera, seed 
 reports its scan as float32 like the simulation's sensor, and ends each drive exactly at the
 goal the core chose. With a team, the server's robots drive at their own pace (no simulated
 clock), so the order in which they arrive differs; the test then compares what timing
-cannot change: the termination reason, the total under a budget, and that each robot's
-first panorama is taken where it starts.
+cannot change: the termination reasons (without the numbers each robot's last decision
+carries), the total under a budget, and that each robot's first panorama is taken where it
+starts.
 """
 
 from __future__ import annotations
@@ -81,9 +82,15 @@ def test_a_team_under_a_budget_ends_with_the_budget_and_first_captures_at_the_st
     }
 
 
+def _reasons(termination: str) -> set[str]:
+    """The robots' stop reasons without their numbers, which follow each side's timing."""
+    return {reason.split(":")[0] for reason in termination.split("; ")}
+
+
 def test_a_team_to_its_finish_stops_for_the_same_reason(client):
     done, panoramas = _serve_mission(client, 2, None)
     result = _simulate(2, None)
-    assert done["termination"] == result.termination != BUDGET_REACHED
+    assert _reasons(done["termination"]) == _reasons(result.termination)
+    assert result.termination != BUDGET_REACHED
     assert {p["robot"] for p in panoramas} == {"r0", "r1"}
     assert {c.robot for c in result.captures} == {0, 1}

@@ -18,7 +18,7 @@ from server.explore.planners import (
     PlanRequest,
     evenly_spaced_points,
 )
-from server.explore.registry import grid_layers, make_planner
+from server.explore.registry import grid_layers, make_planner, planner_spec
 from server.robots.lidar import ground_truth_scan
 
 RES = 0.05
@@ -63,7 +63,13 @@ def test_angle_planner_goes_through_the_door_to_unseen_space():
     ratios = [c.ratio for c in decision.candidates[: planner.options.top_k]]
     assert ratios == sorted(ratios, reverse=True)
     assert any(math.isclose(c.ratio, decision.ratio) for c in decision.candidates)
-    assert decision.cost_m >= planner.options.cost_offset_m
+    # The cost is mission time: the drive at the robot's speed plus the capture itself.
+    assert decision.cost_unit == "s"
+    drive_m = float(np.sum(np.hypot(*np.diff(decision.path_xy, axis=0).T)))
+    o = planner.options
+    assert decision.cost == pytest.approx(drive_m / o.speed_mps + o.capture_s, rel=1e-6)
+    # It goes through the door, a frontier: exploring, at the minimum threshold.
+    assert decision.phase == "explore" and decision.threshold == o.min_reward
     # The path starts at the robot and ends at the goal, along traversable cells.
     assert np.allclose(decision.path_xy[-1], decision.goal_xy)
     assert math.dist(decision.path_xy[0], start) < 2 * RES
@@ -95,6 +101,38 @@ def test_planner_stops_with_a_reason_when_everything_is_seen():
     assert decision.goal_xy is None
     assert decision.termination == EXPLORED
     assert decision.candidate_count > 0
+    # The reason carries its numbers: the best candidate and the threshold it missed.
+    best = max(c.reward for c in decision.candidates if not c.excluded)
+    assert decision.stop_detail == f"best candidate {best:.1f} nats < refine threshold 60 nats"
+    assert decision.stop_reason == f"{EXPLORED}: {decision.stop_detail}"
+
+
+def test_the_papers_planner_divides_by_path_length_plus_the_offset():
+    solid = _room_solid()
+    grid = AngleGrid(ROOM, 4)
+    start = (1.5, 1.5)
+    planner = make_planner("paper", planner_spec("paper").options(candidate_stride=2))
+    planner.observe(_observe(grid, solid, start))
+    decision = planner.plan(PlanRequest(grid, start, captures=(start,)))
+    drive_m = float(np.sum(np.hypot(*np.diff(decision.path_xy, axis=0).T)))
+    assert decision.cost_unit == "m"
+    assert decision.cost == pytest.approx(drive_m + planner.options.cost_offset_m, rel=1e-6)
+    assert planner.options.refine_reward == 150 and not planner.options.refine_while_exploring
+
+
+def test_refining_needs_the_refine_threshold_while_frontiers_remain():
+    """With a frontier open, a candidate far from it needs refine_reward; the paper code's
+    rule lets it through at min_reward."""
+    solid = _room_solid()
+    grid = AngleGrid(ROOM, 4)
+    start = (1.5, 1.5)
+    _observe(grid, solid, start)
+    far = dict(candidate_stride=2, frontier_reach_m=0.0, refine_reward=1e9)
+    stopped = CsqmiPlanner(PlannerOptions(**far)).plan(PlanRequest(grid, start, captures=(start,)))
+    assert stopped.goal_xy is None and "refine threshold" in stopped.stop_detail
+    paper_rule = PlannerOptions(**far, refine_while_exploring=False)
+    going = CsqmiPlanner(paper_rule).plan(PlanRequest(grid, start, captures=(start,)))
+    assert going.goal_xy is not None and going.phase == "explore"
 
 
 def test_a_robot_walled_in_is_reported_blocked():
@@ -123,8 +161,8 @@ def test_frontier_planner_picks_the_nearest_frontier_then_stops():
         decision = planner.plan(PlanRequest(grid, xy))
         if decision.goal_xy is None:
             break
-        costs = [c.cost_m for c in decision.candidates if not c.excluded]
-        assert decision.cost_m == min(costs)
+        costs = [c.cost for c in decision.candidates if not c.excluded]
+        assert decision.cost == min(costs)
         xy = decision.goal_xy
         seen.append(xy)
     assert decision.termination == NO_FRONTIER

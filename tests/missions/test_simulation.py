@@ -49,9 +49,11 @@ class Recorder:
 
 @pytest.fixture(scope="module")
 def lab_pair():
-    """The paper's lab with its two robots, exact scans, an 8-panorama budget."""
+    """The paper's lab with its two robots, exact scans, an 8-panorama budget, and the
+    paper's eq. 8 planner, whose short hops keep each robot on its own side of the lab (the
+    default planner's robots each see nearly all of a 5 x 5 m room by themselves)."""
     world = load_world("lab")
-    mission = SimulatedMission(world, SimOptions(robots=2, max_panoramas=8))
+    mission = SimulatedMission(world, SimOptions(planner="paper", robots=2, max_panoramas=8))
     recorder = Recorder(mission)
     result = mission.run()
     return world, recorder, result

@@ -9,7 +9,7 @@ from fastapi import APIRouter
 from server.api.deps import ServiceDep, SessionDep, SettingsDep, mission_or_404
 from server.api.errors import error_responses
 from server.api.schemas import ActionResult, MissionCreate, MissionCreated, MissionPublic
-from server.explore.planners import PlannerOptions
+from server.explore.registry import planner_spec
 from server.missions.parameters import options_document
 from server.missions.states import ACTIONS
 from server.storage import crud
@@ -85,7 +85,7 @@ def create_mission(
 ) -> dict:
     """A mission in state `created`, its robots at their starts (checked against the world)."""
     world = service.catalog.get(body.world)
-    options = PlannerOptions()
+    options = planner_spec(body.planner).options(speed_mps=settings.sim_speed_mps)
     starts = _starts(body, world, options.robot_radius_m)
     mission = Mission(
         name=body.name,
