@@ -92,12 +92,12 @@ def wall_segments(
 
 
 @njit(parallel=True, cache=True, nogil=True)
-def _best_pixels(solid, ox, oy, res, p0, p1, normal, captures, px_per_rad, max_range, out):
+def _improve(solid, ox, oy, res, p0, p1, normal, captures, px_per_rad, max_range, best):
+    """best[i] = max(best[i], segment i's pixels from each capture in captures that sees it)."""
     nudge = 1e-4  # metres into free space, so the line ends in the free cell
     for i in prange(p0.shape[0]):
         cx = 0.5 * (p0[i, 0] + p1[i, 0]) + nudge * normal[i, 0]
         cy = 0.5 * (p0[i, 1] + p1[i, 1]) + nudge * normal[i, 1]
-        best = 0.0
         for k in range(captures.shape[0]):
             sx, sy = captures[k, 0], captures[k, 1]
             # Only the face's front side can be imaged.
@@ -107,15 +107,13 @@ def _best_pixels(solid, ox, oy, res, p0, p1, normal, captures, px_per_rad, max_r
                 continue
             a0 = math.atan2(p0[i, 1] - sy, p0[i, 0] - sx)
             a1 = math.atan2(p1[i, 1] - sy, p1[i, 0] - sx)
-            extent = abs(math.atan2(math.sin(a1 - a0), math.cos(a1 - a0)))
-            pixels = extent * px_per_rad
-            if pixels <= best:
+            pixels = abs(math.atan2(math.sin(a1 - a0), math.cos(a1 - a0))) * px_per_rad
+            if pixels <= best[i]:
                 continue
             if line_is_clear(
                 solid, (sx - ox) / res, (sy - oy) / res, (cx - ox) / res, (cy - oy) / res
             ):
-                best = pixels
-        out[i] = best
+                best[i] = pixels
 
 
 def segment_pixels(
@@ -131,7 +129,7 @@ def segment_pixels(
     out = np.zeros(len(segments))
     if len(segments) and len(captures):
         g = geometry
-        _best_pixels(
+        _improve(
             np.ascontiguousarray(solid, dtype=np.bool_),
             g.origin_x_m,
             g.origin_y_m,
@@ -145,26 +143,6 @@ def segment_pixels(
             out,
         )
     return out
-
-
-@njit(parallel=True, cache=True, nogil=True)
-def _improve(solid, ox, oy, res, p0, p1, normal, sx, sy, px_per_rad, max_range, best):
-    """best[i] = max(best[i], pixels of segment i from the capture at (sx, sy))."""
-    nudge = 1e-4
-    for i in prange(p0.shape[0]):
-        cx = 0.5 * (p0[i, 0] + p1[i, 0]) + nudge * normal[i, 0]
-        cy = 0.5 * (p0[i, 1] + p1[i, 1]) + nudge * normal[i, 1]
-        if (sx - cx) * normal[i, 0] + (sy - cy) * normal[i, 1] <= 0.0:
-            continue
-        if max_range > 0.0 and math.hypot(cx - sx, cy - sy) > max_range:
-            continue
-        a0 = math.atan2(p0[i, 1] - sy, p0[i, 0] - sx)
-        a1 = math.atan2(p1[i, 1] - sy, p1[i, 0] - sx)
-        pixels = abs(math.atan2(math.sin(a1 - a0), math.cos(a1 - a0))) * px_per_rad
-        if pixels <= best[i]:
-            continue
-        if line_is_clear(solid, (sx - ox) / res, (sy - oy) / res, (cx - ox) / res, (cy - oy) / res):
-            best[i] = pixels
 
 
 def quality_curve(
@@ -190,11 +168,11 @@ def quality_curve(
     g = geometry
     solid = np.ascontiguousarray(solid, dtype=np.bool_)
     px_per_rad = width_px / (2.0 * math.pi)
-    for k, (sx, sy) in enumerate(captures, start=1):
+    for k in range(1, len(captures) + 1):
         if n:
             _improve(
                 solid, g.origin_x_m, g.origin_y_m, g.resolution_m, segments.p0, segments.p1,
-                segments.normal, sx, sy, px_per_rad, max_range_m or 0.0, best,
+                segments.normal, captures[k - 1 : k], px_per_rad, max_range_m or 0.0, best,
             )  # fmt: skip
         seen = best > 0
         low = np.count_nonzero(seen & (best < threshold_px))
