@@ -9,7 +9,7 @@ from server.worlds.errors import WorldError
 from server.worlds.model import DEFAULT_WALL_HEIGHT_M, World
 from server.worlds.posters import Poster, place_posters
 from server.worlds.rosmap import OccupancyMap
-from server.worlds.starts import default_starts
+from server.worlds.starts import check_starts, default_starts
 
 # Wall paints for worlds without their own colours, one per 4 m block of the map.
 WALL_PALETTE = np.array(
@@ -80,12 +80,21 @@ def make_world(
 def world_from_map(occupancy_map: OccupancyMap, starts=None) -> World:
     """Any ROS map as a world: its occupied and unknown cells are solid, at its resolution.
 
-    Without starts, default_starts picks them in the largest traversable region.
+    Without starts, the YAML's own `starts` key gives them (checked: a bad one is a
+    WorldError naming the map), else default_starts picks them in the largest
+    traversable region.
     """
-    return make_world(
+    from_yaml = starts is None and bool(occupancy_map.metadata.starts)
+    world = make_world(
         occupancy_map.name,
         occupancy_map.geometry,
         occupancy_map.obstacles,
-        starts,
+        occupancy_map.metadata.starts if from_yaml else starts,
         description=f"ROS map '{occupancy_map.name}'",
     )
+    if from_yaml:
+        try:
+            check_starts(world, world.starts)
+        except WorldError as exc:
+            raise WorldError(f"{occupancy_map.name}.yaml: 'starts': {exc}") from exc
+    return world

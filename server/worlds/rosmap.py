@@ -11,6 +11,8 @@ rows - 1):
 - raw: the grey level itself is the value, 0..100, and above 100 is -1 (as
   Nav2; ROS 1 would wrap 128..255 into negative bytes). negate is ignored.
 - The origin's yaw is read and ignored, as most ROS tools do.
+- An optional ``starts: [[x, y], ...]`` (metres, map frame) is Vantage's own key, which
+  map_server ignores: the world's default robot starts (generated plans write it).
 ``OccupancyMap.states`` collapses the values (``states_from_occupancy``);
 simulated worlds treat everything that is not FREE as solid.
 """
@@ -48,6 +50,8 @@ class MapMetadata:
     occupied_thresh: float = 0.65
     free_thresh: float = 0.196
     mode: str = "trinary"
+    starts: tuple[tuple[float, float], ...] = ()
+    """Default robot starts (x, y), metres, map frame; empty when the YAML gives none."""
 
 
 @dataclass(frozen=True)
@@ -97,7 +101,24 @@ def parse_metadata(text: str, source: str = "map YAML") -> MapMetadata:
     mode = str(doc.get("mode", "trinary"))
     if mode not in MODES:
         raise MapError(f"{source}: unknown mode '{mode}', expected one of {', '.join(MODES)}")
-    return MapMetadata(doc["image"].strip(), resolution, origin, negate, occ, free, mode)
+    starts = _starts(doc.get("starts"), source)
+    return MapMetadata(doc["image"].strip(), resolution, origin, negate, occ, free, mode, starts)
+
+
+def _starts(value, source: str) -> tuple[tuple[float, float], ...]:
+    """The optional `starts` key: a list of [x, y] pairs of finite numbers."""
+    if value is None:
+        return ()
+    problem = f"{source}: 'starts' must be a list of [x, y] pairs in metres, got {value!r}"
+    if not isinstance(value, list):
+        raise MapError(problem)
+    try:
+        starts = tuple((float(x), float(y)) for x, y in value)
+    except (TypeError, ValueError):
+        raise MapError(problem) from None
+    if not all(math.isfinite(v) for xy in starts for v in xy):
+        raise MapError(problem)
+    return starts
 
 
 def _field(doc: dict, key: str, convert, source: str, default=None):
@@ -200,8 +221,11 @@ def load_map(yaml_path: str | Path) -> OccupancyMap:
     return map_from_bytes(path.stem, text, image_path.read_bytes())
 
 
-def write_map(path_yaml: str | Path, states: np.ndarray, geometry: GridGeometry) -> None:
-    """Write a trinary map_server pair: <name>.yaml + <name>.pgm (0 occ, 254 free, 205 unknown)."""
+def write_map(
+    path_yaml: str | Path, states: np.ndarray, geometry: GridGeometry, *, starts=()
+) -> None:
+    """Write a trinary map_server pair: <name>.yaml + <name>.pgm (0 occ, 254 free, 205 unknown),
+    with a `starts` key when starts ((x, y) pairs, metres) are given."""
     path = Path(path_yaml)
     if states.shape != geometry.shape:
         raise ValueError(f"states {states.shape} do not match the geometry's {geometry.shape}")
@@ -213,5 +237,12 @@ def write_map(path_yaml: str | Path, states: np.ndarray, geometry: GridGeometry)
     path.write_text(
         f"image: {image_name}\nmode: trinary\nresolution: {geometry.resolution_m}\n"
         f"origin: [{geometry.origin_x_m}, {geometry.origin_y_m}, 0.0]\nnegate: 0\n"
-        "occupied_thresh: 0.65\nfree_thresh: 0.196\n"
+        "occupied_thresh: 0.65\nfree_thresh: 0.196\n" + _starts_line(starts)
     )
+
+
+def _starts_line(starts) -> str:
+    if not len(starts):
+        return ""
+    pairs = ", ".join(f"[{float(x)!r}, {float(y)!r}]" for x, y in starts)
+    return f"starts: [{pairs}]\n"
