@@ -10,13 +10,22 @@ from server.cli.benchmark import add_benchmark
 from server.cli.common import CliError
 from server.cli.explore import add_evaluate, add_explore
 from server.cli.serve import add_robot, add_serve
+from server.cli.worlds import add_worlds
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="vantage", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True)
     # The order of `vantage --help`.
-    for add in (add_explore, add_bench, add_evaluate, add_benchmark, add_serve, add_robot):
+    for add in (
+        add_explore,
+        add_bench,
+        add_evaluate,
+        add_benchmark,
+        add_worlds,
+        add_serve,
+        add_robot,
+    ):
         add(commands)
     return parser
 
