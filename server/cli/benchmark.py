@@ -12,6 +12,9 @@ from server.cli.common import CliError, log, resolve_world, world_source
 from server.explore.registry import BENCHMARK_PLANNERS, PLANNER_NAMES
 
 DEFAULT_BENCHMARK = (("hallway", 1), ("office", 5), ("small_house", 1), ("willow", 5))
+GENERATED = "generated"
+"""A --worlds name for the benchmark's 10 generated floor plans (server/worlds/generate.py),
+written into OUT/worlds; the default benchmark runs them after the four named worlds."""
 QUICK_BENCHMARK = (("hallway", 1),)
 QUICK_MAX_PANORAMAS = 24
 """--quick's panorama budget per run (CI smoke test; the full hallway angle run takes 48)."""
@@ -35,7 +38,8 @@ def _benchmark_worlds(args: argparse.Namespace):
     from server.evaluation.runs import WorldSpec
 
     defaults = QUICK_BENCHMARK if args.quick else DEFAULT_BENCHMARK
-    names = args.worlds or [name for name, _ in defaults]
+    names = args.worlds or [name for name, _ in defaults] + ([] if args.quick else [GENERATED])
+    names = _expand_generated(names, args.out / "worlds")
     n = len(names)
     labels = [Path(name).stem if Path(name).suffix else Path(name).name for name in names]
     if len(set(labels)) != n:
@@ -57,6 +61,22 @@ def _benchmark_worlds(args: argparse.Namespace):
             )
         specs.append(WorldSpec(world_source(name), label, team, cap))
     return specs
+
+
+def _expand_generated(names: list[str], folder: Path) -> list[str]:
+    """names with GENERATED replaced by the generated plans' YAML paths (written if needed)."""
+    if GENERATED not in names:
+        return names
+    from server.worlds.generate import generated_set
+
+    try:
+        plans = [str(path) for path in generated_set(folder)]
+    except OSError as exc:
+        raise CliError(f"cannot write the generated plans to {folder}: {exc}") from exc
+    out = []
+    for name in names:
+        out.extend(plans if name == GENERATED else [name])
+    return out
 
 
 def _run_line(done: dict) -> str:
@@ -150,8 +170,8 @@ def add_benchmark(commands) -> None:
     benchmark.add_argument(
         "--worlds",
         nargs="+",
-        help="built-in names or YAMLs "
-        "(default: hallway office small_house willow; --quick: hallway)",
+        help="built-in names, YAMLs, or 'generated' for the 10 generated plans "
+        "(default: hallway office small_house willow generated; --quick: hallway)",
     )
     benchmark.add_argument(
         "--robots",
