@@ -18,6 +18,9 @@ PLANNER_SHORT = {name: spec.short for name, spec in PLANNERS.items()}
 # paper's hallway also at most the paper's own 11.4 %.
 TARGET_RATIO_TO_FRONTIER = 0.7
 TARGET_HALLWAY_SHARE = 0.114
+TARGET_HALLWAY_PANORAMAS = 16
+"""Issue 11: on the hallway, at most 11.4 % of seen segments under 20 px by 16 panoramas."""
+TARGET_PANORAMA_FACTOR = 2.0
 
 
 def spread(values) -> dict | None:
@@ -105,6 +108,7 @@ def aggregate(summaries: list[dict]) -> list[dict]:
                 "failed": [{"seed": s["seed"], "error": s["error"]} for s in runs if s not in ok],
                 "capped": sum(s["termination"] == "panorama budget reached" for s in ok),
                 "panoramas": spread(s["panoramas"] for s in ok),
+                "panoramas_by_seed": {s["seed"]: s["panoramas"] for s in ok},
                 "area_known_m2": spread(s["area_known_m2"] for s in ok),
                 "reachable_free_m2": spread(s["reachable_free_m2"] for s in ok),
                 "share_seen": spread(s["share_seen_under_threshold"] for s in ok),
@@ -151,6 +155,7 @@ def targets(rows: list[dict]) -> list[dict]:
     tests = {
         "frontier": ("angle <= 0.7 x frontier", lambda a, b: a <= ratio * b, ratio),
         "augmented-frontier": ("angle < augmented frontier", lambda a, b: a < b, 1.0),
+        "occupancy": ("angle < occupancy CSQMI", lambda a, b: a < b, 1.0),
     }
     checks = []
     for (world, robots), planners in by_world.items():
@@ -176,13 +181,37 @@ def targets(rows: list[dict]) -> list[dict]:
                     "target": name,
                     "value": value,
                     "bound": bound,
+                    "unit": "share",
                     "met": bool(value <= bound if "<=" in name else value < bound),
                     "seeds": n,
                     "seeds_met": held,
                     "seeds_compared": of,
                 }
             )
+        if "frontier" in planners and planners["angle"]["panoramas"]:
+            checks.append(_panorama_check(world, robots, planners))
     return checks
+
+
+def _panorama_check(world: str, robots: int, planners: dict) -> dict:
+    """The angle planner's panoramas against TARGET_PANORAMA_FACTOR x frontier's."""
+    angle = planners["angle"]["panoramas_by_seed"]
+    frontier = planners["frontier"]["panoramas_by_seed"]
+    common = sorted(set(angle) & set(frontier))
+    value = planners["angle"]["panoramas"]["mean"]
+    bound = TARGET_PANORAMA_FACTOR * planners["frontier"]["panoramas"]["mean"]
+    return {
+        "world": world,
+        "robots": robots,
+        "target": f"angle panoramas <= {TARGET_PANORAMA_FACTOR:g} x frontier's",
+        "value": value,
+        "bound": bound,
+        "unit": "panoramas",
+        "met": bool(value <= bound),
+        "seeds": planners["angle"]["panoramas"]["n"],
+        "seeds_met": sum(angle[k] <= TARGET_PANORAMA_FACTOR * frontier[k] for k in common),
+        "seeds_compared": len(common),
+    }
 
 
 def paper_rows(world: str, robots: int) -> dict:
@@ -331,6 +360,42 @@ def _shares_at(runs: dict, ref_n: float, ref_s: float) -> tuple[list[dict], list
     return budgets, times
 
 
+def curve_targets(world: str, doc: dict) -> list[dict]:
+    """Issue 11's targets read off the mean curves: the angle planner reaches frontier's
+    final share in no more than frontier's mission time; on the hallway it has at most
+    11.4 % of seen segments under 20 px by its 16th panorama."""
+    out = []
+    angle, frontier = doc.get("angle"), doc.get("frontier")
+    if angle and frontier:
+        goal = frontier["by_time"]["mean"][-1]
+        t, mean = angle["by_time"]["t_s"], angle["by_time"]["mean"]
+        reached = next((t[i] for i, v in enumerate(mean) if v <= goal), None)
+        bound = frontier["finish_s"]["mean"]
+        out.append(
+            {
+                "target": "angle reaches frontier's final share within frontier's mission time",
+                "value": reached,
+                "bound": bound,
+                "unit": "s",
+                "share": goal,
+                "met": reached is not None and reached <= bound,
+            }
+        )
+    if angle and world == "hallway":
+        seen = angle["by_panoramas"]["seen_mean"]
+        value = seen[min(TARGET_HALLWAY_PANORAMAS, len(seen) - 1)]
+        out.append(
+            {
+                "target": f"angle <= 11.4 % of seen by {TARGET_HALLWAY_PANORAMAS} panoramas",
+                "value": value,
+                "bound": TARGET_HALLWAY_SHARE,
+                "unit": "share",
+                "met": value is not None and value <= TARGET_HALLWAY_SHARE,
+            }
+        )
+    return out
+
+
 def quality_curves(summaries: list[dict]) -> list[dict]:
     """Per world: each planner's mean curves over seeds (by panoramas up to the world's
     largest finish, by mission time up to its longest run), the "all" shares at 25-100 %
@@ -368,6 +433,7 @@ def quality_curves(summaries: list[dict]) -> list[dict]:
             {
                 "world": world,
                 "robots": robots,
+                "curve_targets": curve_targets(world, doc),
                 "reference": reference,
                 "reference_panoramas": ref_n,
                 "reference_s": ref_s,

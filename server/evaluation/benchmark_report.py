@@ -104,6 +104,12 @@ def table_blind_spots(rows: list[dict]) -> list[str]:
     return _table(header, body)
 
 
+def _target_value(check: dict, value) -> str:
+    if check.get("unit") == "panoramas":
+        return f"{value:.1f}"
+    return _pct(value)
+
+
 def table_targets(checks: list[dict]) -> list[str]:
     header = ["world", "robots", "target", "angle-aware", "bound", "seeds", "met (mean)"]
     header.append("met in single seeds")
@@ -112,8 +118,8 @@ def table_targets(checks: list[dict]) -> list[str]:
             c["world"],
             str(c["robots"]),
             c["target"],
-            _pct(c["value"]),
-            _pct(c["bound"]),
+            _target_value(c, c["value"]),
+            _target_value(c, c["bound"]),
             str(c["seeds"]),
             "yes" if c["met"] else "**no**",
             f"{c['seeds_met']} of {c['seeds_compared']}",
@@ -218,6 +224,20 @@ def tables_curves(world: dict) -> list[str]:
         *_table(header, body),
         "",
     ]
+    for check in world.get("curve_targets", []):
+        verdict = "met" if check["met"] else "**not met**"
+        if check["unit"] == "s":
+            value = "never" if check["value"] is None else f"{check['value'] / 60:.1f} min"
+            lines.append(
+                f"Target, {check['target']} ({100 * check['share']:.1f} %): {verdict}; "
+                f"reached at {value}, frontier finished at {check['bound'] / 60:.1f} min."
+            )
+        else:
+            lines.append(
+                f"Target, {check['target']}: {verdict}; {_pct(check['value'])} "
+                f"(bound {100 * check['bound']:.1f} %)."
+            )
+        lines.append("")
     target = world["gap_target"]
     if target is not None:
         verdict = "met" if target["met"] else "**not met**"

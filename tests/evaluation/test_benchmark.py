@@ -25,7 +25,7 @@ from server.evaluation.aggregate import (
     worst_gap,
 )
 from server.evaluation.benchmark import first_runs, follow_up, run_benchmark
-from server.evaluation.benchmark_report import write_benchmark_report
+from server.evaluation.benchmark_report import table_targets, write_benchmark_report
 from server.evaluation.metric import quality_curve
 from server.evaluation.report import score_captures
 from server.evaluation.runs import (
@@ -103,6 +103,27 @@ def test_targets_compare_angle_with_frontier_and_augmented():
     assert not checks["angle <= 0.7 x frontier"]["met"]  # 0.10 > 0.7 * 0.14
     assert checks["angle <= 0.7 x frontier"]["bound"] == pytest.approx(0.098)
     assert checks["angle < augmented frontier"]["met"]
+
+
+def test_targets_compare_angle_with_occupancy_and_twice_frontiers_panoramas():
+    runs = [
+        summary(world="office", planner="angle", seed=0, share=0.03, panoramas=30, robots=5),
+        summary(world="office", planner="angle", seed=1, share=0.03, panoramas=50, robots=5),
+        summary(world="office", planner="frontier", seed=0, share=0.05, panoramas=20, robots=5),
+        summary(world="office", planner="frontier", seed=1, share=0.05, panoramas=20, robots=5),
+        summary(world="office", planner="occupancy", seed=0, share=0.02, robots=5),
+        summary(world="office", planner="occupancy", seed=1, share=0.02, robots=5),
+    ]
+    checks = {c["target"]: c for c in targets(aggregate(runs))}
+    assert not checks["angle < occupancy CSQMI"]["met"]
+    count = checks["angle panoramas <= 2 x frontier's"]
+    assert (count["value"], count["bound"], count["met"]) == (40, 40, True)
+    assert (count["seeds_met"], count["seeds_compared"], count["unit"]) == (1, 2, "panoramas")
+    md_rows = table_targets(list(checks.values()))
+    assert (
+        "| office | 5 | angle panoramas <= 2 x frontier's | 40.0 | 40.0 | 2 | yes | 1 of 2 |"
+        in md_rows
+    )
 
 
 def test_targets_count_the_single_seeds_that_meet_them_too():
@@ -245,6 +266,8 @@ def test_the_report_tables_carry_the_runs_numbers(lab_benchmark):
     assert {c["target"] for c in doc["targets"]} == {
         "angle <= 0.7 x frontier",
         "angle < augmented frontier",
+        "angle < occupancy CSQMI",
+        "angle panoramas <= 2 x frontier's",
     }
     for name in ("lab-1r_histograms.png", "lab-1r_maps.png", "efficiency.png"):
         assert (root / "figures" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -492,3 +515,26 @@ def test_the_real_report_has_the_curve_tables_and_figures(lab_benchmark):
     assert "### lab, 1 robot(s)" in section(md, "## Quality curves")
     for name in ("lab-1r_curves_panoramas.png", "lab-1r_curves_time.png"):
         assert (root / "figures" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_curve_targets_time_to_frontiers_share_and_the_hallway_at_16():
+    """Hand-made hallway curves: angle reaches frontier's final 0.3 at 120 s, frontier ends
+    at 200 s; angle's seen share by its 16th panorama is 0.05."""
+    from server.evaluation.aggregate import curve_targets
+
+    doc = {
+        "angle": {
+            "by_time": {"t_s": [0, 60, 120, 180], "mean": [1.0, 0.5, 0.3, 0.1]},
+            "by_panoramas": {"seen_mean": [None] + [0.2] * 10 + [0.05] * 10},
+        },
+        "frontier": {
+            "by_time": {"t_s": [0, 100, 200], "mean": [1.0, 0.6, 0.3]},
+            "finish_s": {"mean": 200.0},
+        },
+    }
+    time_check, hallway = curve_targets("hallway", doc)
+    assert (time_check["value"], time_check["bound"], time_check["met"]) == (120, 200.0, True)
+    assert hallway["value"] == 0.05 and hallway["met"]
+    doc["angle"]["by_time"]["mean"] = [1.0, 0.9, 0.8, 0.4]
+    assert not curve_targets("office", doc)[0]["met"]  # never reaches 0.3
+    assert len(curve_targets("office", doc)) == 1
