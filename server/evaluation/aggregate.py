@@ -9,6 +9,7 @@ import numpy as np
 
 from server.evaluation.report import PAPER_FIGURES
 from server.explore.registry import PLANNER_NAMES, PLANNERS
+from server.worlds.generate import KINDS as PLAN_KINDS
 
 PLANNER_ORDER = PLANNER_NAMES
 PLANNER_LABEL = {name: spec.label for name, spec in PLANNERS.items()}
@@ -358,6 +359,48 @@ def _shares_at(runs: dict, ref_n: float, ref_s: float) -> tuple[list[dict], list
         shares = {p: spread(float(curve_at_times(s, [t])[0]) for s in r) for p, r in runs.items()}
         times.append({"fraction": f, "t_s": t, "shares": shares})
     return budgets, times
+
+
+def is_generated(world: str) -> bool:
+    """Whether a world label names a generated plan (`<kind>-<seed>`, worlds/generate.py)."""
+    kind, _, seed = world.rpartition("-")
+    return kind in PLAN_KINDS and seed.isdigit()
+
+
+def generated_summary(rows: list[dict], curves: list[dict]) -> dict | None:
+    """The generated plans as one set: per planner the mean over plans of its mean final
+    shares, panoramas and area under the curve; how many plans meet each target."""
+    plans = sorted({r["world"] for r in rows if is_generated(r["world"])})
+    if not plans:
+        return None
+    planners: dict = {}
+    for planner in PLANNER_ORDER:
+        mine = [r for r in rows if r["world"] in plans and r["planner"] == planner]
+        mine = [r for r in mine if r["panoramas"] is not None]
+        if not mine:
+            continue
+        areas = [
+            w["planners"][planner]["mean_all_to_horizon"]["mean"]
+            for w in curves
+            if w["world"] in plans and planner in w["planners"]
+        ]
+        planners[planner] = {
+            "plans": len(mine),
+            "share_all": spread(r["share_all"]["mean"] for r in mine),
+            "share_seen": spread(r["share_seen"]["mean"] for r in mine),
+            "panoramas": spread(r["panoramas"]["mean"] for r in mine),
+            "mean_all_to_horizon": spread(areas),
+        }
+    met: dict = defaultdict(lambda: [0, 0])
+    for check in targets([r for r in rows if r["world"] in plans]):
+        met[check["target"]][0] += check["met"]
+        met[check["target"]][1] += 1
+    for w in curves:
+        if w["world"] in plans:
+            for check in [*w["curve_targets"], *([w["gap_target"]] if w["gap_target"] else [])]:
+                met[check["target"]][0] += check["met"]
+                met[check["target"]][1] += 1
+    return {"plans": plans, "planners": planners, "targets_met": dict(met)}
 
 
 def curve_targets(world: str, doc: dict) -> list[dict]:

@@ -15,6 +15,7 @@ from server.evaluation.aggregate import (
     TARGET_GAP_PP,
     aggregate,
     fmt_spread,
+    generated_summary,
     matched_counts,
     paper_rows,
     quality_curves,
@@ -251,6 +252,36 @@ def tables_curves(world: dict) -> list[str]:
     return lines
 
 
+def table_generated(summary: dict) -> list[str]:
+    """The generated plans as one set: means over plans, and targets met per plan."""
+    header = ["planner", "plans", "panoramas", "seen under 20 px", "all unseen or under 20 px"]
+    header.append("mean share over the curve")
+    body = [
+        [
+            PLANNER_LABEL[p],
+            str(info["plans"]),
+            fmt_spread(info["panoramas"]),
+            _share(info["share_seen"]),
+            _share(info["share_all"]),
+            _share(info["mean_all_to_horizon"]),
+        ]
+        for p, info in summary["planners"].items()
+    ]
+    met = [[t, f"{m} of {n}"] for t, (m, n) in summary["targets_met"].items()]
+    return [
+        f"## The generated set: {len(summary['plans'])} plans ({', '.join(summary['plans'])})",
+        "",
+        "Each plan's means over seeds, then the mean ± sd over the plans:",
+        "",
+        *_table(header, body),
+        "",
+        "Targets met, counted over the plans:",
+        "",
+        *_table(["target", "plans met"], met),
+        "",
+    ]
+
+
 def write_curve_figures(curves: list[dict], summaries, figures: Path) -> dict[str, list[str]]:
     """Per world: the planners' mean "all" curves overlaid, against panoramas and against
     mission time (minutes), each seed a thin line. Returns {world key: [file names]}."""
@@ -357,6 +388,7 @@ def write_benchmark_report(
     checks = targets(rows)
     matched = matched_counts(summaries)
     curves = quality_curves(summaries)
+    generated = generated_summary(rows, curves)
     names = write_figures(rows, summaries, root, figures)
     for key, files in write_curve_figures(curves, summaries, figures).items():
         names.setdefault(key, []).extend(files)
@@ -366,6 +398,7 @@ def write_benchmark_report(
         "targets": checks,
         "matched_panoramas": matched,
         "curves": curves,
+        "generated_set": generated,
         "runs": summaries,
     }
     (root / "report.json").write_text(json.dumps(doc, indent=1))
@@ -420,6 +453,8 @@ def write_benchmark_report(
         ]
         for world in curves:
             md += tables_curves(world)
+    if generated:
+        md += table_generated(generated)
     md += [
         "## Figures",
         "",

@@ -538,3 +538,22 @@ def test_curve_targets_time_to_frontiers_share_and_the_hallway_at_16():
     doc["angle"]["by_time"]["mean"] = [1.0, 0.9, 0.8, 0.4]
     assert not curve_targets("office", doc)[0]["met"]  # never reaches 0.3
     assert len(curve_targets("office", doc)) == 1
+
+
+def test_the_generated_plans_are_summarised_as_one_set(tmp_path):
+    runs = [
+        summary(world=w, planner=p, share=v, panoramas=n)
+        for w, shares in (("office-1", (0.05, 0.10)), ("hall-2", (0.15, 0.30)))
+        for p, v, n in zip(("angle", "frontier"), shares, (20, 10), strict=True)
+    ]
+    runs.append(summary(world="hallway", planner="angle", share=0.9))
+    doc = write_benchmark_report(runs, tmp_path, {"command": "x"})
+    generated = doc["generated_set"]
+    assert generated["plans"] == ["hall-2", "office-1"]
+    assert generated["planners"]["angle"]["share_seen"]["mean"] == pytest.approx(0.10)
+    assert generated["planners"]["frontier"]["panoramas"]["mean"] == 10
+    assert generated["targets_met"]["angle <= 0.7 x frontier"] == [2, 2]
+    assert generated["targets_met"]["angle panoramas <= 2 x frontier's"] == [2, 2]
+    assert (
+        "## The generated set: 2 plans (hall-2, office-1)" in (tmp_path / "report.md").read_text()
+    )
