@@ -141,55 +141,11 @@ def world_of(text: str):
     return _WORLDS[text]
 
 
-CURVE_DIGITS = 4
-"""Decimals of the stored curves (as the report's shares)."""
-
-
-def _time_mean(curve_all: list[float], t_s: list[float], end_s: float) -> float | None:
-    """The time-weighted mean of the step function that is curve_all[k] from the k-th
-    capture's time to the next one's (curve_all[0] from t = 0), over [0, end_s]."""
-    edges = np.array([0.0, *t_s, max(end_s, t_s[-1] if t_s else 0.0)])
-    widths = np.diff(edges)
-    if widths.sum() <= 0:
-        return None
-    return float(np.dot(curve_all, widths) / widths.sum())
-
-
-def curve_fields(world, captures_doc: dict, sim_seconds: float) -> dict:
-    """The run's quality curves (the summary's curve_* fields): the blind-spot shares after
-    the first k captures in time order, k = 0..n, the captures' times, the mission's end
-    (its last robot's clock, or the last capture's time if later: augmented frontier's
-    captures are placed after the frontier drive) and the means over the curve."""
-    from server.evaluation.metric import quality_curve
-    from server.evaluation.report import capture_points, score_captures
-
-    xy = capture_points(captures_doc)
-    t_s = [float(c.get("t", 0.0)) for c in captures_doc["captures"]]
-    order = sorted(range(len(t_s)), key=t_s.__getitem__)  # stable: ties keep file order
-    # Only the wall segments: score_captures's rule for the reachable walls, no captures.
-    segments, *_ = score_captures(world, {**captures_doc, "captures": []})
-    curve = quality_curve(world.solid, world.geometry, segments, xy[order])
-    rounded = {
-        key: [None if math.isnan(v) else round(float(v), CURVE_DIGITS) for v in values]
-        for key, values in curve.items()
-    }
-    t_sorted = [t_s[k] for k in order]
-    end_s = max([float(sim_seconds), *t_sorted])
-    mean_all = float(np.mean(rounded["all"][1:])) if t_sorted else None
-    time_mean = _time_mean(rounded["all"], t_sorted, end_s)
-    return {
-        "curve_all": rounded["all"],
-        "curve_seen": rounded["seen"],
-        "curve_t": t_sorted,
-        "curve_end_s": round(end_s, 3),
-        "curve_mean_all": None if mean_all is None else round(mean_all, CURVE_DIGITS),
-        "curve_time_mean_all": None if time_mean is None else round(time_mean, CURVE_DIGITS),
-    }
-
-
 def _with_curves(spec: RunSpec, folder: Path, done: dict) -> dict:
     """A finished run's summary from before the curves, with them added from its
     captures.json (and saved); OSError or ValueError if that file is gone or bad."""
+    from server.evaluation.report import curve_fields
+
     doc = json.loads((folder / "captures.json").read_text())
     done = {**done, **curve_fields(world_of(spec.world.world), doc, done["sim_seconds"])}
     (folder / "summary.json").write_text(json.dumps(done, indent=1))
@@ -337,7 +293,7 @@ def _explore(spec: RunSpec, world, folder: Path) -> tuple[dict, dict]:
 
 def run_one(spec: RunSpec, root: Path) -> dict:
     """Run (or reuse) one mission, write its files and report, return its summary."""
-    from server.evaluation.report import write_evaluation
+    from server.evaluation.report import curve_fields, write_evaluation
 
     folder = spec.folder(root)
     done = _finished(spec, folder)

@@ -15,25 +15,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from server.evaluation.aggregate import (
-    PLANNER_LABEL,
-    aggregate,
-    matched_counts,
-    quality_curves,
-    spread,
-    targets,
-    worst_gap,
-)
+from server.evaluation.aggregate import PLANNER_LABEL, aggregate, matched_counts, spread, targets
 from server.evaluation.benchmark import first_runs, follow_up, run_benchmark
 from server.evaluation.benchmark_report import table_targets, write_benchmark_report
+from server.evaluation.curves import quality_curves, worst_gap
 from server.evaluation.metric import quality_curve
-from server.evaluation.report import score_captures
+from server.evaluation.report import curve_fields, score_captures
 from server.evaluation.runs import (
     NOT_RUN,
     START_JITTER_M,
     RunSpec,
     WorldSpec,
-    curve_fields,
     run_one,
     seeded_starts,
 )
@@ -520,7 +512,7 @@ def test_the_real_report_has_the_curve_tables_and_figures(lab_benchmark):
 def test_curve_targets_time_to_frontiers_share_and_the_hallway_at_16():
     """Hand-made hallway curves: angle reaches frontier's final 0.3 at 120 s, frontier ends
     at 200 s; angle's seen share by its 16th panorama is 0.05."""
-    from server.evaluation.aggregate import curve_targets
+    from server.evaluation.curves import curve_targets
 
     doc = {
         "angle": {

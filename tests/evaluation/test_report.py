@@ -150,7 +150,7 @@ def test_a_runs_quality_curve_ends_at_its_reports_shares_and_steps_through_its_p
 ):
     """Entry k of the benchmark's curve is the report of the first k captures in time order;
     the last is the report of the whole run."""
-    from server.evaluation.runs import curve_fields
+    from server.evaluation.report import curve_fields
 
     world = load_world("lab")
     doc = json.loads((lab_run / "captures.json").read_text())
