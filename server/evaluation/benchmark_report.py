@@ -159,8 +159,23 @@ def write_benchmark_report(
     }
     (root / "report.json").write_text(json.dumps(doc, indent=1))
     link = Path(os.path.relpath(figures.resolve(), root.resolve()))
+    md = _head(doc) + _curves_md(curves, generated) + _figures_md(names, link)
+    missing = [s for s in summaries if "error" in s]
+    if missing:
+        md += ["## Runs not done", ""]
+        md += [f"- {s['world']} {s['planner']} seed {s['seed']}: {s['error']}" for s in missing]
+        md += [""]
+    md += ["## Runs", "", *table_runs([s for s in summaries if "error" not in s]), ""]
+    (root / "report.md").write_text("\n".join(md))
+    return doc
+
+
+def _head(doc: dict) -> list[str]:
+    """The report up to the targets: what ran, Table 1, blind spots, targets."""
+    meta, summaries, rows = doc, doc["runs"], doc["rows"]
+    checks, matched = doc["targets"], doc["matched_panoramas"]
     run_seconds = sum(s.get("wall_seconds", 0.0) for s in summaries)
-    md = [
+    return [
         "# Vantage benchmark",
         "",
         f"Command: `{meta.get('command', '')}`  ",
@@ -198,6 +213,10 @@ def write_benchmark_report(
         ),
         "",
     ]
+
+
+def _curves_md(curves: list[dict], generated: dict | None) -> list[str]:
+    md = []
     if curves:
         md += [
             "## Quality curves: all segments unseen or under 20 px, by panoramas and by time",
@@ -211,17 +230,11 @@ def write_benchmark_report(
             md += tables_curves(world)
     if generated:
         md += table_generated(generated)
-    md += [
-        "## Figures",
-        "",
-    ]
+    return md
+
+
+def _figures_md(names: dict[str, list[str]], link: Path) -> list[str]:
+    md = ["## Figures", ""]
     for files in names.values():
         md += [f"![{name}]({link / name})" for name in files] + [""]
-    missing = [s for s in summaries if "error" in s]
-    if missing:
-        md += ["## Runs not done", ""]
-        md += [f"- {s['world']} {s['planner']} seed {s['seed']}: {s['error']}" for s in missing]
-        md += [""]
-    md += ["## Runs", "", *table_runs([s for s in summaries if "error" not in s]), ""]
-    (root / "report.md").write_text("\n".join(md))
-    return doc
+    return md
