@@ -352,18 +352,10 @@ class AngleGrid:
         self.apply(update)
         return update
 
-    def insert_panorama(
-        self,
-        x_m,
-        y_m,
-        yaw0_rad,
-        angles_rad,
-        ranges_m,
-        z_max_m: float,
-        sensor: PanoramaSensor | None = None,
-    ) -> GridUpdate:
-        """Insert one panorama's planning scan and return its update (the robot's next patch)."""
-        update = self.panorama_update(x_m, y_m, yaw0_rad, angles_rad, ranges_m, z_max_m, sensor)
+    def insert_panorama(self, *args, **kwargs) -> GridUpdate:
+        """Insert one panorama's planning scan (panorama_update's arguments) and return its
+        update (the robot's next patch)."""
+        update = self.panorama_update(*args, **kwargs)
         self.apply(update)
         return update
 
