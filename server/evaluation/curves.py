@@ -144,6 +144,21 @@ def _shares_at(runs: dict, ref_n: float, ref_s: float) -> tuple[list[dict], list
     return budgets, times
 
 
+def ablation(runs: dict, budgets: list[dict], horizon: int) -> list[dict] | None:
+    """The angle grid's ablation: angle minus occupancy CSQMI, seed by seed, in "all" share
+    at the same panorama budgets (and at the horizon, where both have finished), mean and
+    spread over the seeds both have; None without both planners."""
+    if "angle" not in runs or "occupancy" not in runs:
+        return None
+    occupancy = {s["seed"]: s for s in runs["occupancy"]}
+    pairs = [(s, occupancy[s["seed"]]) for s in runs["angle"] if s["seed"] in occupancy]
+    out = []
+    for n in [b["panoramas"] for b in budgets] + [horizon]:
+        diffs = [float(curve_to(a, n)[-1] - curve_to(o, n)[-1]) for a, o in pairs]
+        out.append({"panoramas": n, "angle_minus_occupancy": spread(diffs)})
+    return out
+
+
 def is_generated(world: str) -> bool:
     """Whether a world label names a generated plan (`<kind>-<seed>`, worlds/generate.py)."""
     kind, _, seed = world.rpartition("-")
@@ -250,6 +265,7 @@ def quality_curves(summaries: list[dict]) -> list[dict]:
         else:
             ref_n, ref_s = horizon, horizon_s
         budgets, times = _shares_at(runs, ref_n, ref_s)
+        layers = ablation(runs, budgets, horizon)
         gap = doc.get("angle", {}).get("worst_gap")
         target = None
         if gap is not None:
@@ -260,6 +276,7 @@ def quality_curves(summaries: list[dict]) -> list[dict]:
                 "world": world,
                 "robots": robots,
                 "curve_targets": curve_targets(world, doc),
+                "ablation": layers,
                 "reference": reference,
                 "reference_panoramas": ref_n,
                 "reference_s": ref_s,

@@ -198,7 +198,29 @@ def tables_curves(world: dict) -> list[str]:
         *_table(header, body),
         "",
     ]
-    return lines + _curve_target_lines(world)
+    return lines + _ablation_lines(world) + _curve_target_lines(world)
+
+
+def _ablation_lines(world: dict) -> list[str]:
+    """Angle minus occupancy at equal budgets: the angle grid's ablation."""
+    rows = world.get("ablation")
+    if not rows:
+        return []
+    header = ["", *(f"{r['panoramas']} panoramas" for r in rows)]
+    body = [
+        [
+            "angle - occupancy (pp)",
+            *(fmt_spread(r["angle_minus_occupancy"], 100.0, 1) for r in rows),
+        ]
+    ]
+    return [
+        "The angle grid's ablation, the same planner on 4 layers and on 1: the difference in "
+        "all segments unseen or under 20 px, seed by seed, at the budgets above and where both "
+        "have finished (negative: the angle layers leave fewer blind spots):",
+        "",
+        *_table(header, body),
+        "",
+    ]
 
 
 def _curve_target_lines(world: dict) -> list[str]:

@@ -549,3 +549,22 @@ def test_the_generated_plans_are_summarised_as_one_set(tmp_path):
     assert (
         "## The generated set: 2 plans (hall-2, office-1)" in (tmp_path / "report.md").read_text()
     )
+
+
+def test_the_ablation_pairs_angle_and_occupancy_seed_by_seed():
+    from server.evaluation.curves import ablation
+
+    def run(seed, curve):
+        return {"seed": seed, "curve_all": curve, "panoramas": len(curve) - 1}
+
+    runs = {
+        "angle": [run(0, [1.0, 0.5, 0.2]), run(1, [1.0, 0.6, 0.3, 0.1])],
+        "occupancy": [run(0, [1.0, 0.4, 0.3]), run(1, [1.0, 0.6, 0.4])],
+    }
+    rows = ablation(runs, [{"panoramas": 1}, {"panoramas": 2}], 3)
+    assert [r["panoramas"] for r in rows] == [1, 2, 3]
+    first, second, end = (r["angle_minus_occupancy"] for r in rows)
+    assert first["mean"] == pytest.approx(0.05) and first["n"] == 2  # +0.1 and 0.0
+    assert second["mean"] == pytest.approx(-0.1)  # -0.1 and -0.1
+    assert end["mean"] == pytest.approx(-0.2)  # finished ones keep 0.2 vs 0.3, 0.1 vs 0.4
+    assert ablation({"angle": runs["angle"]}, [], 3) is None
