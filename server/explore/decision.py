@@ -50,6 +50,11 @@ class PlannerOptions:
     known wall, so a mission stopped early has imaged more of the building; the refinement
     that follows images the walls exploration saw only from afar or askew.
     frontier_reach_m: how close to an open frontier's goal a candidate explores.
+    explore_collapsed: exploring candidates are scored on the grid's collapsed view (p =
+    max over layers), as a one-layer grid would score them; the angle layers score the
+    refining candidates. Scored on the layers, a pose that sees known walls from new sides
+    outranks one that sees a new room, which images fewer new walls; on a one-layer grid
+    this changes nothing.
     """
 
     robot_radius_m: float = 0.2
@@ -65,6 +70,7 @@ class PlannerOptions:
     refine_while_exploring: bool = True
     frontier_reach_m: float = 1.0
     explore_first: bool = True
+    explore_collapsed: bool = True
     top_k: int = 10
     beams: int = 360
     beam_subset: str = "all"

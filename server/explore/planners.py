@@ -95,6 +95,7 @@ class CsqmiPlanner(Planner):
         simulation with instant sharing) may share one, each update observed once."""
         super().__init__(options)
         self._surface: RewardSurface | None = surface
+        self._collapsed: RewardSurface | None = None
         self._name = "angle"  # "occupancy" once it has planned on a one-layer grid
 
     @property
@@ -103,13 +104,37 @@ class CsqmiPlanner(Planner):
 
     def surface(self, grid: AngleGrid) -> RewardSurface:
         if self._surface is None or self._surface.geometry != grid.geometry:
-            o = self.options
-            self._surface = RewardSurface.for_grid(grid.geometry, o.beams, o.model, o.beam_subset)
+            self._surface = self._new_surface(grid)
         return self._surface
 
+    def collapsed_surface(self, grid: AngleGrid) -> RewardSurface:
+        """The reward cache of the grid's collapsed one-layer view (p = max over layers)."""
+        if self._collapsed is None or self._collapsed.geometry != grid.geometry:
+            self._collapsed = self._new_surface(grid)
+        return self._collapsed
+
+    def _new_surface(self, grid: AngleGrid) -> RewardSurface:
+        o = self.options
+        return RewardSurface.for_grid(grid.geometry, o.beams, o.model, o.beam_subset)
+
     def observe(self, changed: np.ndarray) -> None:
-        if self._surface is not None:
-            self._surface.invalidate(changed)
+        for surface in (self._surface, self._collapsed):
+            if surface is not None:
+                surface.invalidate(changed)
+
+    def _rewards(self, grid: AngleGrid, cells: np.ndarray, exploring: np.ndarray) -> np.ndarray:
+        """CSQMI at the candidates: on the grid's layers, or for exploring candidates (with
+        explore_collapsed) on its collapsed view, as a one-layer grid would score them."""
+        if not (self.options.explore_collapsed and grid.layers > 1 and exploring.any()):
+            return self.surface(grid).evaluate(grid.probabilities, cells)
+        reward = np.empty(len(cells))
+        collapsed = self.collapsed_surface(grid)
+        reward[exploring] = collapsed.evaluate(
+            lambda: grid.max_probability()[None], cells[exploring]
+        )
+        if (~exploring).any():
+            reward[~exploring] = self.surface(grid).evaluate(grid.probabilities, cells[~exploring])
+        return reward
 
     def plan(self, request: PlanRequest) -> Decision:
         o = self.options
@@ -127,11 +152,11 @@ class CsqmiPlanner(Planner):
         t1 = time.perf_counter()
         if len(cells) == 0:
             return _stop(self.name, request, NO_REACHABLE_CANDIDATE, seconds={"ground": t1 - t0})
-        reward = self.surface(grid).evaluate(grid.probabilities, cells)
-        t2 = time.perf_counter()
         x, y = g.world_from_cell(cells[:, 0], cells[:, 1])
-        excluded = excluded_mask(x, y, request, o)
         exploring = self._exploring(x, y, open_frontiers(grid, ground, request, o))
+        reward = self._rewards(grid, cells, exploring)
+        t2 = time.perf_counter()
+        excluded = excluded_mask(x, y, request, o)
         threshold = np.where(exploring, o.min_reward, o.refine_reward)
         eligible = ~excluded & (reward >= threshold)
         if o.explore_first and (eligible & exploring).any():
