@@ -38,7 +38,11 @@ class Settings(BaseSettings):
     max_map_upload_bytes: int = 32 * 1024 * 1024
     """Largest accepted map image + YAML upload."""
     max_map_cells: int = 25_000_000
-    """Largest accepted map grid (rows x cols)."""
+    """Largest accepted map grid (rows x cols); a larger declared image size is refused
+    before it is decoded."""
+    world_cache_bytes: int = Field(512 * 1024 * 1024, ge=0)
+    """Memory for uploaded worlds kept loaded (least recently used ones are dropped, and
+    rebuilt from their stored map when needed); built-in worlds always stay loaded."""
     max_ws_message_bytes: int = 64 * 1024 * 1024
     """Largest robot WebSocket message (a panorama upload at W = 8229 is about 60 MB)."""
     max_event_streams: int = 64

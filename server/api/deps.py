@@ -6,9 +6,10 @@ import hmac
 from collections.abc import Iterator
 from typing import Annotated
 
-from fastapi import Depends, HTTPException, Request, WebSocket
+from fastapi import Depends, HTTPException, Path, Request, WebSocket
 from sqlalchemy.orm import Session
 
+from server.api.schemas import ID_MAX
 from server.missions.service import MissionService
 from server.settings import Settings
 from server.storage import crud
@@ -40,6 +41,11 @@ SessionDep = Annotated[Session, Depends(get_session)]
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 ServiceDep = Annotated[MissionService, Depends(get_service)]
 BlobsDep = Annotated[BlobStore, Depends(get_blobs)]
+
+# Path ids are bounded like the database's integers, so an absurd id is a 422, not an
+# overflow deep in the driver.
+MissionId = Annotated[int, Path(ge=1, le=ID_MAX, description="The mission's id")]
+PanoramaId = Annotated[int, Path(ge=1, le=ID_MAX, description="The panorama's id")]
 
 
 def key_matches(settings: Settings, authorization: str | None, query_key: str | None) -> bool:

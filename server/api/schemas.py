@@ -13,12 +13,21 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from server.explore.registry import PlannerSpec, live_planner_spec
 from server.missions.states import MissionStatus
+from server.missions.worlds_catalog import WorldInfo
 from server.storage.models import Decision, Panorama
 from server.worlds.model import World
 
 NAME_PATTERN = r"^[A-Za-z0-9_.-]{1,64}$"
 XY = tuple[float, float]
 """(x, y) in metres, map frame (REP-103: x forward, y left)."""
+ID_MAX = 2**63 - 1
+"""SQLite's largest integer: no id is above it, and a larger one overflows the driver."""
+SEED_MAX = 2**31 - 1
+"""Seeds are stored as SQLite integers and fed to numpy's generators."""
+COORDINATE_MAX_M = 1e6
+"""Bound of a requested map-frame coordinate, metres: far beyond any map, still exact."""
+Coordinate = Annotated[float, Field(ge=-COORDINATE_MAX_M, le=COORDINATE_MAX_M, allow_inf_nan=False)]
+"""A finite map-frame coordinate in a request, metres (NaN and infinities are refused)."""
 
 
 class Body(BaseModel):
@@ -33,8 +42,8 @@ class Body(BaseModel):
 class RobotCreate(Body):
     name: str = Field(pattern=NAME_PATTERN)
     """Unique within the mission: 1-64 letters, digits, '_', '-' or '.'."""
-    start: XY | None = None
-    """Metres, map frame; default: the world's next default start."""
+    start: tuple[Coordinate, Coordinate] | None = None
+    """Metres, map frame, finite; default: the world's next default start."""
     kind: Literal["sim", "remote"] = "sim"
     """`sim`: the server simulates it; `remote`: a robot connects with its token."""
 
@@ -52,8 +61,8 @@ class MissionCreate(Body):
     """Panorama width W in pixels (height follows, SPEC 3); default: the server's."""
     max_panoramas: int | None = Field(None, ge=1, le=100_000)
     """Panorama budget of the whole team; none: until the planners stop."""
-    seed: int = 0
-    """Seed of the simulated robots' randomness."""
+    seed: int = Field(0, ge=0, le=SEED_MAX)
+    """Seed of the simulated robots' randomness, 0 .. 2^31 - 1."""
 
     @field_validator("planner")
     @classmethod
@@ -162,7 +171,7 @@ class WorldBase(Body):
     """Ground-truth free floor area, square metres (2 decimals)."""
 
     @classmethod
-    def from_world(cls, name: str, world: World, **identity) -> Self:
+    def from_world(cls, name: str, world: World | WorldInfo, **identity) -> Self:
         """The world's public geometry; `identity` adds the id of an uploaded map."""
         g = world.geometry
         return cls(
@@ -246,6 +255,10 @@ class MissionPublic(Body):
     """Its state (server/missions/states.py)."""
     termination: str | None
     """Why it ended (e.g. `panorama budget reached`, `operator stop`); none while it runs."""
+    status_reason: str | None
+    """Why it has its status, when the change had a reason: `server restarted` for a
+    mission the server paused (or stopped) at start because it was running when the server
+    went down, the termination for a finished one; none after an operator's action."""
     panorama_width: int
     """Panorama width W, pixels."""
     max_panoramas: int | None

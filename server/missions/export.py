@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import logging
+import re
 import shutil
 import tempfile
 from collections.abc import Iterator
@@ -23,6 +25,7 @@ from server.worlds.rosmap import write_map
 
 ARCHIVE_VERSION = 1
 VOXEL_M = 0.05
+log = logging.getLogger("vantage.missions")
 
 
 def _json(doc) -> bytes:
@@ -43,7 +46,10 @@ MEMBERS_PER_PANORAMA = 3
 
 
 def mission_archive(service, mission_id: int, voxel_m: float = VOXEL_M) -> Iterator[bytes]:
-    """The archive's bytes, streamed. Raises LookupError before the first byte if missing."""
+    """The archive's bytes, streamed. Raises LookupError before the first byte if missing.
+
+    A stored image that is missing or cannot be decoded does not stop it (see `problems`).
+    """
     with service.sessions() as session:
         mission = crud.get_mission(session, mission_id=mission_id)
         if mission is None:
@@ -54,11 +60,63 @@ def mission_archive(service, mission_id: int, voxel_m: float = VOXEL_M) -> Itera
         decisions = len(crud.list_decisions(session, mission_id=mission_id))
         session.expunge_all()
     derived = ensure_derived(service, mission, panoramas, voxel_m)
-    area_m2 = json.loads((derived / "summary.json").read_text())["area_covered_m2"]
+    summary = json.loads((derived / "summary.json").read_text())
     captures = _captures_document(mission, robots, panoramas)
-    metrics = _metrics_document(mission, robots, len(panoramas), decisions, area_m2)
-    members = _members(service.blobs, derived, robots, panoramas, captures, metrics)
-    return zip_stream(members, lambda checksums: _manifest(mission, robots, voxel_m, checksums))
+    metrics = _metrics_document(
+        mission, robots, len(panoramas), decisions, summary["area_covered_m2"]
+    )
+    missing = {
+        digest
+        for p in panoramas
+        for digest in (p.color_sha256, p.depth_sha256)
+        if not service.blobs.exists(digest)
+    }
+    problems = _problems(robots, panoramas, summary.get("problems", []), missing)
+    members = _members(service.blobs, derived, robots, panoramas, captures, metrics, missing)
+    return zip_stream(
+        members, lambda checksums: _manifest(mission, robots, voxel_m, checksums, problems)
+    )
+
+
+def _folder(robot, p) -> str:
+    """The archive path of a panorama's files, before `_color.png`, `_depth.png`, `.json`."""
+    return f"panoramas/{robot.name}/{p.index}"
+
+
+def _digest(p, which: str) -> str:
+    return p.color_sha256 if which == "color" else p.depth_sha256
+
+
+def _problems(robots: dict, panoramas, undecodable: list[dict], missing: set[str]) -> list:
+    """manifest.json's `problems`: every stored image the archive could not use, and why.
+
+    An image that cannot be decoded is still in the archive, byte for byte as it was
+    received (its checksum is in `files`), but its panorama is not in pointcloud.ply; a
+    missing image is left out.
+    """
+    by_id = {p.id: p for p in panoramas}
+    out = []
+    for problem in undecodable:
+        p = by_id.get(problem["panorama"])
+        if p is None or _digest(p, problem["image"]) in missing:
+            continue  # a missing file is reported below
+        out.append(
+            {
+                "file": f"{_folder(robots[p.robot_id], p)}_{problem['image']}.png",
+                "reason": f"{problem['reason']}; left out of pointcloud.ply",
+            }
+        )
+    for p in panoramas:
+        for which in ("color", "depth"):
+            if _digest(p, which) in missing:
+                out.append(
+                    {
+                        "file": f"{_folder(robots[p.robot_id], p)}_{which}.png",
+                        "reason": "missing from the blob store; left out of the archive "
+                        "and of pointcloud.ply",
+                    }
+                )
+    return out
 
 
 def _captures_document(mission, robots: dict, panoramas) -> dict:
@@ -103,15 +161,16 @@ def _metrics_document(mission, robots: dict, panoramas: int, decisions: int, are
     }
 
 
-def _members(blobs, derived: Path, robots: dict, panoramas, captures, metrics):
-    """The archive's members in order (FIXED_MEMBERS and MEMBERS_PER_PANORAMA count them)."""
+def _members(blobs, derived: Path, robots: dict, panoramas, captures, metrics, missing=()):
+    """The archive's members in order (FIXED_MEMBERS and MEMBERS_PER_PANORAMA count them);
+    images whose digest is in `missing` are left out."""
     yield Member("captures.json", lambda: [_json(captures)])
     yield Member("metrics.json", lambda: [_json(metrics)])
     for name in ("map.yaml", "map.pgm", "layers.npy"):
         yield Member(f"map/{name}", lambda name=name: read_chunks(derived / name))
     for p in panoramas:
         robot = robots[p.robot_id]
-        folder = f"panoramas/{robot.name}/{p.index}"
+        folder = _folder(robot, p)
         meta = {
             "robot": robot.name,
             "robot_index": robot.index,
@@ -124,13 +183,14 @@ def _members(blobs, derived: Path, robots: dict, panoramas, captures, metrics):
             "height": p.height,
             **p.meta,
         }
-        yield Member(f"{folder}_color.png", lambda p=p: [blobs.get(p.color_sha256)], False)
-        yield Member(f"{folder}_depth.png", lambda p=p: [blobs.get(p.depth_sha256)], False)
+        for which in ("color", "depth"):
+            if (digest := _digest(p, which)) not in missing:
+                yield Member(f"{folder}_{which}.png", lambda d=digest: [blobs.get(d)], False)
         yield Member(f"{folder}.json", lambda meta=meta: [_json(meta)])
     yield Member("pointcloud.ply", lambda: read_chunks(derived / "pointcloud.ply"), False)
 
 
-def _manifest(mission, robots: dict, voxel_m: float, checksums: dict) -> dict:
+def _manifest(mission, robots: dict, voxel_m: float, checksums: dict, problems=()) -> dict:
     return {
         "version": ARCHIVE_VERSION,
         "software_version": __version__,
@@ -156,6 +216,7 @@ def _manifest(mission, robots: dict, voxel_m: float, checksums: dict) -> dict:
             **mission.parameters,
         },
         "files": checksums,
+        "problems": list(problems),
     }
 
 
@@ -188,19 +249,24 @@ def ensure_derived(service, mission, panoramas, voxel_m: float = VOXEL_M) -> Pat
     folder = derived_dir(service, mission.id, panoramas)
     if (folder / "summary.json").exists():
         return folder
-    world = service.catalog.get(mission.world)
-    grid = replayed_grid(world.geometry, grid_layers(mission.planner), panoramas)
+    geometry = service.catalog.info(mission.world).geometry  # no need to load the world
+    grid = replayed_grid(geometry, grid_layers(mission.planner), panoramas)
     states = grid.collapsed()
     folder.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}-", dir=folder.parent))
-    write_map(tmp / "map.yaml", states, world.geometry)
+    write_map(tmp / "map.yaml", states, geometry)
     np.save(tmp / "layers.npy", grid.log_odds)
-    cloud = build_cloud(service.blobs, panoramas, voxel_m)
+    cloud, problems = build_cloud(service.blobs, panoramas, voxel_m)
     with open(tmp / "pointcloud.ply", "wb") as f:
         for chunk in cloud.ply_chunks():
             f.write(chunk)
-    area = float((states == FREE).sum()) * world.geometry.resolution_m**2
-    summary = {"area_covered_m2": round(area, 2), "points": len(cloud), "voxel_m": voxel_m}
+    area = float((states == FREE).sum()) * geometry.resolution_m**2
+    summary = {
+        "area_covered_m2": round(area, 2),
+        "points": len(cloud),
+        "voxel_m": voxel_m,
+        "problems": problems,
+    }
     (tmp / "summary.json").write_text(json.dumps(summary))
     try:
         tmp.rename(folder)
@@ -209,20 +275,56 @@ def ensure_derived(service, mission, panoramas, voxel_m: float = VOXEL_M) -> Pat
     return folder
 
 
-def build_cloud(blobs, panoramas, voxel_m: float, batch: int = 10) -> VoxelCloud:
-    """Voxel cloud of every panorama; merged `batch` panoramas at a time (fewer sorts),
-    so memory is the cloud plus one batch of points."""
+def build_cloud(blobs, panoramas, voxel_m: float, batch: int = 10):
+    """(voxel cloud of every usable panorama, problems); merged `batch` panoramas at a time
+    (fewer sorts), so memory is the cloud plus one batch of points.
+
+    A panorama whose colour or depth PNG cannot be read or decoded is left out of the cloud,
+    and each such image is reported as {"panorama": id, "image": "color"|"depth", "reason"}:
+    one bad file must not make the mission's archive unbuildable.
+    """
     cloud = VoxelCloud(voxel_m)
-    points, colors = [], []
+    points, colors, problems = [], [], []
     for k, p in enumerate(panoramas, start=1):
-        color = decode_rgb_png(blobs.get(p.color_sha256))
-        depth = decode_depth_png(blobs.get(p.depth_sha256))
-        stride = pixel_stride(p.width, voxel_m, p.z_max_m)
-        fov, height = p.meta.get("vertical_fov_deg", 45.0), p.meta.get("camera_height_m", 0.5)
-        pts, cols = back_project(color, depth, p.x, p.y, p.yaw, fov, height, stride)
-        points.append(pts)
-        colors.append(cols)
-        if k % batch == 0 or k == len(panoramas):
+        images, bad = _decoded_images(blobs, p)
+        problems += bad
+        for problem in bad:
+            log.warning("panorama %s: %s image left out of the cloud: %s", *problem.values())
+        if images is not None:
+            stride = pixel_stride(p.width, voxel_m, p.z_max_m)
+            fov, height = p.meta.get("vertical_fov_deg", 45.0), p.meta.get("camera_height_m", 0.5)
+            pts, cols = back_project(*images, p.x, p.y, p.yaw, fov, height, stride)
+            points.append(pts)
+            colors.append(cols)
+        if points and (k % batch == 0 or k == len(panoramas)):
             cloud.add(np.concatenate(points), np.concatenate(colors))
             points, colors = [], []
-    return cloud
+    return cloud, problems
+
+
+def _decoded_images(blobs, p) -> tuple[tuple[np.ndarray, np.ndarray] | None, list[dict]]:
+    """((colour uint8 (H, W, 3), depth float32 (H, W) metres) or None, the problems of the
+    images that cannot be used: [{"panorama", "image", "reason"}])."""
+    decoded, problems = [], []
+    for which, decode, shape in (
+        ("color", decode_rgb_png, (p.height, p.width, 3)),
+        ("depth", decode_depth_png, (p.height, p.width)),
+    ):
+        try:
+            image = decode(blobs.get(_digest(p, which)))
+            reason = None if image.shape == shape else f"decoded as {image.shape}, not {shape}"
+        except Exception as exc:  # any failure of a stored file is that file's problem only
+            reason = _reason(exc)
+        if reason is None:
+            decoded.append(image)
+        else:
+            problems.append({"panorama": p.id, "image": which, "reason": reason})
+    return (None if problems else (decoded[0], decoded[1])), problems
+
+
+def _reason(exc: Exception) -> str:
+    if isinstance(exc, FileNotFoundError):
+        return "missing from the blob store"
+    detail = re.sub(r" ?<[^<>]* at 0x[0-9a-f]+>", "", str(exc))  # no object addresses
+    text = f"cannot decode: {type(exc).__name__}: {detail}"
+    return text if len(text) <= 200 else text[:197] + "..."

@@ -55,7 +55,7 @@ class MissionService:
         self.settings = settings
         self.sessions = sessions
         self.blobs = blobs
-        self.catalog = WorldCatalog(sessions, blobs)
+        self.catalog = WorldCatalog(sessions, blobs, settings.world_cache_bytes)
         self.bus = EventBus()
         self.runners: dict[int, LiveMission] = {}
         self._locks: dict[int, asyncio.Lock] = {}

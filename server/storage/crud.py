@@ -85,6 +85,18 @@ def events_after(session: Session, *, mission_id: int, after_id: int, limit: int
     )
 
 
+def status_reasons(session: Session, *, mission_ids: list[int] | None = None) -> dict[int, str]:
+    """mission id -> the reason of its latest status event (e.g. "server restarted"), for
+    the missions whose latest status change gave one (all missions when ids are None)."""
+    latest = select(func.max(Event.id)).where(Event.kind == "status")
+    if mission_ids is not None:
+        latest = latest.where(Event.mission_id.in_(mission_ids))
+    rows = session.execute(
+        select(Event.mission_id, Event.data).where(Event.id.in_(latest.group_by(Event.mission_id)))
+    )
+    return {mission_id: data["reason"] for mission_id, data in rows if data.get("reason")}
+
+
 def get_robot(session: Session, *, robot_id: int) -> Robot | None:
     return session.get(Robot, robot_id)
 

@@ -129,17 +129,66 @@ def _field(doc: dict, key: str, convert, source: str, default=None):
         raise MapError(f"{source}: field '{key}' has a bad value {value!r} ({exc})") from exc
 
 
-def decode_image(data: bytes, source: str = "map image") -> tuple[np.ndarray, np.ndarray | None]:
-    """Grey levels uint8 (H, W), image row 0 at the top, and the alpha channel if any."""
+class MapTooLargeError(MapError):
+    """A map image whose declared size is over the cell limit (refused before decoding)."""
+
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def declared_size(data: bytes) -> tuple[int, int] | None:
+    """(width, height) a PNG or Netpbm (PBM/PGM/PPM) header declares, read without decoding;
+    None for other formats or an unreadable header (the decoder then says what is wrong)."""
+    if data[:8] == PNG_SIGNATURE and data[12:16] == b"IHDR" and len(data) >= 24:
+        return int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+    if len(data) < 3 or data[:1] != b"P" or data[1:2] not in b"123456":
+        return None
+    numbers, i, end = [], 2, min(len(data), 4096)
+    while len(numbers) < 2 and i < end:
+        c = data[i : i + 1]
+        if c == b"#":  # a comment runs to the end of its line
+            i = data.find(b"\n", i, end)
+            i = end if i < 0 else i + 1
+        elif c.isspace():
+            i += 1
+        elif c.isdigit():
+            j = i
+            while j < end and data[j : j + 1].isdigit():
+                j += 1
+            numbers.append(int(data[i : min(j, i + 18)]))  # 18 digits: already absurd
+            i = j
+        else:
+            return None
+    return (numbers[0], numbers[1]) if len(numbers) == 2 else None
+
+
+def check_size(width: int, height: int, max_pixels: int, source: str) -> None:
+    """MapTooLargeError when width x height is over max_pixels (a pixel is a cell)."""
+    if width * height > max_pixels:
+        raise MapTooLargeError(
+            f"{source}: {width}x{height} pixels is {width * height} cells, over the limit "
+            f"of {max_pixels} cells"
+        )
+
+
+def decode_image(
+    data: bytes, source: str = "map image", max_pixels: int = MAX_MAP_PIXELS
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Grey levels uint8 (H, W), image row 0 at the top, and the alpha channel if any.
+
+    An image over max_pixels is refused from its header, before any pixel is decoded.
+    """
+    if (size := declared_size(data)) is not None:
+        check_size(*size, max_pixels, source)
     try:
         image = Image.open(io.BytesIO(data))
-        if image.width * image.height > MAX_MAP_PIXELS:
-            size = f"{image.width}x{image.height}"
-            raise MapError(f"{source}: {size} is over {MAX_MAP_PIXELS} pixels")
+        check_size(image.width, image.height, max_pixels, source)
         image.load()
+    except MapError:
+        raise
+    except Image.DecompressionBombError as exc:  # Pillow's own, larger limit
+        raise MapTooLargeError(f"{source}: {exc}") from exc
     except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as exc:
-        if isinstance(exc, MapError):
-            raise
         raise MapError(f"{source}: not a readable PGM/PNG image ({exc})") from exc
     alpha = None
     if image.mode in ("I", "I;16", "I;16B", "F"):
@@ -197,9 +246,12 @@ def states_from_occupancy(occupancy: np.ndarray, meta: MapMetadata) -> np.ndarra
     return states
 
 
-def map_from_bytes(name: str, yaml_text: str, image_bytes: bytes) -> OccupancyMap:
+def map_from_bytes(
+    name: str, yaml_text: str, image_bytes: bytes, *, max_cells: int = MAX_MAP_PIXELS
+) -> OccupancyMap:
+    """The map of a YAML text and its image's bytes; MapTooLargeError over max_cells."""
     meta = parse_metadata(yaml_text, f"{name}.yaml")
-    grey, alpha = decode_image(image_bytes, meta.image)
+    grey, alpha = decode_image(image_bytes, meta.image, max_cells)
     occupancy = np.flipud(occupancy_from_image(grey, alpha, meta)).copy()  # row 0 at the bottom
     rows, cols = occupancy.shape
     geometry = GridGeometry(meta.origin[0], meta.origin[1], meta.resolution_m, rows, cols)

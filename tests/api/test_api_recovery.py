@@ -221,3 +221,29 @@ def test_oversized_and_silent_robots_are_disconnected(start_server):
         assert asyncio.run(session(None)) == protocol.CLOSE_PROTOCOL_ERROR
         robot = client.get(f"/api/missions/{mid}").json()["robots"][0]
         assert robot["state"] == "lost"
+
+
+def test_restart_reason_is_shown_with_the_paused_mission(start_server, tmp_path):
+    data = tmp_path / "reason"
+    server = start_server(SLOW, data_dir=data)
+    with httpx.Client(base_url=server.url, timeout=30) as client:
+        body = lab_mission("reason", max_panoramas=50)
+        mid = client.post("/api/missions", json=body).json()["id"]
+        client.post(f"/api/missions/{mid}/start").raise_for_status()
+        running = client.get(f"/api/missions/{mid}").json()
+        assert running["status"] == "running" and running["status_reason"] is None
+    server.kill()
+
+    again = start_server(data_dir=data)
+    with httpx.Client(base_url=again.url, timeout=30) as client:
+        mission = client.get(f"/api/missions/{mid}").json()
+        assert mission["status"] == "paused"
+        assert mission["status_reason"] == "server restarted"
+        assert mission["termination"] is None  # paused, not over
+        listed = next(m for m in client.get("/api/missions").json() if m["id"] == mid)
+        assert listed["status_reason"] == "server restarted"
+        assert client.post(f"/api/missions/{mid}/resume").json()["status"] == "running"
+        assert client.get(f"/api/missions/{mid}").json()["status_reason"] is None
+        client.post(f"/api/missions/{mid}/stop").raise_for_status()
+        stopped = wait_status(client, mid, {"stopped"})
+        assert stopped["status_reason"] == stopped["termination"] == "operator stop"

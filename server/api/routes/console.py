@@ -7,13 +7,14 @@ metres per pixel from the world's origin; docs/viewer.md has the formulas.
 from __future__ import annotations
 
 import asyncio
-from functools import lru_cache
+import threading
+import weakref
 from typing import Literal
 
 from fastapi import APIRouter, HTTPException
 from fastapi.responses import Response
 
-from server.api.deps import ServiceDep
+from server.api.deps import MissionId, ServiceDep
 from server.api.errors import error_responses
 from server.api.schemas import ArchiveSize, binary_response
 from server.missions import images
@@ -33,10 +34,20 @@ REWARD_HEADERS = {
 }
 
 
-@lru_cache(maxsize=32)
+_previews: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_previews_lock = threading.Lock()
+
+
 def _preview_png(world) -> bytes:
-    """Worlds are immutable and cached by the catalog, so their previews are too."""
-    return images.png_bytes(images.preview_pixels(world.solid, world.geometry))
+    """Worlds are immutable, so a preview is kept as long as its world is: weakly, so that
+    this cache never keeps a world the catalog has dropped."""
+    with _previews_lock:
+        png = _previews.get(world)
+    if png is None:
+        png = images.png_bytes(images.preview_pixels(world.solid, world.geometry))
+        with _previews_lock:
+            _previews[world] = png
+    return png
 
 
 def _png(data: bytes, geometry, extra: dict | None = None) -> Response:
@@ -91,7 +102,7 @@ def _reward_png(service, mission_id: int, grid: str) -> tuple[bytes, object, dic
     },
 )
 async def reward_png(
-    mission_id: int, service: ServiceDep, grid: Literal["angle", "occupancy"] = "angle"
+    mission_id: MissionId, service: ServiceDep, grid: Literal["angle", "occupancy"] = "angle"
 ) -> Response:
     """Heat map of the CSQMI reward over the team grid's candidate cells (blue 0, red max)."""
     result = await asyncio.to_thread(_reward_png, service, mission_id, grid)
@@ -106,6 +117,6 @@ async def reward_png(
     response_model=ArchiveSize,
     responses=error_responses(404, 422),
 )
-async def archive_size(mission_id: int, service: ServiceDep) -> dict:
+async def archive_size(mission_id: MissionId, service: ServiceDep) -> dict:
     """Exact once the mission is over, an estimate before."""
     return await asyncio.to_thread(service.archive_size, mission_id)

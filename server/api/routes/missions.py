@@ -6,7 +6,7 @@ import math
 
 from fastapi import APIRouter
 
-from server.api.deps import ServiceDep, SessionDep, SettingsDep, mission_or_404
+from server.api.deps import MissionId, ServiceDep, SessionDep, SettingsDep, mission_or_404
 from server.api.errors import error_responses
 from server.api.schemas import ActionResult, MissionCreate, MissionCreated, MissionPublic
 from server.explore.registry import planner_spec
@@ -40,8 +40,11 @@ def _starts(body: MissionCreate, world, radius_m: float) -> list[tuple[float, fl
     return starts
 
 
-def mission_public(mission: Mission, counts: dict[int, int], live: dict | None) -> dict:
-    """A MissionPublic body: the stored mission, its robots updated from the live runner."""
+def mission_public(
+    mission: Mission, counts: dict[int, int], live: dict | None, reason: str | None = None
+) -> dict:
+    """A MissionPublic body: the stored mission, its robots updated from the live runner;
+    `reason` is its latest status change's (crud.status_reasons)."""
     robots = []
     for r in mission.robots:
         stored = {
@@ -66,6 +69,7 @@ def mission_public(mission: Mission, counts: dict[int, int], live: dict | None) 
         "planner": mission.planner,
         "status": mission.status,
         "termination": mission.termination,
+        "status_reason": reason,
         "panorama_width": mission.panorama_width,
         "max_panoramas": mission.max_panoramas,
         "seed": mission.seed,
@@ -133,23 +137,30 @@ def create_mission(
 
 @router.get("", response_model=list[MissionPublic])
 def list_missions(session: SessionDep, service: ServiceDep) -> list[dict]:
+    reasons = crud.status_reasons(session)
     return [
-        mission_public(m, crud.panorama_counts(session, mission_id=m.id), service.live_robots(m.id))
+        mission_public(
+            m,
+            crud.panorama_counts(session, mission_id=m.id),
+            service.live_robots(m.id),
+            reasons.get(m.id),
+        )
         for m in crud.list_missions(session)
     ]
 
 
 @router.get("/{mission_id}", response_model=MissionPublic, responses=error_responses(404, 422))
-def get_mission(mission_id: int, session: SessionDep, service: ServiceDep) -> dict:
+def get_mission(mission_id: MissionId, session: SessionDep, service: ServiceDep) -> dict:
     mission = mission_or_404(session, mission_id)
     counts = crud.panorama_counts(session, mission_id=mission_id)
-    return mission_public(mission, counts, service.live_robots(mission_id))
+    reason = crud.status_reasons(session, mission_ids=[mission_id]).get(mission_id)
+    return mission_public(mission, counts, service.live_robots(mission_id), reason)
 
 
 def _action_route(action: str):
     """POST /{mission_id}/<action>: the operator's verb; 409 if the state does not allow it."""
 
-    async def act(mission_id: int, service: ServiceDep) -> ActionResult:
+    async def act(mission_id: MissionId, service: ServiceDep) -> ActionResult:
         return ActionResult(id=mission_id, status=await service.act(mission_id, action))
 
     act.__doc__ = f"{action.capitalize()} the mission; its status after it."

@@ -5,7 +5,14 @@ from __future__ import annotations
 from fastapi import APIRouter, HTTPException
 from fastapi.responses import Response, StreamingResponse
 
-from server.api.deps import BlobsDep, ServiceDep, SessionDep, mission_or_404
+from server.api.deps import (
+    BlobsDep,
+    MissionId,
+    PanoramaId,
+    ServiceDep,
+    SessionDep,
+    mission_or_404,
+)
 from server.api.errors import error_responses
 from server.api.schemas import DecisionPublic, PanoramaPublic, binary_response
 from server.missions.export import mission_archive
@@ -31,7 +38,7 @@ def _by_robot_name(session, mission_id: int, rows_of, public) -> list:
 
 
 @of_mission.get("/panoramas", response_model=list[PanoramaPublic])
-def list_panoramas(mission_id: int, session: SessionDep) -> list[PanoramaPublic]:
+def list_panoramas(mission_id: MissionId, session: SessionDep) -> list[PanoramaPublic]:
     """Every stored panorama, in the order they were acknowledged."""
     return _by_robot_name(session, mission_id, crud.list_panoramas, PanoramaPublic)
 
@@ -49,13 +56,13 @@ def _image(panorama_id: int, session, blobs, which: str) -> Response:
 
 
 @router.get("/panoramas/{panorama_id}/color.png", response_class=Response, responses=PNG)
-def color_png(panorama_id: int, session: SessionDep, blobs: BlobsDep) -> Response:
+def color_png(panorama_id: PanoramaId, session: SessionDep, blobs: BlobsDep) -> Response:
     """8-bit RGB, W x H."""
     return _image(panorama_id, session, blobs, "color")
 
 
 @router.get("/panoramas/{panorama_id}/depth.png", response_class=Response, responses=PNG)
-def depth_png(panorama_id: int, session: SessionDep, blobs: BlobsDep) -> Response:
+def depth_png(panorama_id: PanoramaId, session: SessionDep, blobs: BlobsDep) -> Response:
     """16-bit range along each pixel's ray, millimetres, 0 = no return."""
     return _image(panorama_id, session, blobs, "depth")
 
@@ -65,7 +72,7 @@ def depth_png(panorama_id: int, session: SessionDep, blobs: BlobsDep) -> Respons
     response_class=StreamingResponse,
     responses=binary_response("application/zip", "The mission's zip, streamed (docs/storage.md)"),
 )
-def archive(mission_id: int, service: ServiceDep) -> StreamingResponse:
+def archive(mission_id: MissionId, service: ServiceDep) -> StreamingResponse:
     stream = mission_archive(service, mission_id)
     return StreamingResponse(
         stream,
@@ -77,7 +84,7 @@ def archive(mission_id: int, service: ServiceDep) -> StreamingResponse:
 @of_mission.get(
     "/decisions", response_model=list[DecisionPublic], response_model_exclude_unset=True
 )
-def list_decisions(mission_id: int, session: SessionDep) -> list[DecisionPublic]:
+def list_decisions(mission_id: MissionId, session: SessionDep) -> list[DecisionPublic]:
     """Every planner decision record (SPEC 1.3), oldest first."""
     return _by_robot_name(session, mission_id, crud.list_decisions, DecisionPublic)
 
