@@ -41,7 +41,7 @@ class ArchiveSizes:
                 raise LookupError(f"no mission {mission_id}")
             n, last, png_bytes = crud.panorama_totals(session, mission_id=mission_id)
             final = self.service.is_final(mission.status)
-            geometry = self.service.catalog.get(mission.world).geometry
+            geometry = self.service.catalog.info(mission.world).geometry
         key = (mission_id, n, last)
         estimate = self._estimate(mission_id, n, last, png_bytes, geometry)
         if not final or estimate > MAX_EXACT_BYTES:

@@ -79,8 +79,8 @@ class MissionKnowledge:
             if mission is None:
                 raise LookupError(f"no mission {mission_id}")
             panoramas = stored_panoramas(session, mission_id)
-            world = self.service.catalog.get(mission.world)
-            return world.geometry, planner_options(mission.parameters, mission.planner), panoramas
+            geometry = self.service.catalog.info(mission.world).geometry
+            return geometry, planner_options(mission.parameters, mission.planner), panoramas
 
     def _entry(self, mission_id: int, layers: int, geometry, options) -> _Entry:
         key = (mission_id, layers)

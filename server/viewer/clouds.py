@@ -7,6 +7,7 @@ MissionDrawing.add_cloud). Built clouds are kept in a bounded cache by panorama 
 
 from __future__ import annotations
 
+import logging
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -15,6 +16,8 @@ import numpy as np
 
 from server.robots.stitch import decode_depth_png
 from server.storage.pointcloud import VoxelCloud, back_project, decode_rgb_png, pixel_stride
+
+log = logging.getLogger("vantage.viewer")
 
 
 @dataclass(frozen=True)
@@ -64,7 +67,11 @@ class CloudCache:
             if panorama.id in self._clouds:
                 self._clouds.move_to_end(panorama.id)
                 return self._clouds[panorama.id]
-        cloud = panorama_cloud(self.blobs, panorama, self.options.voxel_m, self.options.floor_m)
+        try:
+            cloud = panorama_cloud(self.blobs, panorama, self.options.voxel_m, self.options.floor_m)
+        except Exception as exc:  # a stored file that cannot be read is that cloud's problem
+            log.warning("panorama %s: no point cloud (%s)", panorama.id, exc)
+            cloud = (np.zeros((0, 3), dtype=np.float32), np.zeros((0, 3), dtype=np.uint8))
         with self._lock:
             self._clouds[panorama.id] = cloud
             self._points += len(cloud[0])
