@@ -261,7 +261,20 @@ class LiveMission:
     def _runtime(self, index: int) -> RobotRuntime:
         return next(r for r in self.robots.values() if r.index == index)
 
+    def _check_on_map(self, x_m: float, y_m: float) -> None:
+        """A robot's reported position is on this mission's map, give or take the margin."""
+        g = self.world.geometry
+        bounds = protocol.MapBounds(
+            g.origin_x_m,
+            g.origin_y_m,
+            g.origin_x_m + g.cols * g.resolution_m,
+            g.origin_y_m + g.rows * g.resolution_m,
+        )
+        protocol.check_pose_in_map(x_m, y_m, bounds)
+
     def on_pose(self, r: RobotRuntime, pose: protocol.Pose) -> None:
+        """Raises ProtocolError, before anything changes, for a pose off the map."""
+        self._check_on_map(pose.x, pose.y)
         # A plain attribute write: the core reads a robot's pose only when it plans for
         # that robot, and a robot waiting for its goal sends no poses.
         self.core.move(r.index, pose.x, pose.y, pose.yaw)
@@ -269,17 +282,27 @@ class LiveMission:
         self.publish({"type": "pose", "mission": self.id, "data": data})
 
     async def on_panorama(self, r, link, header: protocol.PanoramaUpload, payloads) -> None:
-        if header.index < r.team.captures:
-            pano_id = await self._work(self.records.panorama_id, r.id, header.index)
-            await link.send(protocol.Ack(index=header.index, panorama_id=pano_id))
-            return
+        """Store, acknowledge and plan from an upload; a re-sent index is acknowledged again.
+
+        Raises ProtocolError for a bad upload before anything is stored or acknowledged.
+        """
         if header.index > r.team.captures:
             raise protocol.ProtocolError(
-                f"panorama index {header.index}, expected {r.team.captures}"
+                f"index {header.index} skips ahead: the next index is {r.team.captures}"
             )
+        self._check_on_map(header.x, header.y)
+        angles, ranges = protocol.check_panorama_parts(header, payloads)
+        if header.index < r.team.captures:
+
+            def stored_id() -> int:
+                protocol.check_panorama_images(header, payloads)
+                return self.records.panorama_id(r.id, header.index)
+
+            pano_id = await self._work(stored_id)
+            await link.send(protocol.Ack(index=header.index, panorama_id=pano_id))
+            return
         if self.status in FINAL:
             return
-        angles, ranges = protocol.check_panorama_parts(payloads)
         pano_id, event, patch, replan = await self._work(
             self._store_capture, r, header, payloads, angles, ranges
         )
@@ -300,7 +323,9 @@ class LiveMission:
                     self._spawn(self._assign(other))
 
     def _store_capture(self, r: RobotRuntime, header, payloads, angles, ranges):
-        """Worker thread: store the panorama, then let the core insert it."""
+        """Worker thread: decode the PNGs (ProtocolError: nothing stored), store the panorama,
+        then let the core insert it."""
+        protocol.check_panorama_images(header, payloads)
         pano_id, event = self.records.store_panorama(r.id, header, payloads, r.team.travelled_m)
         pose = (header.x, header.y, header.yaw)
         outcome = self.core.record_capture(r.index, pose, angles, ranges, header.z_max_m)

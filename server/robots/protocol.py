@@ -8,12 +8,15 @@ the robot client both import this module; nothing else defines the wire format.
 
 from __future__ import annotations
 
+import io
 import json
+import math
 import struct
-from typing import Annotated, Literal
+from typing import Annotated, Literal, NamedTuple
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
+from PIL import Image, UnidentifiedImageError
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, model_validator
 
 PROTOCOL_VERSION = 1
 SUPPORTED_VERSIONS = frozenset({1})
@@ -31,13 +34,39 @@ CLOSE_PROTOCOL_ERROR = 4003
 CLOSE_REPLACED = 4004
 RECONNECT_CODES = frozenset({CLOSE_RECONNECT, 1001, 1006, 1011})
 
+# Bounds on what a robot may send (docs/protocol.md, Validation). Each keeps a value inside
+# what the server stores and computes with, far beyond what a real robot reports.
+MAX_INDEX = 1_000_000
+"""Panorama indexes: far more than any mission's budget, well inside a 32-bit column."""
+MAX_SEQ = 2**31 - 1
+"""Heartbeat sequence numbers: 68 years at one a second."""
+MAX_ANGLE_RAD = 4 * math.pi
+"""Yaws and beam angles: two turns either way, room for any unwrapped yaw + beam angle."""
+MAX_Z_M = 65.535
+"""z_max_m: the reach of the depth PNG's millimetres."""
+MAX_PANORAMA_PIXELS = 16384 * 4096
+"""Width x height (16384 px wide up to a 75 degree vertical field of view; the paper's
+8229 x 1085 px is an eighth of it): it bounds what a PNG may decode to, 200 MB at most."""
+MAX_BEAMS = 16384
+POSE_MARGIN_M = 5.0
+"""How far outside its map a robot may report itself (localisation drift, a doorway)."""
+
 
 class ProtocolError(ValueError):
-    """A message that does not follow the protocol; the connection closes with 4003."""
+    """A message that does not follow the protocol: refused with an `error` message.
+
+    After hello the connection stays open (the robot may send the message again, fixed);
+    before it, the stream is unusable and the server closes with 4003.
+    """
 
 
 class _Message(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    """Every float finite; from the wire (_parse) types are strict: no "1.5" or true for 1.5."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+AngleRad = Annotated[float, Field(ge=-MAX_ANGLE_RAD, le=MAX_ANGLE_RAD)]
 
 
 # Robot -> server ---------------------------------------------------------------------------
@@ -47,55 +76,69 @@ class Hello(_Message):
     """First message of every connection."""
 
     type: Literal["hello"] = "hello"
-    protocol: int
+    protocol: int = Field(ge=0, le=65535)
     """The robot's protocol version; the server closes with 4002 if it does not speak it."""
     token: str = Field(min_length=8, max_length=200)
     """The per-mission robot token (shown once at mission creation; stored hashed)."""
-    software: str = ""
+    software: str = Field("", max_length=200)
 
 
 class Pose(_Message):
-    """Where the robot is, map frame (m, rad); sent while driving, a few per second at most."""
+    """Where the robot is, map frame (m, rad); sent while driving, a few per second at most.
+
+    The server also refuses a pose more than POSE_MARGIN_M outside the mission's map
+    (check_pose_in_map: the bounds are the mission's, not the protocol's).
+    """
 
     type: Literal["pose"] = "pose"
     x: float
     y: float
-    yaw: float
+    yaw: AngleRad
 
 
 class Heartbeat(_Message):
     """Keep-alive, both directions; the server echoes the robot's seq."""
 
     type: Literal["heartbeat"] = "heartbeat"
-    seq: int = 0
+    seq: int = Field(0, ge=0, le=MAX_SEQ)
 
 
 class Part(_Message):
     """One payload of a binary frame."""
 
-    name: str
-    bytes: int = Field(ge=0)
+    name: str = Field(min_length=1, max_length=32)
+    bytes: int = Field(ge=0, le=2**31 - 1)
 
 
 class PanoramaUpload(_Message):
     """Binary frame: a stitched panorama (colour PNG, depth PNG) and its planning scan.
 
     Parts, in order: `color` (8-bit RGB PNG), `depth` (16-bit PNG, mm), `scan` (float32 LE
-    (2, K): beam angles in the map frame, rad, then ranges, m, NaN = no reading).
+    (2, K): beam angles in the map frame, rad, then ranges, m, NaN = no reading, +inf =
+    nothing within z_max_m). check_panorama_parts and check_panorama_images hold the parts
+    to this header.
     """
 
     type: Literal["panorama"] = "panorama"
-    index: int = Field(ge=0)
+    index: int = Field(ge=0, le=MAX_INDEX)
     """The robot's panorama counter; a re-sent index is acknowledged again, not stored twice."""
     x: float
     y: float
-    yaw: float
+    yaw: AngleRad
     width: int = Field(gt=0, le=16384)
     height: int = Field(gt=0, le=8192)
-    vertical_fov_deg: float = 45.0
-    camera_height_m: float = 0.5
-    z_max_m: float = Field(4.5, gt=0)
-    parts: tuple[Part, ...]
+    vertical_fov_deg: float = Field(45.0, gt=0, le=180)
+    camera_height_m: float = Field(0.5, ge=0, le=10)
+    z_max_m: float = Field(4.5, gt=0, le=MAX_Z_M)
+    parts: tuple[Part, ...] = Field(max_length=8)
+
+    @model_validator(mode="after")
+    def _bounded_pixels(self) -> PanoramaUpload:
+        if self.width * self.height > MAX_PANORAMA_PIXELS:
+            raise ValueError(
+                f"{self.width} x {self.height} px is more than {MAX_PANORAMA_PIXELS} pixels"
+            )
+        return self
 
 
 # Server -> robot ---------------------------------------------------------------------------
@@ -169,6 +212,8 @@ class Stop(_Message):
 
 
 class Error(_Message):
+    """A refused message and why; nothing of it was kept. After hello the link stays open."""
+
     type: Literal["error"] = "error"
     message: str
 
@@ -180,19 +225,21 @@ ServerMessage = Annotated[
 ]
 _robot_text = TypeAdapter(RobotMessage)
 _server_text = TypeAdapter(ServerMessage)
+_BINARY_HEADERS = {"panorama": TypeAdapter(PanoramaUpload), "patch": TypeAdapter(PatchHeader)}
 
 
 def encode_text(message: _Message) -> str:
     return message.model_dump_json()
 
 
-def _parse(adapter: TypeAdapter, text: str | bytes):
+def _parse(adapter: TypeAdapter, text: str | bytes, what: str = "message"):
     try:
-        return adapter.validate_json(text)
+        return adapter.validate_json(text, strict=True)
     except ValidationError as exc:
         first = exc.errors()[0]
-        where = ".".join(str(p) for p in first["loc"]) or "message"
-        raise ProtocolError(f"bad message ({where}: {first['msg']})") from None
+        where = ".".join(str(p) for p in first["loc"])
+        detail = f"{where}: {first['msg']}" if where else first["msg"]
+        raise ProtocolError(f"bad {what} ({detail})") from None
 
 
 def parse_robot_text(text: str | bytes) -> Hello | Pose | Heartbeat:
@@ -223,13 +270,19 @@ def decode_binary(data: bytes) -> tuple[PanoramaUpload | PatchHeader, dict[str, 
         raise ProtocolError(f"binary frame header of {length} bytes does not fit")
     raw = data[8 : 8 + length]
     try:
-        kind = json.loads(raw).get("type")
-    except (ValueError, AttributeError):
-        raise ProtocolError("binary frame header is not a JSON object") from None
-    model = {"panorama": PanoramaUpload, "patch": PatchHeader}.get(kind)
+        fields = json.loads(raw)
+    except (ValueError, RecursionError):
+        fields = None
+    if not isinstance(fields, dict):
+        raise ProtocolError("binary frame header is not a JSON object")
+    kind = fields.get("type")
+    model = _BINARY_HEADERS.get(kind) if isinstance(kind, str) else None
     if model is None:
-        raise ProtocolError(f"unknown binary frame type {kind!r}")
-    header = _parse(TypeAdapter(model), raw)
+        raise ProtocolError(f"unknown binary frame type {str(kind)[:40]!r}")
+    header = _parse(model, raw, f"{kind} header")
+    names = [p.name for p in header.parts]
+    if len(set(names)) != len(names):
+        raise ProtocolError(f"binary frame names a part twice ({', '.join(names)})")
     offset = 8 + length
     payloads = {}
     for part in header.parts:
@@ -282,25 +335,117 @@ def encode_scan(angles_rad: np.ndarray, ranges_m: np.ndarray) -> bytes:
     return np.stack([a, r]).tobytes()
 
 
-def decode_scan(data: bytes, max_beams: int = 16384) -> tuple[np.ndarray, np.ndarray]:
-    """(angles_rad, ranges_m) float64 (K,) from a scan part."""
+def decode_scan(
+    data: bytes, max_beams: int = MAX_BEAMS, z_max_m: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(angles_rad, ranges_m) float64 (K,) from a scan part; raises ProtocolError if invalid.
+
+    Angles are finite, within MAX_ANGLE_RAD. Ranges are NaN (no reading), +inf (nothing
+    within z_max_m: free up to it, the simulated sensor's convention) or 0..z_max_m, compared
+    in float32 as sent, so a range of exactly z_max_m survives the rounding.
+    """
     if len(data) % 8 or not 0 < len(data) // 8 <= max_beams:
         raise ProtocolError(f"scan part of {len(data)} bytes is not 1..{max_beams} beams")
     scan = np.frombuffer(data, dtype="<f4").reshape(2, -1).astype(np.float64)
-    if not np.all(np.isfinite(scan[0])):
+    angles, ranges = scan[0], scan[1]
+    if not np.all(np.isfinite(angles)):
         raise ProtocolError("scan angles must be finite")
-    return scan[0], scan[1]
+    if np.any(np.abs(angles) > MAX_ANGLE_RAD):
+        raise ProtocolError(f"scan angles must lie within +-{MAX_ANGLE_RAD:.3f} rad")
+    if np.any(ranges < 0):
+        raise ProtocolError("scan ranges must be >= 0 (NaN: no reading, +inf: no return)")
+    if z_max_m is not None:
+        beyond = np.isfinite(ranges) & (ranges > float(np.float32(z_max_m)))
+        if np.any(beyond):
+            raise ProtocolError(
+                f"scan range {ranges[beyond].max():.3f} m is beyond z_max_m = {z_max_m:g} m"
+            )
+    return angles, ranges
+
+
+class MapBounds(NamedTuple):
+    """A mission map's extent, map frame, metres."""
+
+    x_min_m: float
+    y_min_m: float
+    x_max_m: float
+    y_max_m: float
+
+
+def check_pose_in_map(
+    x_m: float, y_m: float, bounds: MapBounds, margin_m: float = POSE_MARGIN_M
+) -> None:
+    """A reported position lies on the map or within margin_m of it (ProtocolError if not)."""
+    b = bounds
+    inside_x = b.x_min_m - margin_m <= x_m <= b.x_max_m + margin_m
+    if not (inside_x and b.y_min_m - margin_m <= y_m <= b.y_max_m + margin_m):
+        raise ProtocolError(
+            f"pose ({x_m:.6g}, {y_m:.6g}) m is more than {margin_m:g} m outside the map "
+            f"(x {b.x_min_m:g}..{b.x_max_m:g}, y {b.y_min_m:g}..{b.y_max_m:g} m)"
+        )
 
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 PANORAMA_PARTS = ("color", "depth", "scan")
+_PNG_KIND = {"color": (8, 2, "8-bit RGB"), "depth": (16, 0, "16-bit greyscale")}
+"""Each image part's PNG bit depth, colour type and name (docs/protocol.md)."""
+_PIL_MODES = {"color": ("RGB",), "depth": ("I;16", "I")}
+_COLOUR_TYPES = {0: "greyscale", 2: "RGB", 3: "palette", 4: "greyscale+alpha", 6: "RGBA"}
 
 
-def check_panorama_parts(payloads: dict[str, bytes]) -> tuple[np.ndarray, np.ndarray]:
-    """A panorama upload's parts are complete and well formed; returns its decoded scan."""
+def _check_png_header(part: str, data: bytes, header: PanoramaUpload) -> None:
+    """The part is a PNG whose IHDR gives the header's size and the part's pixel format.
+
+    Reading the IHDR (the first chunk, at a fixed offset) costs nothing and comes before
+    any decoding, so a PNG that declares 60000 x 60000 px is refused unopened.
+    """
+    if not data.startswith(PNG_MAGIC):
+        raise ProtocolError(f"panorama part {part} is not a PNG")
+    if len(data) < 33 or data[12:16] != b"IHDR":
+        raise ProtocolError(f"panorama part {part} is a PNG without its IHDR chunk")
+    width, height, bits, colour_type = struct.unpack(">IIBB", data[16:26])
+    if (width, height) != (header.width, header.height):
+        raise ProtocolError(
+            f"panorama part {part} is {width} x {height} px, "
+            f"the header says {header.width} x {header.height}"
+        )
+    want_bits, want_type, want = _PNG_KIND[part]
+    if (bits, colour_type) != (want_bits, want_type):
+        kind = _COLOUR_TYPES.get(colour_type, f"colour type {colour_type}")
+        raise ProtocolError(f"panorama part {part} is a {bits}-bit {kind} PNG, not {want}")
+
+
+def check_panorama_parts(
+    header: PanoramaUpload, payloads: dict[str, bytes]
+) -> tuple[np.ndarray, np.ndarray]:
+    """The upload's parts are complete and match its header; returns its decoded scan.
+
+    Cheap (no image decoding): the server runs it on the event loop, then
+    check_panorama_images in a worker thread, both before storing anything.
+    """
     if sorted(payloads) != sorted(PANORAMA_PARTS):
-        raise ProtocolError(f"a panorama needs parts {', '.join(PANORAMA_PARTS)}")
-    for part in ("color", "depth"):
-        if not payloads[part].startswith(PNG_MAGIC):
-            raise ProtocolError(f"panorama part {part} is not a PNG")
-    return decode_scan(payloads["scan"])
+        raise ProtocolError(
+            f"a panorama needs parts {', '.join(PANORAMA_PARTS)}, not {', '.join(payloads)}"
+        )
+    for part in _PNG_KIND:
+        _check_png_header(part, payloads[part], header)
+    return decode_scan(payloads["scan"], z_max_m=header.z_max_m)
+
+
+def check_panorama_images(header: PanoramaUpload, payloads: dict[str, bytes]) -> None:
+    """Both PNGs decode completely to the header's size and their part's mode.
+
+    Blocking (a full decode, bounded by MAX_PANORAMA_PIXELS through the header).
+    """
+    for part, modes in _PIL_MODES.items():
+        _check_png_header(part, payloads[part], header)
+        try:
+            with Image.open(io.BytesIO(payloads[part]), formats=("PNG",)) as image:
+                size, mode = image.size, image.mode
+                if size == (header.width, header.height) and mode in modes:
+                    image.load()
+        except Exception as exc:  # Pillow reports corrupt data with many exception types
+            detail = "unreadable" if isinstance(exc, UnidentifiedImageError) else str(exc)
+            raise ProtocolError(f"panorama part {part} is not a valid PNG ({detail})") from None
+        if size != (header.width, header.height) or mode not in modes:
+            raise ProtocolError(f"panorama part {part} decodes to {mode} {size[0]} x {size[1]}")

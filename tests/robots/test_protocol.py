@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import io
 import json
+import re
 import struct
+import zlib
 
 import numpy as np
 import pytest
+from PIL import Image
 
 from server.robots import protocol as p
 
@@ -77,3 +81,267 @@ def test_malformed_binary_frames_are_refused():
             p.PatchHeader(robot="a", index=0, parts=(p.Part(name="patch", bytes=3),)),
             {"patch": b"12"},
         )
+
+
+# Validation at the boundary (docs/protocol.md, Validation) ---------------------------------
+
+OFFICE = p.MapBounds(-0.1, -0.1, 33.3, 20.1)
+
+
+def png_of(pixels: np.ndarray) -> bytes:
+    """A real PNG of uint8 (H, W, 3) (8-bit RGB), uint16 (H, W) (16-bit grey), uint8 (H, W)."""
+    buffer = io.BytesIO()
+    Image.fromarray(pixels).save(buffer, format="PNG")
+    return buffer.getvalue()
+
+
+def raw_png(width: int, height: int, bit_depth: int, colour_type: int, rows: bytes = b"") -> bytes:
+    """A PNG with any IHDR (Pillow writes no 16-bit RGB and no 60000 x 60000 image)."""
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return (
+            struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+        )
+
+    ihdr = struct.pack(">IIBBBBB", width, height, bit_depth, colour_type, 0, 0, 0)
+    idat = chunk(b"IDAT", zlib.compress(rows)) if rows else b""
+    return p.PNG_MAGIC + chunk(b"IHDR", ihdr) + idat + chunk(b"IEND", b"")
+
+
+def upload(width=16, height=4, z_max_m=4.5, **images) -> tuple[p.PanoramaUpload, dict]:
+    """A well-formed panorama upload, with any part replaced by `images`."""
+    payloads = {
+        "color": png_of(np.full((height, width, 3), 90, np.uint8)),
+        "depth": png_of(np.full((height, width), 1500, np.uint16)),
+        "scan": p.encode_scan(np.linspace(0, 6.28, 36), np.full(36, 1.5)),
+        **images,
+    }
+    parts = tuple(p.Part(name=k, bytes=len(v)) for k, v in payloads.items())
+    header = p.PanoramaUpload(
+        index=0, x=1.0, y=2.0, yaw=0.0, width=width, height=height, z_max_m=z_max_m, parts=parts
+    )
+    return header, payloads
+
+
+@pytest.mark.parametrize("value", ["NaN", "Infinity", "-Infinity", "1e400"])
+@pytest.mark.parametrize("field", ["x", "y", "yaw"])
+def test_pose_floats_must_be_finite(field, value):
+    fields = {"x": "1", "y": "2", "yaw": "0", field: value}
+    text = '{"type": "pose", ' + ", ".join(f'"{k}": {v}' for k, v in fields.items()) + "}"
+    with pytest.raises(p.ProtocolError, match=rf"pose\.{field}: Input should be a finite number"):
+        p.parse_robot_text(text)
+
+
+@pytest.mark.parametrize(
+    ("text", "reason"),
+    [
+        (
+            '{"type": "pose", "x": "1.5", "y": 0, "yaw": 0}',
+            "pose.x: Input should be a valid number",
+        ),
+        ('{"type": "pose", "x": true, "y": 0, "yaw": 0}', "pose.x: Input should be a valid number"),
+        ('{"type": "pose", "x": 1, "y": 0, "yaw": 13}', "pose.yaw: Input should be less than"),
+        ('{"type": "heartbeat", "seq": -1}', "heartbeat.seq: Input should be greater than"),
+        ('{"type": "heartbeat", "seq": 2147483648}', "heartbeat.seq: Input should be less than"),
+        ('{"type": "heartbeat", "seq": 1.5}', "heartbeat.seq: Input should be a valid integer"),
+        ('{"type": "hello", "protocol": 1e9, "token": "abcdefgh12"}', "hello.protocol"),
+        ("[" * 100_000, "recursion limit exceeded"),
+    ],
+)
+def test_robot_text_is_typed_strictly_and_bounded(text, reason):
+    with pytest.raises(p.ProtocolError, match=re.escape(reason)):
+        p.parse_robot_text(text)
+
+
+def test_server_messages_refuse_non_finite_values_too():
+    with pytest.raises(ValueError, match="finite"):
+        p.Goal(goal_id=1, x=0.0, y=0.0, path=((0.0, float("nan")),))
+    welcome = p.Welcome(
+        mission=1,
+        robot="a",
+        robot_index=0,
+        world="office",
+        pose=(1.0, 2.0, 0.0),
+        next_index=0,
+        panorama_width=128,
+        heartbeat_seconds=10.0,
+        max_message_bytes=1 << 26,
+    )
+    assert p.parse_server_text(p.encode_text(welcome)) == welcome
+
+
+@pytest.mark.parametrize(
+    ("change", "reason"),
+    [
+        ({"index": -1}, "index: Input should be greater than or equal to 0"),
+        ({"index": p.MAX_INDEX + 1}, "index: Input should be less than or equal to 1000000"),
+        ({"width": 0}, "width: Input should be greater than 0"),
+        ({"height": 8193}, "height: Input should be less than or equal to 8192"),
+        ({"width": 16384, "height": 4097}, "16384 x 4097 px is more than 67108864 pixels"),
+        ({"x": float("nan")}, "x: Input should be a finite number"),
+        ({"z_max_m": float("inf")}, "z_max_m: Input should be a finite number"),
+        ({"z_max_m": 100.0}, "z_max_m: Input should be less than or equal to 65.535"),
+        ({"vertical_fov_deg": 0.0}, "vertical_fov_deg: Input should be greater than 0"),
+        ({"camera_height_m": -1.0}, "camera_height_m: Input should be greater than or equal"),
+    ],
+)
+def test_panorama_header_bounds(change, reason):
+    fields = {"index": 0, "x": 1.0, "y": 2.0, "yaw": 0.0, "width": 16, "height": 4, "parts": []}
+    head = json.dumps({"type": "panorama", **fields, **change}).encode()
+    frame = p.BINARY_MAGIC + struct.pack("<I", len(head)) + head
+    with pytest.raises(p.ProtocolError, match=re.escape(reason)):
+        p.decode_binary(frame)
+
+
+@pytest.mark.parametrize(
+    "head",
+    [b"[1, 2]", b'{"type": ["panorama"]}', b"[" * 60_000, b"\xff\xfe", b'{"type": "patch"'],
+)
+def test_binary_headers_that_are_not_objects_are_refused(head):
+    with pytest.raises(p.ProtocolError, match=r"not a JSON object|unknown binary frame type"):
+        p.decode_binary(p.BINARY_MAGIC + struct.pack("<I", len(head)) + head)
+
+
+def test_binary_parts_named_twice_are_refused():
+    head = json.dumps(
+        {"type": "patch", "robot": "a", "index": 0, "parts": [{"name": "patch", "bytes": 1}] * 2}
+    ).encode()
+    with pytest.raises(p.ProtocolError, match="names a part twice"):
+        p.decode_binary(p.BINARY_MAGIC + struct.pack("<I", len(head)) + head + b"ab")
+
+
+@pytest.mark.parametrize(
+    ("x", "y", "inside"),
+    [
+        (1.5, 7.0, True),
+        (-5.0, 25.0, True),  # within the 5 m margin
+        (38.3, -5.1, True),
+        (38.4, 7.0, False),
+        (1.5, -5.2, False),
+        (1e9, 7.0, False),
+        (float("nan"), 7.0, False),
+    ],
+)
+def test_poses_must_lie_on_the_map_or_within_its_margin(x, y, inside):
+    if inside:
+        p.check_pose_in_map(x, y, OFFICE)
+    else:
+        with pytest.raises(p.ProtocolError, match="more than 5 m outside the map"):
+            p.check_pose_in_map(x, y, OFFICE)
+
+
+def test_scan_ranges_nan_inf_and_z_max():
+    angles = np.array([0.0, 1.0, 2.0, 3.0])
+    # NaN = no reading, +inf = no return within z_max; a range of exactly z_max survives
+    # the float32 rounding of 4.4 (4.400000095).
+    ranges = np.array([np.nan, np.inf, 0.0, 4.4])
+    _, r = p.decode_scan(p.encode_scan(angles, ranges), z_max_m=4.4)
+    np.testing.assert_array_equal(np.isnan(r), [True, False, False, False])
+    assert r[1] == np.inf
+    with pytest.raises(p.ProtocolError, match=r"scan range 4\.500 m is beyond z_max_m = 4\.4 m"):
+        p.decode_scan(p.encode_scan(angles, [1.0, 1.0, 4.5, 1.0]), z_max_m=4.4)
+    for bad in (-np.inf, -0.5):
+        with pytest.raises(p.ProtocolError, match="scan ranges must be >= 0"):
+            p.decode_scan(p.encode_scan(angles, [1.0, bad, 1.0, 1.0]))
+    for bad in (np.nan, np.inf, 13.0):
+        with pytest.raises(p.ProtocolError, match="scan angles must"):
+            p.decode_scan(p.encode_scan([0.0, bad, 2.0, 3.0], np.ones(4)))
+    with pytest.raises(p.ProtocolError, match=r"not 1\.\.16384 beams"):
+        p.decode_scan(p.encode_scan(np.zeros(16385), np.ones(16385)))
+    with pytest.raises(p.ProtocolError, match=r"not 1\.\.16384 beams"):
+        p.decode_scan(b"")
+
+
+def test_a_well_formed_upload_passes_every_check():
+    header, payloads = upload()
+    angles, ranges = p.check_panorama_parts(header, payloads)
+    assert angles.shape == ranges.shape == (36,)
+    p.check_panorama_images(header, payloads)
+    frame = p.encode_binary(header, payloads)
+    assert p.decode_binary(frame) == (header, payloads)
+
+
+def _garbage_png() -> bytes:
+    return p.PNG_MAGIC + np.random.default_rng(1).bytes(300)
+
+
+def _truncated_png() -> bytes:
+    noisy = np.random.default_rng(2).integers(0, 255, (4, 16, 3), dtype=np.uint8)
+    data = png_of(noisy)
+    return data[: len(data) // 2]
+
+
+@pytest.mark.parametrize(
+    ("images", "reason"),
+    [
+        ({"color": b"GIF89a not a png"}, "panorama part color is not a PNG"),
+        ({"depth": _garbage_png()}, "part depth is a PNG without its IHDR chunk"),
+        (
+            {"color": png_of(np.zeros((4, 15, 3), np.uint8))},
+            "part color is 15 x 4 px, the header says 16 x 4",
+        ),
+        (
+            {"color": raw_png(60000, 60000, 8, 2)},  # a decompression bomb's header
+            "part color is 60000 x 60000 px, the header says 16 x 4",
+        ),
+        ({"color": raw_png(16, 4, 16, 2)}, "part color is a 16-bit RGB PNG, not 8-bit RGB"),
+        ({"color": png_of(np.zeros((4, 16, 4), np.uint8))}, "is a 8-bit RGBA PNG, not 8-bit"),
+        (
+            {"depth": png_of(np.zeros((4, 16), np.uint8))},
+            "part depth is a 8-bit greyscale PNG, not 16-bit greyscale",
+        ),
+        (
+            {"depth": png_of(np.zeros((4, 16, 3), np.uint8))},
+            "part depth is a 8-bit RGB PNG, not 16-bit greyscale",
+        ),
+        ({"scan": b"\0" * 7}, "scan part of 7 bytes is not 1..16384 beams"),
+    ],
+)
+def test_image_parts_are_held_to_the_header_before_decoding(images, reason):
+    header, payloads = upload(**images)
+    with pytest.raises(p.ProtocolError, match=re.escape(reason)):
+        p.check_panorama_parts(header, payloads)
+    if "scan" not in images:  # the decoding check repeats the cheap one
+        with pytest.raises(p.ProtocolError, match=re.escape(reason)):
+            p.check_panorama_images(header, payloads)
+
+
+@pytest.mark.parametrize(
+    "image",
+    [
+        _truncated_png(),
+        raw_png(16, 4, 8, 2, rows=b"\x07" * 10),  # too few rows, bad filter type
+        raw_png(16, 4, 8, 2),  # no image data at all
+    ],
+)
+def test_pngs_are_decoded_completely(image):
+    header, payloads = upload(color=image)
+    p.check_panorama_parts(header, payloads)  # its IHDR is right
+    with pytest.raises(p.ProtocolError, match="panorama part color is not a valid PNG"):
+        p.check_panorama_images(header, payloads)
+
+
+@pytest.mark.parametrize(
+    ("payloads", "reason"),
+    [
+        ({"color": b"", "scan": b""}, "needs parts color, depth, scan, not color, scan"),
+        (
+            {"color": b"", "depth": b"", "scan": b"", "thumb": b""},
+            "not color, depth, scan, thumb",
+        ),
+    ],
+)
+def test_panorama_parts_must_be_exactly_color_depth_scan(payloads, reason):
+    header, _ = upload()
+    with pytest.raises(p.ProtocolError, match=re.escape(reason)):
+        p.check_panorama_parts(header, payloads)
+
+
+def test_robots_may_build_messages_from_numpy_values():
+    """Strict types apply to the wire; a driver's numpy scalars still make messages."""
+    pose = p.Pose(x=np.float32(1.5), y=np.float64(2.0), yaw=np.float32(0.25))
+    assert p.parse_robot_text(p.encode_text(pose)) == pose
+    frame = p.panorama_frame(
+        np.int64(2), np.float32(1.0), 2.0, 0.0, b"c", b"d", [0.0], [1.0], width=8, height=2
+    )
+    assert p.decode_binary(frame)[0].index == 2

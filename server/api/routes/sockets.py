@@ -30,6 +30,13 @@ def _robot_row(sessions, token: str):
 
 @router.websocket("/robots/connect")
 async def robot_connect(websocket: WebSocket) -> None:
+    """One robot's connection: hello, then its messages until it leaves or the mission ends.
+
+    A refused message (ProtocolError) gets an `error` with the reason and the connection
+    stays open; nothing of it reaches the database or the mission core. Only a refused
+    hello closes (4003): without it the stream means nothing. Any other exception is the
+    server's own fault, and fails the mission.
+    """
     app = websocket.app
     service = app.state.service
     if not await accept_with_key(websocket):
@@ -37,9 +44,7 @@ async def robot_connect(websocket: WebSocket) -> None:
     link = RobotLink(websocket)
     runner = robot = None
     try:
-        hello = protocol.parse_robot_text(await asyncio.wait_for(websocket.receive_text(), 15))
-        if not isinstance(hello, protocol.Hello):
-            raise protocol.ProtocolError("the first message must be hello")
+        hello = await _receive_hello(websocket)
         if hello.protocol not in protocol.SUPPORTED_VERSIONS:
             supported = ", ".join(map(str, sorted(protocol.SUPPORTED_VERSIONS)))
             await link.close(
@@ -66,26 +71,15 @@ async def robot_connect(websocket: WebSocket) -> None:
             message = await asyncio.wait_for(websocket.receive(), timeout)
             if message["type"] == "websocket.disconnect":
                 break
-            if message.get("bytes") is not None:
-                header, payloads = protocol.decode_binary(message["bytes"])
-                if not isinstance(header, protocol.PanoramaUpload):
-                    raise protocol.ProtocolError("robots upload panoramas, not patches")
-                link.control_bytes += len(message["bytes"]) - sum(
-                    len(payloads.get(k, b"")) for k in ("color", "depth")
-                )
-                await runner.on_panorama(robot, link, header, payloads)
-                continue
-            parsed = protocol.parse_robot_text(message.get("text") or "")
-            link.control_bytes += len(message.get("text") or "")
-            if isinstance(parsed, protocol.Pose):
-                runner.on_pose(robot, parsed)
-            elif isinstance(parsed, protocol.Heartbeat):
-                await link.send(parsed)
-            else:
-                raise protocol.ProtocolError(f"unexpected {parsed.type} after hello")
+            try:
+                await _on_robot_message(runner, robot, link, message)
+            except protocol.ProtocolError as exc:
+                await link.send(protocol.Error(message=str(exc)))
     except protocol.ProtocolError as exc:
         await link.send(protocol.Error(message=str(exc)))
-        await link.close(protocol.CLOSE_PROTOCOL_ERROR, str(exc))
+        # A close reason is at most 123 bytes of UTF-8; the robot's own text may be in it.
+        reason = str(exc).encode()[:120].decode(errors="ignore")
+        await link.close(protocol.CLOSE_PROTOCOL_ERROR, reason)
     except TimeoutError:
         await link.close(protocol.CLOSE_PROTOCOL_ERROR, "no message within 3 heartbeats")
     except (WebSocketDisconnect, RuntimeError):
@@ -98,6 +92,43 @@ async def robot_connect(websocket: WebSocket) -> None:
         if runner is not None and robot is not None:
             await runner.detach(robot, link)
         await link.close(protocol.CLOSE_NORMAL)
+
+
+async def _receive_hello(websocket: WebSocket) -> protocol.Hello:
+    """The connection's first message, which must be a hello text frame."""
+    message = await asyncio.wait_for(websocket.receive(), 15)
+    if message["type"] == "websocket.disconnect":
+        raise WebSocketDisconnect(message.get("code", 1000))
+    if message.get("text") is None:
+        raise protocol.ProtocolError("the first message must be a hello text frame, not binary")
+    hello = protocol.parse_robot_text(message["text"])
+    if not isinstance(hello, protocol.Hello):
+        raise protocol.ProtocolError(f"the first message must be hello, not {hello.type}")
+    return hello
+
+
+async def _on_robot_message(runner, robot, link: RobotLink, message: dict) -> None:
+    """Route one message of an attached robot; ProtocolError refuses it."""
+    data = message.get("bytes")
+    if data is not None:
+        header, payloads = protocol.decode_binary(data)
+        if not isinstance(header, protocol.PanoramaUpload):
+            raise protocol.ProtocolError("robots upload panoramas; patches go to robots")
+        link.control_bytes += len(data) - sum(len(payloads.get(k, b"")) for k in ("color", "depth"))
+        try:
+            await runner.on_panorama(robot, link, header, payloads)
+        except protocol.ProtocolError as exc:
+            raise protocol.ProtocolError(f"panorama {header.index} refused: {exc}") from None
+        return
+    text = message.get("text") or ""
+    link.control_bytes += len(text)
+    parsed = protocol.parse_robot_text(text)
+    if isinstance(parsed, protocol.Pose):
+        runner.on_pose(robot, parsed)
+    elif isinstance(parsed, protocol.Heartbeat):
+        await link.send(parsed)
+    else:
+        raise protocol.ProtocolError(f"unexpected {parsed.type}: this robot already said hello")
 
 
 @router.websocket("/missions/{mission_id}/events")
