@@ -21,7 +21,7 @@ from server.missions.core import Assignment, MissionCore, Phase, TeamRobot
 from server.missions.records import MissionRecords
 from server.missions.sim_robots import SimRobots
 from server.missions.states import FINAL, MissionStatus, check_action
-from server.robots import protocol
+from server.robots import checks, protocol
 from server.robots.fleet import RobotLink
 
 log = logging.getLogger("vantage.missions")
@@ -211,7 +211,6 @@ class LiveMission:
         r = self.robots[robot_id]
         if r.link is not None and r.link is not link:
             await r.link.close(protocol.CLOSE_REPLACED, "replaced by a newer connection")
-        r.link = link
         await self._work(self.core.connect, r.index)
         link.activate()
         settings = self.service.settings
@@ -229,6 +228,7 @@ class LiveMission:
                 max_message_bytes=settings.max_ws_message_bytes,
             )
         )
+        r.link = link  # only now: teammates' messages must not reach it before its welcome
         for other in self.robots.values():
             if other is not r and other.team.goal is not None:
                 await link.send(protocol.TeammateGoal(robot=other.name, goal=other.team.goal))
@@ -264,13 +264,13 @@ class LiveMission:
     def _check_on_map(self, x_m: float, y_m: float) -> None:
         """A robot's reported position is on this mission's map, give or take the margin."""
         g = self.world.geometry
-        bounds = protocol.MapBounds(
+        bounds = checks.MapBounds(
             g.origin_x_m,
             g.origin_y_m,
             g.origin_x_m + g.cols * g.resolution_m,
             g.origin_y_m + g.rows * g.resolution_m,
         )
-        protocol.check_pose_in_map(x_m, y_m, bounds)
+        checks.check_pose_in_map(x_m, y_m, bounds)
 
     def on_pose(self, r: RobotRuntime, pose: protocol.Pose) -> None:
         """Raises ProtocolError, before anything changes, for a pose off the map."""
@@ -291,11 +291,11 @@ class LiveMission:
                 f"index {header.index} skips ahead: the next index is {r.team.captures}"
             )
         self._check_on_map(header.x, header.y)
-        angles, ranges = protocol.check_panorama_parts(header, payloads)
+        angles, ranges = checks.check_panorama_parts(header, payloads)
         if header.index < r.team.captures:
 
             def stored_id() -> int:
-                protocol.check_panorama_images(header, payloads)
+                checks.check_panorama_images(header, payloads)
                 return self.records.panorama_id(r.id, header.index)
 
             pano_id = await self._work(stored_id)
@@ -325,7 +325,7 @@ class LiveMission:
     def _store_capture(self, r: RobotRuntime, header, payloads, angles, ranges):
         """Worker thread: decode the PNGs (ProtocolError: nothing stored), store the panorama,
         then let the core insert it."""
-        protocol.check_panorama_images(header, payloads)
+        checks.check_panorama_images(header, payloads)
         pano_id, event = self.records.store_panorama(r.id, header, payloads, r.team.travelled_m)
         pose = (header.x, header.y, header.yaw)
         outcome = self.core.record_capture(r.index, pose, angles, ranges, header.z_max_m)

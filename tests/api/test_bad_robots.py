@@ -22,13 +22,13 @@ from hypothesis import strategies as st
 from live_server import wait_status
 from PIL import Image
 
-from server.robots import protocol
+from server.robots import checks, protocol
 from server.robots.client import CaptureResult, SimulatedDriver
 from server.worlds.world import load_world
 
 OFFICE = load_world("office")
 _g = OFFICE.geometry
-OFFICE_BOUNDS = protocol.MapBounds(
+OFFICE_BOUNDS = checks.MapBounds(
     _g.origin_x_m,
     _g.origin_y_m,
     _g.origin_x_m + _g.cols * _g.resolution_m,
@@ -67,7 +67,7 @@ def raw_png(width: int, height: int, bit_depth: int, colour_type: int, rows: byt
 
     ihdr = struct.pack(">IIBBBBB", width, height, bit_depth, colour_type, 0, 0, 0)
     idat = chunk(b"IDAT", zlib.compress(rows)) if rows else b""
-    return protocol.PNG_MAGIC + chunk(b"IHDR", ihdr) + idat + chunk(b"IEND", b"")
+    return checks.PNG_MAGIC + chunk(b"IHDR", ihdr) + idat + chunk(b"IEND", b"")
 
 
 def head_of(c: CaptureResult, **changes) -> dict:
@@ -122,7 +122,7 @@ def pose_text(**fields) -> str:
 def bad_messages(c: CaptureResult, token: str) -> list[tuple[str, str | bytes, str]]:
     """(kind, message, what the error must say): each a different way of being wrong."""
     w, h = c.width, c.height
-    beyond_x = OFFICE_BOUNDS.x_max_m + protocol.POSE_MARGIN_M + 0.5
+    beyond_x = OFFICE_BOUNDS.x_max_m + checks.POSE_MARGIN_M + 0.5
     rgb = np.asarray(Image.open(io.BytesIO(c.color_png)).convert("RGB"))
     head = head_of(c)
     patch = {"type": "patch", "robot": "field", "index": 0}
@@ -203,7 +203,7 @@ def bad_messages(c: CaptureResult, token: str) -> list[tuple[str, str | bytes, s
         ("not a PNG", upload(c, color=b"\xff\xd8\xff\xe0JFIF"), "part color is not a PNG"),
         (
             "PNG signature + garbage",
-            upload(c, color=protocol.PNG_MAGIC + np.random.default_rng(0).bytes(500)),
+            upload(c, color=checks.PNG_MAGIC + np.random.default_rng(0).bytes(500)),
             "part color is a PNG without its IHDR chunk",
         ),
         (
@@ -419,7 +419,7 @@ WELL_FORMED = {
 }
 KEYS = ("type", "x", "y", "yaw", "seq", "protocol", "token", "index", "width", "height", "extra")
 HEADER_KEYS = (*KEYS[1:4], *KEYS[7:], "z_max_m", "vertical_fov_deg", "camera_height_m", "parts")
-PARTS = protocol.PANORAMA_PARTS
+PARTS = checks.PANORAMA_PARTS
 _TEXT = st.text(st.characters(exclude_categories=("Cs",)), max_size=64)
 RECIPES = st.one_of(
     st.tuples(st.just("field"), st.sampled_from(sorted(WELL_FORMED)), st.sampled_from(KEYS)),
@@ -480,13 +480,13 @@ def verdict(message: str | bytes, next_index: int) -> str:
             header, payloads = protocol.decode_binary(message)
             if not isinstance(header, protocol.PanoramaUpload) or header.index > next_index:
                 return "error"
-            protocol.check_pose_in_map(header.x, header.y, OFFICE_BOUNDS)
-            protocol.check_panorama_parts(header, payloads)
-            protocol.check_panorama_images(header, payloads)
+            checks.check_pose_in_map(header.x, header.y, OFFICE_BOUNDS)
+            checks.check_panorama_parts(header, payloads)
+            checks.check_panorama_images(header, payloads)
             return "ack"
         parsed = protocol.parse_robot_text(message)
         if isinstance(parsed, protocol.Pose):
-            protocol.check_pose_in_map(parsed.x, parsed.y, OFFICE_BOUNDS)
+            checks.check_pose_in_map(parsed.x, parsed.y, OFFICE_BOUNDS)
             return "nothing"
     except protocol.ProtocolError:
         return "error"

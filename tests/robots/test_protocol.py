@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from server.robots import checks
 from server.robots import protocol as p
 
 
@@ -85,7 +86,7 @@ def test_malformed_binary_frames_are_refused():
 
 # Validation at the boundary (docs/protocol.md, Validation) ---------------------------------
 
-OFFICE = p.MapBounds(-0.1, -0.1, 33.3, 20.1)
+OFFICE = checks.MapBounds(-0.1, -0.1, 33.3, 20.1)
 
 
 def png_of(pixels: np.ndarray) -> bytes:
@@ -105,7 +106,7 @@ def raw_png(width: int, height: int, bit_depth: int, colour_type: int, rows: byt
 
     ihdr = struct.pack(">IIBBBBB", width, height, bit_depth, colour_type, 0, 0, 0)
     idat = chunk(b"IDAT", zlib.compress(rows)) if rows else b""
-    return p.PNG_MAGIC + chunk(b"IHDR", ihdr) + idat + chunk(b"IEND", b"")
+    return checks.PNG_MAGIC + chunk(b"IHDR", ihdr) + idat + chunk(b"IEND", b"")
 
 
 def upload(width=16, height=4, z_max_m=4.5, **images) -> tuple[p.PanoramaUpload, dict]:
@@ -224,10 +225,10 @@ def test_binary_parts_named_twice_are_refused():
 )
 def test_poses_must_lie_on_the_map_or_within_its_margin(x, y, inside):
     if inside:
-        p.check_pose_in_map(x, y, OFFICE)
+        checks.check_pose_in_map(x, y, OFFICE)
     else:
         with pytest.raises(p.ProtocolError, match="more than 5 m outside the map"):
-            p.check_pose_in_map(x, y, OFFICE)
+            checks.check_pose_in_map(x, y, OFFICE)
 
 
 def test_scan_ranges_nan_inf_and_z_max():
@@ -254,15 +255,15 @@ def test_scan_ranges_nan_inf_and_z_max():
 
 def test_a_well_formed_upload_passes_every_check():
     header, payloads = upload()
-    angles, ranges = p.check_panorama_parts(header, payloads)
+    angles, ranges = checks.check_panorama_parts(header, payloads)
     assert angles.shape == ranges.shape == (36,)
-    p.check_panorama_images(header, payloads)
+    checks.check_panorama_images(header, payloads)
     frame = p.encode_binary(header, payloads)
     assert p.decode_binary(frame) == (header, payloads)
 
 
 def _garbage_png() -> bytes:
-    return p.PNG_MAGIC + np.random.default_rng(1).bytes(300)
+    return checks.PNG_MAGIC + np.random.default_rng(1).bytes(300)
 
 
 def _truncated_png() -> bytes:
@@ -300,10 +301,10 @@ def _truncated_png() -> bytes:
 def test_image_parts_are_held_to_the_header_before_decoding(images, reason):
     header, payloads = upload(**images)
     with pytest.raises(p.ProtocolError, match=re.escape(reason)):
-        p.check_panorama_parts(header, payloads)
+        checks.check_panorama_parts(header, payloads)
     if "scan" not in images:  # the decoding check repeats the cheap one
         with pytest.raises(p.ProtocolError, match=re.escape(reason)):
-            p.check_panorama_images(header, payloads)
+            checks.check_panorama_images(header, payloads)
 
 
 @pytest.mark.parametrize(
@@ -316,9 +317,9 @@ def test_image_parts_are_held_to_the_header_before_decoding(images, reason):
 )
 def test_pngs_are_decoded_completely(image):
     header, payloads = upload(color=image)
-    p.check_panorama_parts(header, payloads)  # its IHDR is right
+    checks.check_panorama_parts(header, payloads)  # its IHDR is right
     with pytest.raises(p.ProtocolError, match="panorama part color is not a valid PNG"):
-        p.check_panorama_images(header, payloads)
+        checks.check_panorama_images(header, payloads)
 
 
 @pytest.mark.parametrize(
@@ -334,7 +335,7 @@ def test_pngs_are_decoded_completely(image):
 def test_panorama_parts_must_be_exactly_color_depth_scan(payloads, reason):
     header, _ = upload()
     with pytest.raises(p.ProtocolError, match=re.escape(reason)):
-        p.check_panorama_parts(header, payloads)
+        checks.check_panorama_parts(header, payloads)
 
 
 def test_robots_may_build_messages_from_numpy_values():
