@@ -396,7 +396,7 @@ class DecisionPublic(Body):
     termination: str | None
     """Why the planner stopped; none when it chose a goal."""
     stop_detail: str | None = None
-    """The stop's numbers, e.g. "best candidate 41.2 nats < refine threshold 60 nats"."""
+    """The stop's numbers, e.g. "best candidate 41.2 nats < refine threshold 90 nats"."""
     seconds: dict[str, float]
     """Wall time of the decision's steps (e.g. ground, reward, total), seconds."""
     time: str

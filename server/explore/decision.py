@@ -40,7 +40,9 @@ class PlannerOptions:
     is worth a panorama at this reward (about 15 beams that each end in unseen space or an
     unseen side of a wall).
     refine_reward: every other candidate (refining: new perspectives on known walls) must be
-    worth this much. With refine_while_exploring False (the paper code's rule) it applies
+    worth this much. 90 nats holds a mission to about twice frontier's panoramas on most
+    plans (60 refined further, to 2.4x, for a few points fewer blind spots: docs/results.md).
+    With refine_while_exploring False (the paper code's rule) it applies
     only once no reachable frontier is left, and min_reward to every candidate before: a
     frontier pose in a narrow corridor scores no more than a pose that sees old walls anew,
     so one threshold could not tell "explored" from "refining". That rule lets a team
@@ -66,7 +68,7 @@ class PlannerOptions:
     exclusion_radius_m: float = 1.0
     capture_spacing_m: float = 1.0
     min_reward: float = 10.0
-    refine_reward: float = 60.0
+    refine_reward: float = 90.0
     refine_while_exploring: bool = True
     frontier_reach_m: float = 1.0
     explore_first: bool = True
@@ -159,7 +161,7 @@ class Decision:
     threshold: float | None = None
     """The reward the goal had to reach (nats)."""
     stop_detail: str | None = None
-    """The stop's numbers, e.g. "best candidate 41.2 nats < refine threshold 60 nats"."""
+    """The stop's numbers, e.g. "best candidate 41.2 nats < refine threshold 90 nats"."""
 
     @property
     def ratio(self) -> float:
