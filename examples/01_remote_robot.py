@@ -36,11 +36,18 @@ def main() -> None:
     parser.add_argument("--api-key")
     args = parser.parse_args()
     logging.basicConfig(level=logging.INFO)
-    client = RobotClient(args.server, args.token, make_driver(args.world, args.panorama_width),
-                         api_key=args.api_key, name="field")
+    client = RobotClient(
+        args.server,
+        args.token,
+        make_driver(args.world, args.panorama_width),
+        api_key=args.api_key,
+        name="field",
+    )
     reason = asyncio.run(client.run())
-    print(f"stopped: {reason}; {len(client.acked)} panoramas acknowledged, "
-          f"{client.patches_received} teammate patches received")
+    print(
+        f"stopped: {reason}; {len(client.acked)} panoramas acknowledged, "
+        f"{client.patches_received} teammate patches received"
+    )
 
 
 if __name__ == "__main__":

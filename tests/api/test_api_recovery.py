@@ -104,9 +104,14 @@ def test_dropped_robot_is_lost_and_resumes_on_reconnect(start_server):
         assert client.get(f"/api/missions/{mid}").json()["status"] == "running"
 
         # The simulated teammate is a process that takes a few seconds to start.
-        sim_started = lambda: next(  # noqa: E731
-            r for r in client.get(f"/api/missions/{mid}").json()["robots"] if r["name"] == "sim1"
-        )["panoramas"] >= 1
+        sim_started = lambda: (
+            next(  # noqa: E731
+                r
+                for r in client.get(f"/api/missions/{mid}").json()["robots"]
+                if r["name"] == "sim1"
+            )["panoramas"]
+            >= 1
+        )
         wait_for(sim_started, what="the simulated robot's first panorama")
         driver = SimulatedDriver(load_world("office"), 128)
         robot = RobotClient(url, token, driver, name="field")
