@@ -23,63 +23,71 @@ COSTS = {"time": "s", "path": "m"}
 
 @dataclass(frozen=True)
 class PlannerOptions:
-    """Planner settings (metres, seconds, nats).
-
-    cost: what a candidate costs. "time" (the default planner): the mission time it takes,
-    path / speed_mps + capture_s seconds. A panorama's own capture (36 s) dominates a short
-    hop, so a nearby candidate is not preferred for its nearness alone and the robot does
-    not creep. "path" (the paper's eq. 8): path length + cost_offset_m metres.
-    cost_offset_m: added to every path length under the "path" cost, so the robot's own
-    cell has a finite cost (eq. 8 divides by it).
-    exclusion_radius_m: candidates this close to another robot's active goal are excluded.
-    capture_spacing_m: candidates this close to an earlier panorama of the team are
-    excluded. A beam's CSQMI hardly depends on how much unknown space lies beyond the known
-    free space it crosses, so without this the reward / cost ratio favours creeping a few
-    centimetres past the last panorama's range.
-    min_reward: a candidate within frontier_reach_m of an open frontier's goal (exploring)
-    is worth a panorama at this reward (about 15 beams that each end in unseen space or an
-    unseen side of a wall).
-    refine_reward: every other candidate (refining: new perspectives on known walls) must be
-    worth this much. 90 nats holds a mission to about twice frontier's panoramas on most
-    plans (60 refined further, to 2.4x, for a few points fewer blind spots: docs/results.md).
-    With refine_while_exploring False (the paper code's rule) it applies
-    only once no reachable frontier is left, and min_reward to every candidate before: a
-    frontier pose in a narrow corridor scores no more than a pose that sees old walls anew,
-    so one threshold could not tell "explored" from "refining". That rule lets a team
-    refine at min_reward for as long as any frontier remains anywhere.
-    explore_first: while a candidate that explores is eligible, the best of those is chosen
-    and refining waits. A new room shows more unseen wall per panorama than a new view of a
-    known wall, so a mission stopped early has imaged more of the building; the refinement
-    that follows images the walls exploration saw only from afar or askew.
-    frontier_reach_m: how close to an open frontier's goal a candidate explores.
-    explore_collapsed: exploring candidates are scored on the grid's collapsed view (p =
-    max over layers), as a one-layer grid would score them; the angle layers score the
-    refining candidates. Scored on the layers, a pose that sees known walls from new sides
-    outranks one that sees a new room, which images fewer new walls; on a one-layer grid
-    this changes nothing.
-    """
+    """Planner settings (metres, seconds, nats). Each planner's defaults are in the registry."""
 
     robot_radius_m: float = 0.2
+    """The robot's clearance: candidates and paths keep it from known walls."""
     candidate_stride: int = 4
+    """Candidate poses every this many cells along rows and columns."""
     cost: str = "time"
+    """What a candidate costs. "time" (the default planner): the mission time it takes,
+    path / speed_mps + capture_s seconds; a panorama's own capture dominates a short hop, so
+    a nearby candidate is not preferred for its nearness alone and the robot does not creep.
+    "path" (the paper's eq. 8): path length + cost_offset_m metres."""
     speed_mps: float = 0.5
+    """The team's driving speed, for the mission-time cost."""
     capture_s: float = 36.0
+    """One panorama's capture (36 frames), for the mission-time cost."""
     cost_offset_m: float = 0.5
+    """Added to every path length under the "path" cost, so the robot's own cell has a finite
+    cost (eq. 8 divides by it)."""
     exclusion_radius_m: float = 1.0
+    """Candidates this close to another robot's active goal are excluded."""
     capture_spacing_m: float = 1.0
+    """Candidates this close to an earlier panorama of the team are excluded. A beam's CSQMI
+    hardly depends on how much unknown space lies beyond the known free space it crosses, so
+    without this the reward / cost ratio favours creeping a few centimetres past the last
+    panorama's range."""
     min_reward: float = 10.0
+    """A candidate within frontier_reach_m of an open frontier's goal (exploring) is worth a
+    panorama at this reward (about 15 beams that each end in unseen space or an unseen side
+    of a wall)."""
     refine_reward: float = 90.0
+    """Every other candidate (refining: new perspectives on known walls) must be worth this
+    much. 90 nats holds a mission to about twice frontier's panoramas on most plans (60
+    refined further, to 2.4x, for a few points fewer blind spots: docs/results.md)."""
     refine_while_exploring: bool = True
+    """False is the paper code's rule: refine_reward applies only once no reachable frontier
+    is left, and min_reward to every candidate before (a frontier pose in a narrow corridor
+    scores no more than a pose that sees old walls anew, so one threshold could not tell
+    "explored" from "refining"). That rule lets a team refine at min_reward for as long as
+    any frontier remains anywhere."""
     frontier_reach_m: float = 1.0
+    """How close to an open frontier's goal a candidate explores."""
     explore_first: bool = True
+    """While a candidate that explores is eligible, the best of those is chosen and refining
+    waits. A new room shows more unseen wall per panorama than a new view of a known wall, so
+    a mission stopped early has imaged more of the building; the refinement that follows
+    images the walls exploration saw only from afar or askew."""
     explore_collapsed: bool = True
+    """Exploring candidates are scored on the grid's collapsed view (p = max over layers), as
+    a one-layer grid would score them; the angle layers score the refining candidates. Scored
+    on the layers, a pose that sees known walls from new sides outranks one that sees a new
+    room, which images fewer new walls; on a one-layer grid this changes nothing."""
     top_k: int = 10
+    """Candidates kept in each decision record."""
     beams: int = 360
+    """Beams of a predicted panorama (SPEC 1.2)."""
     beam_subset: str = "all"
+    """Which beams count: "all", or the independent subset (server/explore/beams.py)."""
     model: BeamModel = field(default_factory=BeamModel)
+    """The beam model: z_min, z_max, sigma (SPEC 1.2)."""
     frontier_min_size: int = 15
+    """Frontier groups smaller than this many cells are ignored."""
     snap_radius_m: float = 2.0
+    """A frontier group's centroid is snapped to a reachable cell within this distance."""
     start_snap_m: float = 0.5
+    """A robot standing off traversable ground plans from the nearest such cell within this."""
 
     def __post_init__(self) -> None:
         if self.candidate_stride < 1:

@@ -182,6 +182,7 @@ class Hold(_Message):
 
     type: Literal["hold"] = "hold"
     reason: str
+    """Why, e.g. "mission paused" or the planner's stop reason with its numbers."""
 
 
 class TeammateGoal(_Message):
@@ -189,7 +190,9 @@ class TeammateGoal(_Message):
 
     type: Literal["teammate_goal"] = "teammate_goal"
     robot: str
+    """The teammate's name."""
     goal: tuple[float, float] | None
+    """(x, y) metres, map frame; None when the teammate has no goal any more."""
 
 
 class PatchHeader(_Message):
@@ -197,7 +200,9 @@ class PatchHeader(_Message):
 
     type: Literal["patch"] = "patch"
     robot: str
+    """The teammate whose panorama made the patch."""
     index: int
+    """That panorama's index on the teammate."""
     parts: tuple[Part, ...]
 
 
@@ -206,6 +211,7 @@ class Stop(_Message):
 
     type: Literal["stop"] = "stop"
     reason: str
+    """Why the mission ended, e.g. "panorama budget reached" or "operator stop"."""
 
 
 class Error(_Message):
@@ -213,6 +219,7 @@ class Error(_Message):
 
     type: Literal["error"] = "error"
     message: str
+    """What was wrong, naming the field or part."""
 
 
 RobotMessage = Annotated[Hello | Pose | Heartbeat, Field(discriminator="type")]

@@ -34,10 +34,13 @@ class UploadedMap(Base):
     id: Mapped[int] = mapped_column(primary_key=True)
     name: Mapped[str] = mapped_column(String(100), unique=True)
     yaml_text: Mapped[str] = mapped_column(Text)
+    """The map_server YAML as uploaded."""
     image_sha256: Mapped[str] = mapped_column(String(64))
+    """The map image (PGM or PNG) in the blob store."""
     rows: Mapped[int] = mapped_column(Integer)
     cols: Mapped[int] = mapped_column(Integer)
     resolution_m: Mapped[float] = mapped_column(Float)
+    """Metres per cell."""
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utc_now)
 
 
@@ -115,6 +118,7 @@ class Panorama(Base):
     depth_sha256: Mapped[str] = mapped_column(String(64))
     color_bytes: Mapped[int] = mapped_column(Integer)
     depth_bytes: Mapped[int] = mapped_column(Integer)
+    """Sizes of the two PNGs, for archive sizes without reading the blobs."""
     scan: Mapped[bytes] = mapped_column(LargeBinary)
     """float32 (2, K) little-endian: beam angles (map frame, rad) and ranges (m, NaN = none)."""
     z_max_m: Mapped[float] = mapped_column(Float)
