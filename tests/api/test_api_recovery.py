@@ -29,7 +29,9 @@ def wait_for(predicate, timeout_s=60.0, what="condition"):
 def test_kill_9_mid_mission_then_restart_and_resume(start_server, tmp_path):
     data = tmp_path / "durable"
     server = start_server(SLOW, data_dir=data)
-    body = lab_mission("durable", max_panoramas=7)
+    # The paper's planner: its short hops need more than 7 panoramas for the lab, where the
+    # default planner can finish it with fewer and end the mission before the budget.
+    body = lab_mission("durable", planner="paper", max_panoramas=7)
     with httpx.Client(base_url=server.url, timeout=30) as client:
         mid = client.post("/api/missions", json=body).json()["id"]
         client.post(f"/api/missions/{mid}/start").raise_for_status()
@@ -104,14 +106,10 @@ def test_dropped_robot_is_lost_and_resumes_on_reconnect(start_server):
         assert client.get(f"/api/missions/{mid}").json()["status"] == "running"
 
         # The simulated teammate is a process that takes a few seconds to start.
-        sim_started = lambda: (
-            next(  # noqa: E731
-                r
-                for r in client.get(f"/api/missions/{mid}").json()["robots"]
-                if r["name"] == "sim1"
-            )["panoramas"]
-            >= 1
-        )
+        def sim_started() -> bool:
+            robots = client.get(f"/api/missions/{mid}").json()["robots"]
+            return next(r for r in robots if r["name"] == "sim1")["panoramas"] >= 1
+
         wait_for(sim_started, what="the simulated robot's first panorama")
         driver = SimulatedDriver(load_world("office"), 128)
         robot = RobotClient(url, token, driver, name="field")

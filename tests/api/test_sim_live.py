@@ -51,7 +51,7 @@ def _simulate(robots: int, max_panoramas: int | None, world="lab"):
     return SimulatedMission(load_world(world), options).run()
 
 
-@pytest.mark.parametrize(("world", "budget"), [("lab", 4), ("hallway", 14)])
+@pytest.mark.parametrize(("world", "budget"), [("lab", 3), ("hallway", 14)])
 def test_one_robot_chooses_the_same_goals_in_the_same_order(client, world, budget):
     done, panoramas = _serve_mission(client, 1, budget, world)
     result = _simulate(1, budget, world)

@@ -148,7 +148,8 @@ def test_operator_flow(page, server, client, house_map, tmp_path):
     first_row = page.locator("#decision-log tbody tr").first
     expect(first_row).to_contain_text(newest["robot"])
     if newest["goal"]:
-        expect(first_row).to_contain_text(f"{newest['goal'][0]:.2f}, {newest['goal'][1]:.2f}")
+        x, y = (_to_fixed(v) for v in newest["goal"])
+        expect(first_row).to_contain_text(f"{x}, {y}")
     screenshot(page, "04-decision-log")
 
     page.click("#tab-reward")
@@ -234,3 +235,12 @@ def test_a_refused_action_is_explained(page, server, client):
     assert refused.status_code == 409
     error = page.locator(".notice.error")
     expect(error).to_contain_text(f"Could not start the mission: {refused.json()['detail']}")
+
+
+def _to_fixed(value: float, digits: int = 2) -> str:
+    """JavaScript's Number.toFixed, which the console uses: a tie on the exact binary value
+    rounds away from zero (6.125 -> "6.13"), where Python's format rounds it to even."""
+    from decimal import ROUND_HALF_UP, Decimal
+
+    text = str(Decimal(value).quantize(Decimal(1).scaleb(-digits), rounding=ROUND_HALF_UP))
+    return text.removeprefix("-") if Decimal(text) == 0 else text
