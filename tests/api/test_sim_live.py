@@ -70,9 +70,10 @@ def test_one_robot_to_its_own_finish_stops_for_the_same_reason(client):
 
 
 def test_a_team_under_a_budget_ends_with_the_budget_and_first_captures_at_the_starts(client):
-    world = load_world("lab")
-    done, panoramas = _serve_mission(client, 2, 7)
-    result = _simulate(2, 7)
+    # The office: a team can map the lab in about 7 panoramas, which would race the budget.
+    world = load_world("office")
+    done, panoramas = _serve_mission(client, 2, 7, "office")
+    result = _simulate(2, 7, "office")
     assert done["termination"] == result.termination == BUDGET_REACHED
     assert len(panoramas) == len(result.captures) == 7
     firsts = {p["robot"]: (p["x"], p["y"]) for p in reversed(panoramas) if p["index"] == 0}
