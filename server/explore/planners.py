@@ -9,6 +9,7 @@ module is where the mission layer finds them all.
 
 from __future__ import annotations
 
+import math
 import time
 from abc import ABC, abstractmethod
 
@@ -201,6 +202,12 @@ class CsqmiPlanner(Planner):
         return near
 
 
+def _floor1(value: float) -> str:
+    """value with one decimal, rounded down, so a reward just under a threshold never reads
+    as equal to it (89.96 -> "89.9", not "90.0")."""
+    return f"{math.floor(value * 10) / 10:.1f}"
+
+
 def _why_stopped(reward, threshold, excluded, o: PlannerOptions) -> tuple[str, str]:
     """The stop reason and its numbers, when no candidate is eligible."""
     if excluded.all():
@@ -212,7 +219,7 @@ def _why_stopped(reward, threshold, excluded, o: PlannerOptions) -> tuple[str, s
     i = free[np.argmax(reward[free] - threshold[free])]
     kind = "minimum" if threshold[i] == o.min_reward else "refine"
     return EXPLORED, (
-        f"best candidate {reward[i]:.1f} nats < {kind} threshold {threshold[i]:.0f} nats"
+        f"best candidate {_floor1(reward[i])} nats < {kind} threshold {threshold[i]:g} nats"
     )
 
 

@@ -103,7 +103,8 @@ def test_planner_stops_with_a_reason_when_everything_is_seen():
     assert decision.candidate_count > 0
     # The reason carries its numbers: the best candidate and the threshold it missed.
     best = max(c.reward for c in decision.candidates if not c.excluded)
-    assert decision.stop_detail == f"best candidate {best:.1f} nats < refine threshold 90 nats"
+    shown = f"{math.floor(best * 10) / 10:.1f}"  # rounded down: never shown as the threshold
+    assert decision.stop_detail == f"best candidate {shown} nats < refine threshold 90 nats"
     assert decision.stop_reason == f"{EXPLORED}: {decision.stop_detail}"
 
 
