@@ -4,10 +4,25 @@ speaking the robot protocol to it."""
 from __future__ import annotations
 
 import argparse
+import logging
 import os
+import re
 from pathlib import Path
 
 from server.cli.common import CliError, log, resolve_world
+
+
+class RedactKeys(logging.Filter):
+    """Access-log lines with ?access_token= show *** instead of the API key."""
+
+    KEY = re.compile(r"(access_token=)[^&\s\"]*")
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if isinstance(record.args, tuple):
+            record.args = tuple(
+                self.KEY.sub(r"\1***", a) if isinstance(a, str) else a for a in record.args
+            )
+        return True
 
 
 def _serve(args: argparse.Namespace) -> None:
@@ -33,6 +48,7 @@ def _serve(args: argparse.Namespace) -> None:
         log_level="info",
     )
     server = uvicorn.Server(config)
+    logging.getLogger("uvicorn.access").addFilter(RedactKeys())
     app.state.port = settings.port
     log(f"vantage: http://{settings.host}:{settings.port}, data in {settings.data_dir}")
     server.run()
@@ -41,7 +57,7 @@ def _serve(args: argparse.Namespace) -> None:
 def _robot(args: argparse.Namespace) -> None:
     import asyncio
 
-    from server.robots.client import RobotClient, SimulatedDriver
+    from server.robots.client import ClientError, RobotClient, SimulatedDriver
 
     if not args.sim:
         raise CliError("only --sim robots run from the command line; see examples/ for real ones")
@@ -52,7 +68,10 @@ def _robot(args: argparse.Namespace) -> None:
         raise CliError("give --token or set VANTAGE_ROBOT_TOKEN")
     api_key = args.api_key or os.environ.get("VANTAGE_ROBOT_API_KEY")
     client = RobotClient(args.server, token, driver, api_key=api_key)
-    print(f"stopped: {asyncio.run(client.run())}")
+    try:
+        print(f"stopped: {asyncio.run(client.run())}")
+    except ClientError as exc:
+        raise CliError(str(exc)) from None
 
 
 def add_serve(commands) -> None:

@@ -306,7 +306,7 @@ async def run_simulated_robot_process(
         env=env,
         stdout=asyncio.subprocess.PIPE,
         stderr=asyncio.subprocess.DEVNULL,
-        preexec_fn=lambda: os.nice(10),
+        preexec_fn=_child_of_the_server,
     )
     try:
         out, _ = await process.communicate()
@@ -318,3 +318,18 @@ async def run_simulated_robot_process(
                 await asyncio.wait_for(process.wait(), 5)
             if process.returncode is None:
                 process.kill()
+
+
+def _child_of_the_server() -> None:
+    """In a simulated robot's process before it runs: niced, and (on Linux) sent SIGTERM
+    when the server that started it dies, even by kill -9, so no robot outlives its server."""
+    import ctypes
+    import os
+    import signal
+
+    os.nice(10)
+    try:
+        pr_set_pdeathsig = 1
+        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM, 0, 0, 0)
+    except (OSError, AttributeError):  # not Linux: the robot's own reconnect limit applies
+        pass
