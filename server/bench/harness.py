@@ -1,5 +1,6 @@
 """What the server and browser benchmarks share: the test extra's packages, free ports, a
-`vantage serve` in a subprocess or in a thread, and Debian's chromium.
+`vantage serve` in a subprocess, and Debian's chromium (the in-process server is
+server/api/inprocess.py).
 
 httpx and playwright come with the test extra, not with Vantage, so they are imported
 only when a benchmark runs (`optional`), with a one-line message when they are missing.
@@ -9,12 +10,12 @@ from __future__ import annotations
 
 import importlib
 import os
-import socket
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
+
+from server.api.inprocess import free_port
 
 TEST_EXTRA = "pip install -e '.[test]'"
 CHROMIUM = "/usr/bin/chromium"
@@ -45,12 +46,6 @@ def launch_chromium(playwright, extra_args: tuple[str, ...] = ()):
     if not Path(CHROMIUM).exists():
         raise SystemExit(f"this benchmark needs {CHROMIUM} (apt-get install chromium)")
     return playwright.chromium.launch(executable_path=CHROMIUM, args=[*CHROMIUM_ARGS, *extra_args])
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def wait_healthy(url: str, timeout_s: float, alive=lambda: True) -> bool:
@@ -93,42 +88,3 @@ class ServeProcess:
         except subprocess.TimeoutExpired:
             self.proc.kill()
         self.log.close()
-
-
-class InProcessServer:
-    """`vantage serve` in a thread of this process, so its viewer can be inspected."""
-
-    def __init__(self, data_dir: Path, **settings):
-        import uvicorn
-
-        from server.api.app import create_app
-        from server.settings import Settings
-
-        self.port = free_port()
-        self.settings = Settings(data_dir=data_dir, port=self.port, viser_port=0, **settings)
-        self.app = create_app(self.settings)
-        self.app.state.port = self.port
-        config = uvicorn.Config(self.app, host="127.0.0.1", port=self.port, log_level="warning")
-        self.server = uvicorn.Server(config)
-        self.thread = threading.Thread(target=self.server.run, name="uvicorn", daemon=True)
-
-    @property
-    def url(self) -> str:
-        return f"http://127.0.0.1:{self.port}"
-
-    @property
-    def viewer(self):
-        return self.app.state.viewer
-
-    def start(self, timeout_s: float = 30.0) -> InProcessServer:
-        self.thread.start()
-        deadline = time.monotonic() + timeout_s
-        while not self.server.started:
-            if time.monotonic() > deadline or not self.thread.is_alive():
-                raise RuntimeError("the in-process server did not start")
-            time.sleep(0.05)
-        return self
-
-    def stop(self) -> None:
-        self.server.should_exit = True
-        self.thread.join(30)

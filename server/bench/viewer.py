@@ -15,7 +15,8 @@ import json
 import time
 from pathlib import Path
 
-from server.bench.harness import InProcessServer, launch_chromium, optional
+from server.api.inprocess import InProcessServer
+from server.bench.harness import launch_chromium, optional
 
 WEBGL_ARGS = ("--enable-unsafe-swiftshader",)
 """SwiftShader (software WebGL) is what headless Chromium 156 picks by itself; the flag

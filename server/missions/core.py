@@ -94,6 +94,11 @@ class Assignment:
     def go(self) -> bool:
         return self.goal_xy is not None
 
+    @property
+    def path_m(self) -> float:
+        """The length of the drive, metres."""
+        return path_length_m(self.path_xy)
+
 
 @dataclass(frozen=True)
 class CaptureOutcome:
@@ -227,8 +232,9 @@ class MissionCore:
             r.stop_reason = decision.stop_reason
             return self._hold(r, decision.stop_reason or ALL_IDLE, decision)
         r.phase, r.goal, r.stop_reason = Phase.DRIVING, tuple(decision.goal_xy), None
-        r.travelled_m += path_length_m(decision.path_xy)
-        return Assignment(r.index, r.goal, decision.path_xy, decision)
+        assignment = Assignment(r.index, r.goal, decision.path_xy, decision)
+        r.travelled_m += assignment.path_m
+        return assignment
 
     @staticmethod
     def _hold(r: TeamRobot, reason: str, decision: Decision | None = None) -> Assignment:

@@ -16,7 +16,7 @@ from server.explore.grid import AngleGrid
 from server.explore.patches import deserialize_patch, serialize_patch
 from server.explore.planners import AugmentedFrontierPlanner, Decision, PlannerOptions
 from server.explore.registry import planner_spec
-from server.missions.core import ALL_IDLE, MissionCore, path_length_m
+from server.missions.core import ALL_IDLE, MissionCore
 from server.robots.camera import Camera
 from server.robots.sensing import Observation, SimulatedSensor
 from server.robots.stitch import Panorama
@@ -193,10 +193,9 @@ class SimulatedMission:
             goal = {"robot": robot.index, "goal": assignment.goal_xy}
             self._broadcast(json.dumps(goal).encode())
         path = assignment.path_xy
-        length = path_length_m(path)
-        robot.travelled_m += length
+        robot.travelled_m = self.core.robots[robot.index].travelled_m  # the core counts it
         robot.trajectory.extend(map(tuple, path[1:].tolist()))
-        robot.t += length / self.options.speed_mps
+        robot.t += assignment.path_m / self.options.speed_mps
         if len(path) > 1:
             dx, dy = path[-1] - path[-2]
             robot.yaw = math.atan2(dy, dx)

@@ -11,7 +11,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "api"))  # live_server helpers
 
-from in_process_server import InProcessServer
+from server.api.inprocess import InProcessServer
 
 
 @pytest.fixture(scope="module")

@@ -12,9 +12,9 @@ import pytest
 import viser
 import websockets
 import zstandard
-from in_process_server import InProcessServer
 from live_server import lab_mission, wait_status
 
+from server.api.inprocess import InProcessServer
 from server.viewer import layers
 from server.viewer.layers import DIRECTION_COLORS
 

@@ -1,5 +1,5 @@
-"""`vantage serve` in a thread of the test process (real uvicorn and viser on free ports), so
-the tests can inspect its viewer through viser's Python API."""
+"""The server in a thread of the calling process (real uvicorn and viser on free ports), so
+a benchmark or a test can reach its viewer through viser's Python API."""
 
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ from server.settings import Settings
 
 
 def free_port() -> int:
+    """A TCP port on the loopback that was free a moment ago."""
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
