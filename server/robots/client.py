@@ -42,6 +42,24 @@ class CaptureResult:
     camera_height_m: float = 0.5
     z_max_m: float = 4.5
 
+    def frame(self, index: int) -> bytes:
+        """The panorama upload of this capture as the robot's panorama `index`."""
+        return protocol.panorama_frame(
+            index,
+            self.x,
+            self.y,
+            self.yaw,
+            self.color_png,
+            self.depth_png,
+            self.angles_rad,
+            self.ranges_m,
+            width=self.width,
+            height=self.height,
+            vertical_fov_deg=self.vertical_fov_deg,
+            camera_height_m=self.camera_height_m,
+            z_max_m=self.z_max_m,
+        )
+
 
 class RobotDriver(ABC):
     """What a robot must do for the client: go somewhere, then capture a panorama."""
@@ -229,21 +247,7 @@ class RobotClient:
         try:
             await self.driver.drive([tuple(p) for p in goal.path], report)
             c = await self.driver.capture()
-            frame = protocol.panorama_frame(
-                self.next_index,
-                c.x,
-                c.y,
-                c.yaw,
-                c.color_png,
-                c.depth_png,
-                c.angles_rad,
-                c.ranges_m,
-                width=c.width,
-                height=c.height,
-                vertical_fov_deg=c.vertical_fov_deg,
-                camera_height_m=c.camera_height_m,
-                z_max_m=c.z_max_m,
-            )
+            frame = c.frame(self.next_index)
             self.control_bytes_sent += len(frame) - len(c.color_png) - len(c.depth_png)
             await ws.send(frame)
         except ConnectionClosed:

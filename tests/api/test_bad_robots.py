@@ -293,21 +293,7 @@ async def serve(ws, driver: SimulatedDriver, next_index: int) -> str:
 
 
 def capture_frame(c: CaptureResult, index: int) -> bytes:
-    return protocol.panorama_frame(
-        index,
-        c.x,
-        c.y,
-        c.yaw,
-        c.color_png,
-        c.depth_png,
-        c.angles_rad,
-        c.ranges_m,
-        width=c.width,
-        height=c.height,
-        vertical_fov_deg=c.vertical_fov_deg,
-        camera_height_m=c.camera_height_m,
-        z_max_m=c.z_max_m,
-    )
+    return c.frame(index)
 
 
 def robot_rows(client, mission_id: int, name: str) -> list[dict]:
