@@ -59,8 +59,13 @@ def _robot(args: argparse.Namespace) -> None:
 
     from server.robots.client import ClientError, RobotClient, SimulatedDriver
 
+    if args.ros2:
+        _ros2_robot(args)
+        return
     if not args.sim:
-        raise CliError("only --sim robots run from the command line; see examples/ for real ones")
+        raise CliError("give --sim or --ros2 ZENOH_ENDPOINT; see examples/ for other robots")
+    if not args.world:
+        raise CliError("--sim needs --world")
     world = resolve_world(args.world)
     driver = SimulatedDriver(world, args.panorama_width, time_scale=args.time_scale, seed=args.seed)
     token = args.token or os.environ.get("VANTAGE_ROBOT_TOKEN")
@@ -70,6 +75,35 @@ def _robot(args: argparse.Namespace) -> None:
     client = RobotClient(args.server, token, driver, api_key=api_key)
     try:
         print(f"stopped: {asyncio.run(client.run())}")
+    except ClientError as exc:
+        raise CliError(str(exc)) from None
+
+
+def _ros2_robot(args: argparse.Namespace) -> None:
+    """A ROS 2 robot through its Zenoh router or bridge (server/robots/ros2)."""
+    import asyncio
+
+    try:
+        from server.robots.ros2.adapter import run_adapter
+        from server.robots.ros2.config import ConfigError, load_config
+    except ImportError as exc:
+        raise CliError(
+            f"--ros2 needs the ros2 extra (pip install 'vantage[ros2]'): {exc}"
+        ) from None
+    from server.robots.client import ClientError
+
+    token = args.token or os.environ.get("VANTAGE_ROBOT_TOKEN")
+    if not token:
+        raise CliError("give --token or set VANTAGE_ROBOT_TOKEN")
+    try:
+        config = load_config(args.ros2_config)
+    except ConfigError as exc:
+        raise CliError(str(exc)) from None
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
+    api_key = args.api_key or os.environ.get("VANTAGE_ROBOT_API_KEY")
+    run = run_adapter(args.ros2, args.server, token, config, args.panorama_width, api_key)
+    try:
+        print(f"stopped: {asyncio.run(run)}", flush=True)
     except ClientError as exc:
         raise CliError(str(exc)) from None
 
@@ -88,7 +122,13 @@ def add_robot(commands) -> None:
     robot.add_argument("--sim", action="store_true", help="a simulated robot")
     robot.add_argument("--server", required=True, help="ws://HOST:PORT/api/robots/connect")
     robot.add_argument("--token", help="the robot's token (or VANTAGE_ROBOT_TOKEN)")
-    robot.add_argument("--world", required=True, help="the mission's world (simulated robots)")
+    robot.add_argument(
+        "--ros2",
+        metavar="ZENOH_ENDPOINT",
+        help="a ROS 2 / Nav2 robot through Zenoh, e.g. tcp/192.168.1.20:7447 (docs/real-robots.md)",
+    )
+    robot.add_argument("--ros2-config", type=Path, help="YAML of topics, frames, camera (--ros2)")
+    robot.add_argument("--world", help="the mission's world (simulated robots)")
     robot.add_argument("--panorama-width", type=int, default=1024)
     robot.add_argument("--time-scale", type=float, default=0.0, help="sim driving time factor")
     robot.add_argument("--seed", type=int, default=0, help="depth noise seed (simulated robots)")

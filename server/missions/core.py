@@ -26,6 +26,10 @@ from server.explore.registry import planner_spec
 from server.explore.reward import RewardSurface
 
 BUDGET_REACHED = "panorama budget reached"
+FAILED_GOAL_CAPTURES = 3
+"""A goal a robot failed to reach stays excluded for it until the team has taken this many
+more panoramas: long enough not to be handed straight back, short enough for a door that
+was closed to be tried again."""
 ALL_IDLE = "every robot has stopped"
 
 
@@ -65,6 +69,8 @@ class TeamRobot:
     travelled_m: float = 0.0
     stop_reason: str | None = None
     """Its planner's reason with its numbers, while DONE."""
+    failed_goals: list[tuple[tuple[float, float], int]] = field(default_factory=list)
+    """Goals it could not reach, each with the team capture count until which it is excluded."""
 
 
 @dataclass(frozen=True)
@@ -202,6 +208,15 @@ class MissionCore:
             return ()
         return tuple(o.index for o in self.robots if o is not r and o.phase is Phase.IDLE)
 
+    def fail_goal(self, robot: int) -> tuple[int, ...]:
+        """The robot could not reach its goal: release it (IDLE, planning again) and exclude
+        that goal for this robot for FAILED_GOAL_CAPTURES team panoramas. Returns release's
+        robots that may now get a goal."""
+        r = self.robots[robot]
+        if r.goal is not None:
+            r.failed_goals.append((r.goal, len(self.captures) + FAILED_GOAL_CAPTURES))
+        return self.release(robot, Phase.IDLE)
+
     def stop(self) -> None:
         for r in self.robots:
             r.goal, r.phase = None, Phase.STOPPED
@@ -224,7 +239,9 @@ class MissionCore:
             here = (r.x, r.y)
             return Assignment(r.index, here, np.array([here], dtype=float))
         captures = tuple((c.x, c.y) for c in self.captures)
-        request = PlanRequest(self.grid, (r.x, r.y), self.goals_except(r.index), captures, r.index)
+        r.failed_goals = [(g, until) for g, until in r.failed_goals if until > len(self.captures)]
+        excluded = self.goals_except(r.index) + tuple(g for g, _ in r.failed_goals)
+        request = PlanRequest(self.grid, (r.x, r.y), excluded, captures, r.index)
         decision = self.planner.plan(request)
         self.decisions.append(decision)
         if decision.goal_xy is None:

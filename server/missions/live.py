@@ -281,6 +281,21 @@ class LiveMission:
         data = {"robot": r.name, "x": pose.x, "y": pose.y, "yaw": pose.yaw}
         self.publish({"type": "pose", "mission": self.id, "data": data})
 
+    async def on_goal_failed(self, r: RobotRuntime, message: protocol.GoalFailed) -> None:
+        """The robot's navigation gave up on its goal: release it and plan again without it."""
+        if message.goal_id != r.goal_id or r.team.phase is not Phase.DRIVING:
+            return  # an older goal's failure, or a goal already released (paused, lost)
+        goal = r.team.goal
+        freed = await self._work(self.core.fail_goal, r.index)
+        data = {"goal_id": message.goal_id, "goal": goal, "reason": message.reason}
+        await self.write_robot(r, "goal_failed", data)
+        for other in self.robots.values():
+            if goal is not None and other is not r and other.link is not None:
+                await other.link.send(protocol.TeammateGoal(robot=r.name, goal=None))
+        if self.status is S.RUNNING:
+            for runtime in (r, *(self._runtime(i) for i in freed)):
+                self._spawn(self._assign(runtime))
+
     async def on_panorama(self, r, link, header: protocol.PanoramaUpload, payloads) -> None:
         """Store, acknowledge and plan from an upload; a re-sent index is acknowledged again.
 

@@ -130,6 +130,11 @@ class SimulatedDriver(RobotDriver):
         )
 
 
+class GoalFailedError(Exception):
+    """Raised by RobotDriver.drive when the robot cannot reach the goal; the client sends
+    `goal_failed` with this message and the server plans again."""
+
+
 class ClientError(Exception):
     """The server refused the robot (bad token, unsupported protocol)."""
 
@@ -245,8 +250,13 @@ class RobotClient:
             await self._send(ws, protocol.Pose(x=x, y=y, yaw=yaw))
 
         try:
-            await self.driver.drive([tuple(p) for p in goal.path], report)
-            c = await self.driver.capture()
+            try:
+                await self.driver.drive([tuple(p) for p in goal.path], report)
+                c = await self.driver.capture()
+            except GoalFailedError as exc:
+                log.warning("%s: goal %d failed: %s", self.name, goal.goal_id, exc)
+                await self._send(ws, protocol.GoalFailed(goal_id=goal.goal_id, reason=str(exc)))
+                return
             frame = c.frame(self.next_index)
             self.control_bytes_sent += len(frame) - len(c.color_png) - len(c.depth_png)
             await ws.send(frame)

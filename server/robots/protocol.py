@@ -100,6 +100,17 @@ class Heartbeat(_Message):
     seq: int = Field(0, ge=0, le=MAX_SEQ)
 
 
+class GoalFailed(_Message):
+    """The robot could not reach its goal (its navigation rejected or aborted it); the
+    server releases the goal and plans again, keeping that goal from this robot a while."""
+
+    type: Literal["goal_failed"] = "goal_failed"
+    goal_id: int = Field(ge=0, le=MAX_SEQ)
+    """The `goal` message's goal_id; a failure of an older goal is ignored."""
+    reason: str = Field("", max_length=500)
+    """Why, in the robot's words (e.g. "Nav2 aborted the goal (3.10, 1.20)")."""
+
+
 class Part(_Message):
     """One payload of a binary frame."""
 
@@ -222,7 +233,7 @@ class Error(_Message):
     """What was wrong, naming the field or part."""
 
 
-RobotMessage = Annotated[Hello | Pose | Heartbeat, Field(discriminator="type")]
+RobotMessage = Annotated[Hello | Pose | Heartbeat | GoalFailed, Field(discriminator="type")]
 ServerMessage = Annotated[
     Welcome | Goal | Ack | Hold | TeammateGoal | Stop | Heartbeat | Error,
     Field(discriminator="type"),
@@ -246,7 +257,7 @@ def _parse(adapter: TypeAdapter, text: str | bytes, what: str = "message"):
         raise ProtocolError(f"bad {what} ({detail})") from None
 
 
-def parse_robot_text(text: str | bytes) -> Hello | Pose | Heartbeat:
+def parse_robot_text(text: str | bytes) -> Hello | Pose | Heartbeat | GoalFailed:
     return _parse(_robot_text, text)
 
 

@@ -127,6 +127,8 @@ async def _on_robot_message(runner, robot, link: RobotLink, message: dict) -> No
         runner.on_pose(robot, parsed)
     elif isinstance(parsed, protocol.Heartbeat):
         await link.send(parsed)
+    elif isinstance(parsed, protocol.GoalFailed):
+        await runner.on_goal_failed(robot, parsed)
     else:
         raise protocol.ProtocolError(f"unexpected {parsed.type}: this robot already said hello")
 
