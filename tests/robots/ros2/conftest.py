@@ -1,0 +1,36 @@
+"""Fixtures for the ROS 2 adapter: the lab world and a Nav2 stand-in on a free loopback port."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "api"))
+
+from live_server import free_port
+from nav2_standin import Nav2StandIn
+
+from server.worlds.world import load_world
+
+
+@pytest.fixture(scope="session")
+def lab():
+    return load_world("lab")
+
+
+@pytest.fixture
+def standin(lab):
+    """A started stand-in at the lab's first start, facing +x; closed after the test."""
+    made = []
+
+    def make(**kwargs) -> Nav2StandIn:
+        x, y = lab.starts[0]
+        s = Nav2StandIn(lab, kwargs.pop("port", None) or free_port(), (x, y, 0.0), **kwargs)
+        made.append(s)
+        return s.start()
+
+    yield make
+    for s in made:
+        s.close()
