@@ -63,6 +63,7 @@ class Nav2Driver(RobotDriver):
 
     def attach(self) -> None:
         """Subscribe to the pose and camera topics (after the link is open)."""
+        ri.warm_up()
         self.link.subscribe(self.pose_key, self._on_pose)
         for key in (self.color_key, self.depth_key, self.info_key):
             self.link.subscribe(key)
@@ -137,6 +138,7 @@ class Nav2Driver(RobotDriver):
     # -- driving ----------------------------------------------------------------------------
 
     async def drive(self, path_xy, report_pose) -> None:
+        t_goal = time.monotonic()
         gx, gy = path_xy[-1]
         x, y, _ = await self.current_pose()
         if math.hypot(gx - x, gy - y) <= self.config.actions.goal_tolerance_m:
@@ -146,7 +148,15 @@ class Nav2Driver(RobotDriver):
         goal_id = ri.new_goal_id()
         request = ri.navigate_request(goal_id, self.config.frames.map, gx, gy, heading, time.time())
         timeout = self.config.actions.reply_timeout_s
+        t_sent = time.monotonic()
         reply = await self._call(self.navigate.send_goal, request, "NavigateToPose goal", timeout)
+        # The adapter's own share of the time between the server's goal and Nav2's.
+        log.info(
+            "NavigateToPose to (%.2f, %.2f) sent %.1f ms after the server's goal",
+            gx,
+            gy,
+            (t_sent - t_goal) * 1000,
+        )
         if not ri.accepted(reply, ri.NAVIGATE_TO_POSE):
             raise GoalFailedError(f"Nav2 rejected the goal ({gx:.2f}, {gy:.2f})")
         reporter = asyncio.create_task(self._report(report_pose))
@@ -159,8 +169,11 @@ class Nav2Driver(RobotDriver):
             raise
         finally:
             reporter.cancel()
+        name = ri.STATUS_NAMES.get(status, f"status {status}")
+        log.info(
+            "Nav2 %s the goal (%.2f, %.2f) after %.2f s", name, gx, gy, time.monotonic() - t_sent
+        )
         if status != ri.GoalStatus.SUCCEEDED:
-            name = ri.STATUS_NAMES.get(status, f"status {status}")
             raise GoalFailedError(f"Nav2 {name} the goal ({gx:.2f}, {gy:.2f})")
 
     async def _report(self, report_pose) -> None:

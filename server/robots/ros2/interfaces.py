@@ -97,6 +97,19 @@ def typestore():
     return store
 
 
+def warm_up() -> None:
+    """Build rosbags' serializers for every type the adapter sends or reads now, so the
+    first goal does not pay for their code generation (about 80 ms)."""
+    gid = new_goal_id()
+    decode(navigate_request(gid, "map", 0.0, 0.0, 0.0, 0.0), f"{NAVIGATE_TO_POSE}_SendGoal_Request")
+    decode(spin_request(gid, 0.1, 1.0), f"{SPIN}_SendGoal_Request")
+    decode(cancel_request(gid), CANCEL_REQUEST)
+    for action in (NAVIGATE_TO_POSE, SPIN):
+        decode(result_request(action, gid), f"{action}_GetResult_Request")
+        response = make(f"{action}_SendGoal_Response", accepted=True, stamp=stamp(0.0))
+        decode(encode(response, f"{action}_SendGoal_Response"), f"{action}_SendGoal_Response")
+
+
 def encode(message, typename: str) -> bytes:
     return bytes(typestore().serialize_cdr(message, typename))
 
