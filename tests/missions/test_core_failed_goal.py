@@ -1,0 +1,54 @@
+"""MissionCore.fail_goal: a goal the robot could not reach is released and kept from it a while."""
+
+from __future__ import annotations
+
+import math
+
+from server.missions.core import FAILED_GOAL_CAPTURES, MissionCore, Phase
+from server.robots.camera import Camera
+from server.robots.sensing import SimulatedSensor
+from server.worlds.world import load_world
+
+
+def capture(core: MissionCore, sensor: SimulatedSensor, robot: int = 0) -> None:
+    r = core.robots[robot]
+    obs = sensor.observe(r.x, r.y, r.yaw)
+    core.record_capture(robot, (r.x, r.y, r.yaw), obs.angles_rad, obs.ranges_m, 4.5)
+
+
+def test_failed_goal_is_released_and_excluded_for_a_few_panoramas():
+    lab = load_world("lab")
+    sensor = SimulatedSensor(lab, Camera(), None)
+    (x, y) = lab.starts[0]
+    core = MissionCore.for_team(lab.geometry, "angle", [("a", x, y, 0.0)])
+    assert core.assign(0).goal_xy == (x, y)  # the first panorama where it stands
+    capture(core, sensor)
+    failed = core.assign(0).goal_xy
+    assert failed is not None and core.robots[0].phase is Phase.DRIVING
+
+    assert core.fail_goal(0) == ()
+    r = core.robots[0]
+    assert r.phase is Phase.IDLE and r.goal is None
+    assert r.failed_goals == [(failed, 1 + FAILED_GOAL_CAPTURES)]
+
+    replanned = core.assign(0).goal_xy
+    radius = core.options.exclusion_radius_m
+    assert replanned is not None and math.dist(replanned, failed) >= radius - 1e-9
+    for _ in range(FAILED_GOAL_CAPTURES):
+        r.x, r.y = core.assign(0).goal_xy or (r.x, r.y)
+        capture(core, sensor)
+    core.assign(0)
+    assert r.failed_goals == []  # expired: the goal may be tried again
+
+
+def test_fail_goal_frees_the_budget_slot_for_a_held_teammate():
+    lab = load_world("lab")
+    sensor = SimulatedSensor(lab, Camera(), None)
+    starts = [("a", *lab.starts[0], 0.0), ("b", *lab.starts[1], 0.0)]
+    core = MissionCore.for_team(lab.geometry, "angle", starts, max_panoramas=3)
+    for robot in (0, 1):
+        core.assign(robot)
+        capture(core, sensor, robot)
+    assert core.assign(0).go  # 2 captures + 1 in flight = the budget
+    assert not core.assign(1).go and core.robots[1].phase is Phase.IDLE
+    assert core.fail_goal(0) == (1,)
