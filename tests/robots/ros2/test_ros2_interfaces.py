@@ -188,5 +188,5 @@ def test_goal_failed_message_parses_strictly():
     message = protocol.parse_robot_text(text)
     assert isinstance(message, protocol.GoalFailed) and message.goal_id == 3
     assert protocol.parse_robot_text(protocol.encode_text(message)) == message
-    with pytest.raises(protocol.ProtocolError, match="goal_failed.goal_id"):
+    with pytest.raises(protocol.ProtocolError, match=r"goal_failed\.goal_id"):
         protocol.parse_robot_text('{"type": "goal_failed", "goal_id": "3"}')
