@@ -9,8 +9,8 @@ queryables, replying to get_result when the goal ends, as Nav2's action server d
 drives in straight lines at `speed_mps` (Vantage's paths are collision-free; Nav2 would plan
 its own), turns at `spin_rad_s`, and renders camera frames from the world.
 
-Knobs for the tests: `abort_goals` (which NavigateToPose goals, counted from 1, abort half
-way), `pose_frame` (a wrong frame), `publish_pose` (a missing topic), cut() and restore()
+Knobs for the tests: `abort_goals` (which NavigateToPose goals, counted from 1, abort at
+once), `pose_frame` (a wrong frame), `publish_pose` (a missing topic), cut() and restore()
 (the link lost and back: the session is closed and opened again on the same port, while the
 robot keeps moving). `events` records (monotonic s, what, detail) for measurements.
 """
@@ -151,9 +151,9 @@ class Nav2StandIn:
             p = request.goal.pose.pose
             target = (p.position.x, p.position.y, ri.yaw_of(p.orientation))
             self.nav_goals += 1
-            abort = None
-            if self.nav_goals in self.abort_goals:
-                abort = 0.5 * math.hypot(target[0] - self.x, target[1] - self.y)
+            # Aborted where it stands, as Nav2 does when its planner finds no path (half way
+            # along a straight line could be inside a table: the stand-in ignores obstacles).
+            abort = 0.0 if self.nav_goals in self.abort_goals else None
             goal = StandInGoal(action, goal_id, target, abort_after_m=abort)
             self.events.append((time.monotonic(), "navigate", f"{target[0]:.2f},{target[1]:.2f}"))
         else:

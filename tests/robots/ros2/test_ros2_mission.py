@@ -169,4 +169,5 @@ def test_ros2_robot_mission_through_zenoh(tmp_path, standin, lab):
             adapter.kill()
             print("adapter's log:", adapter.communicate()[1][-4000:])
             print("stand-in's events:", [(e[1], e[2]) for e in s.events])
+            print("mission:", httpx.get(f"{server.url}/api/missions/1", timeout=30).text[:3000])
         server.stop()
