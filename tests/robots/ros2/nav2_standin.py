@@ -31,6 +31,7 @@ from server.robots.camera import Camera, render_frames
 from server.robots.ros2 import interfaces as ri
 from server.robots.ros2.keys import ActionKeys, key_of
 from server.robots.ros2.sensors import image_msg
+from server.robots.stitch import render_panorama
 
 S = ri.GoalStatus
 TICK_S = 0.01
@@ -64,6 +65,7 @@ class Nav2StandIn:
         spin_rad_s: float = 8.0,
         camera_hz: float = 20.0,
         map_from_odom: tuple[float, float, float] = (0.4, -0.3, 0.25),
+        panorama_width: int | None = None,
     ):
         self.world = world
         self.port = port
@@ -74,6 +76,8 @@ class Nav2StandIn:
         self.spin_rad_s = spin_rad_s
         self.camera_hz = camera_hz
         self.map_from_odom = map_from_odom
+        self.panorama_width = panorama_width
+        """Set: the camera is a 360 one, publishing SPEC 3 cylindrical pairs this wide."""
         self.pose_frame = "map"
         self.publish_pose = True
         self.abort_goals: set[int] = set()
@@ -327,6 +331,9 @@ class Nav2StandIn:
         info_cdr = ri.encode(info, ri.CAMERA_INFO)
         while not self._stop.wait(1.0 / self.camera_hz):
             x, y, yaw = self.pose()
+            if self.panorama_width is not None:
+                self._publish_panorama(x, y, yaw)
+                continue
             frame = render_frames(self.world, x, y, [yaw], cam)[0]
             now = time.time()
             depth_mm = np.round(frame.depth_m * 1000).astype(np.uint16)
@@ -337,6 +344,14 @@ class Nav2StandIn:
                 key_of("/camera/aligned_depth_to_color/image_raw"), ri.encode(depth, ri.IMAGE)
             )
             self._put(key_of("/camera/color/camera_info"), info_cdr)
+
+    def _publish_panorama(self, x: float, y: float, yaw: float) -> None:
+        p = render_panorama(self.world, x, y, yaw, self.panorama_width, self.camera)
+        now = time.time()
+        color = image_msg(p.color, "rgb8", "camera360", now)
+        depth = image_msg(p.depth_m.astype(np.float32), "32FC1", "camera360", now)
+        self._put(key_of("/camera/color/image_raw"), ri.encode(color, ri.IMAGE))
+        self._put(key_of("/camera/aligned_depth_to_color/image_raw"), ri.encode(depth, ri.IMAGE))
 
 
 def status_name(status: int) -> str:

@@ -10,11 +10,12 @@ import time
 import numpy as np
 import pytest
 
+from server.robots.camera import wrap_angle
 from server.robots.client import GoalFailedError
 from server.robots.ros2.config import Ros2Config
 from server.robots.ros2.driver import Nav2Driver
 from server.robots.ros2.link import ZenohLink
-from server.robots.stitch import render_panorama
+from server.robots.stitch import column_azimuths, render_panorama
 
 FAST = {"retry": {"initial_s": 0.05, "max_s": 0.4, "topic_timeout_s": 1.0}}
 
@@ -100,6 +101,36 @@ def test_capture_stitches_the_turn_like_the_direct_rendering(standin, lab):
     assert np.median(np.abs(depth[both] - ref[both])) < 0.05
     finite = np.isfinite(c.ranges_m)
     assert finite.mean() > 0.5 and np.all(c.ranges_m[finite] <= 4.5)
+
+
+def test_360_camera_pair_is_resampled_not_stitched(standin, lab):
+    s = standin(panorama_width=256)
+
+    async def main():
+        d = await driver_for(s, config(camera={"mode": "panorama"}), width=128)
+        c = await d.capture()
+        d.link.close()
+        return c
+
+    c = run(main())
+    from server.robots.stitch import decode_color_png, decode_depth_png
+
+    assert not [e for e in s.events if e[1] == "spin"]  # no turning for a 360 camera
+    full = render_panorama(lab, c.x, c.y, c.yaw, 256, s.camera)
+    # Every other column and row of the 256 x 34 pair.
+    rows = np.arange(c.height) * full.height // c.height
+    assert (c.width, c.height) == (128, 17) and rows.tolist() == list(range(0, 34, 2))
+    assert np.array_equal(decode_color_png(c.color_png), full.color[rows][:, ::2])
+    ref = full.depth_m[rows][:, ::2].copy()
+    ref[(ref < 0.5) | (ref > 4.5)] = 0  # the adapter gates the sensor's range, min/max_depth_m
+    assert np.allclose(decode_depth_png(c.depth_png), ref, atol=0.0006)
+    # Beam j reads the central row at the column whose centre azimuth is nearest to it
+    # (beams on a multiple of 45 degrees fall between two columns at yaw 0: not asked).
+    azimuths = column_azimuths(128, c.yaw)
+    for j in (j for j in range(0, 360, 7) if j % 45):
+        u = np.argmin(np.abs(wrap_angle(azimuths - 2 * math.pi * j / 360)))
+        expected = ref[17 // 2, u] if ref[17 // 2, u] > 0 else np.nan
+        assert c.ranges_m[j] == pytest.approx(expected, rel=1e-6, nan_ok=True)
 
 
 def test_cancelled_drive_cancels_the_nav2_goal_within_a_second(standin):
