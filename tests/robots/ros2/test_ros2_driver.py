@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
 import math
 import time
@@ -248,3 +249,30 @@ def test_router_missing_at_start_and_lost_during_a_goal(standin, caplog, lab):
     assert any("NavigateToPose result" in m and "retrying in" in m for m in messages)
     assert not any(r.exc_info for r in caplog.records)
     assert [e[2] for e in s.events if e[1] == "navigate_result"][-1] == "succeeded"
+
+
+def test_missing_action_server_is_named_and_retried(standin, caplog):
+    s = standin()
+    cfg = config(actions={"navigate_to_pose": "/navigate_elsewhere", "reply_timeout_s": 0.2})
+
+    async def main():
+        d = await driver_for(s, cfg)
+        x, y, _ = await d.current_pose()
+
+        async def report(*pose):
+            pass
+
+        task = asyncio.create_task(d.drive([(x, y), (x + 1.0, y)], report))
+        await asyncio.sleep(1.0)
+        assert not task.done()
+        task.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await task
+        d.link.close()
+
+    with caplog.at_level(logging.WARNING, "vantage.ros2"):
+        run(main())
+    messages = [r.getMessage() for r in caplog.records]
+    expected = "NavigateToPose goal: no reply on navigate_elsewhere/_action/send_goal within 0.2 s"
+    assert sum(expected in m and "retrying in" in m for m in messages) >= 2
+    assert not [e for e in s.events if e[1] == "navigate"]
