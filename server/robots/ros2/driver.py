@@ -138,6 +138,18 @@ class Nav2Driver(RobotDriver):
     # -- driving ----------------------------------------------------------------------------
 
     async def drive(self, path_xy, report_pose) -> None:
+        try:
+            await self._drive(path_xy, report_pose)
+        except (ri.CdrError, ImageError) as exc:
+            raise GoalFailedError(f"the robot's answer could not be read: {exc}") from None
+
+    async def capture(self) -> CaptureResult:
+        try:
+            return await self._capture()
+        except (ri.CdrError, ImageError) as exc:
+            raise GoalFailedError(f"no panorama: {exc}") from None
+
+    async def _drive(self, path_xy, report_pose) -> None:
         t_goal = time.monotonic()
         gx, gy = path_xy[-1]
         x, y, _ = await self.current_pose()
@@ -242,7 +254,7 @@ class Nav2Driver(RobotDriver):
         fx, fy, cx, cy = intrinsics(ri.decode(info_b, ri.CAMERA_INFO))
         return Frame(color, depth, x, y, yaw + cam.yaw_offset_rad, cam.height_m, fx, fy, cx, cy)
 
-    async def capture(self) -> CaptureResult:
+    async def _capture(self) -> CaptureResult:
         cam = self.config.camera
         if cam.mode == "panorama":
             return await self._capture_panorama()

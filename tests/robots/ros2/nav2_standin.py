@@ -77,6 +77,8 @@ class Nav2StandIn:
         self.camera_hz = camera_hz
         self.map_from_odom = map_from_odom
         self.panorama_width = panorama_width
+        self.color_encoding = "rgb8"
+        """Another name (yuv422) sends frames the adapter cannot read."""
         """Set: the camera is a 360 one, publishing SPEC 3 cylindrical pairs this wide."""
         self.pose_frame = "map"
         self.publish_pose = True
@@ -337,7 +339,7 @@ class Nav2StandIn:
             frame = render_frames(self.world, x, y, [yaw], cam)[0]
             now = time.time()
             depth_mm = np.round(frame.depth_m * 1000).astype(np.uint16)
-            color = image_msg(frame.color, "rgb8", "camera", now)
+            color = image_msg(frame.color, self.color_encoding, "camera", now)
             depth = image_msg(depth_mm, "16UC1", "camera", now)
             self._put(key_of("/camera/color/image_raw"), ri.encode(color, ri.IMAGE))
             self._put(

@@ -276,3 +276,16 @@ def test_missing_action_server_is_named_and_retried(standin, caplog):
     expected = "NavigateToPose goal: no reply on navigate_elsewhere/_action/send_goal within 0.2 s"
     assert sum(expected in m and "retrying in" in m for m in messages) >= 2
     assert not [e for e in s.events if e[1] == "navigate"]
+
+
+def test_unreadable_camera_frames_fail_the_goal_with_a_message(standin):
+    s = standin()
+    s.color_encoding = "yuv422"
+
+    async def main():
+        d = await driver_for(s)
+        with pytest.raises(GoalFailedError, match="no panorama: colour encoding 'yuv422'"):
+            await d.capture()
+        d.link.close()
+
+    run(main())
