@@ -255,7 +255,9 @@ class RobotClient:
                 c = await self.driver.capture()
             except GoalFailedError as exc:
                 log.warning("%s: goal %d failed: %s", self.name, goal.goal_id, exc)
-                await self._send(ws, protocol.GoalFailed(goal_id=goal.goal_id, reason=str(exc)))
+                await self._send(
+                    ws, protocol.GoalFailed(goal_id=goal.goal_id, reason=str(exc)[:500])
+                )
                 return
             frame = c.frame(self.next_index)
             self.control_bytes_sent += len(frame) - len(c.color_png) - len(c.depth_png)

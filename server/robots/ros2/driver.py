@@ -153,7 +153,9 @@ class Nav2Driver(RobotDriver):
         t_goal = time.monotonic()
         gx, gy = path_xy[-1]
         x, y, _ = await self.current_pose()
-        if math.hypot(gx - x, gy - y) <= self.config.actions.goal_tolerance_m:
+        # A one-point path is the first goal, "where you stand": the real robot's pose is
+        # where it stands, whatever start the mission was given.
+        if len(path_xy) == 1 or math.hypot(gx - x, gy - y) <= self.config.actions.goal_tolerance_m:
             return
         px, py = path_xy[-2] if len(path_xy) > 1 else (x, y)
         heading = math.atan2(gy - py, gx - px)
