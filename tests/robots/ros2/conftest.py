@@ -9,7 +9,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "api"))
 
-from live_server import free_port
+from live_server import ServerProcess, free_port
 from nav2_standin import Nav2StandIn
 
 from server.worlds.world import load_world
@@ -18,6 +18,14 @@ from server.worlds.world import load_world
 @pytest.fixture(scope="session")
 def lab():
     return load_world("lab")
+
+
+@pytest.fixture(scope="session")
+def vantage_server(tmp_path_factory):
+    """One real `vantage serve` for the files here (each test makes its own mission)."""
+    server = ServerProcess(tmp_path_factory.mktemp("ros2") / "data").start()
+    yield server
+    server.stop()
 
 
 @pytest.fixture

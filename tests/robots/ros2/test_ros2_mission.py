@@ -10,6 +10,7 @@ The figures (latency, stop to cancel) are printed for docs/real-robots.md.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import math
 import re
@@ -19,7 +20,7 @@ import time
 
 import httpx
 import websockets
-from live_server import REPO, ServerProcess, free_port, wait_status
+from live_server import REPO, free_port, wait_status
 
 CONFIG = """\
 camera:
@@ -57,15 +58,16 @@ def events_of(mission_url: str, kind: str) -> list[dict]:
     return asyncio.run(read())
 
 
-def test_ros2_robot_mission_through_zenoh(tmp_path, standin, lab):
-    server = ServerProcess(tmp_path / "data").start()
+def test_ros2_robot_mission_through_zenoh(tmp_path, standin, lab, vantage_server):
+    server = vantage_server
     port = free_port()
     s = standin(port=port, speed_mps=0.8)
     s.abort_goals = {2}
     (tmp_path / "robot.yaml").write_text(CONFIG)
     adapter = None
+    stack = contextlib.ExitStack()
     try:
-        client = httpx.Client(base_url=server.url, timeout=60)  # the first plan compiles
+        client = stack.enter_context(httpx.Client(base_url=server.url, timeout=60))
         start = list(lab.starts[0])
         body = {
             "name": "ros2",
@@ -169,5 +171,5 @@ def test_ros2_robot_mission_through_zenoh(tmp_path, standin, lab):
             adapter.kill()
             print("adapter's log:", adapter.communicate()[1][-4000:])
             print("stand-in's events:", [(e[1], e[2]) for e in s.events])
-            print("mission:", httpx.get(f"{server.url}/api/missions/1", timeout=30).text[:3000])
-        server.stop()
+            print("missions:", httpx.get(f"{server.url}/api/missions", timeout=30).text[:3000])
+        stack.close()
