@@ -9,6 +9,7 @@ from server.cli.bench import add_bench
 from server.cli.benchmark import add_benchmark
 from server.cli.common import CliError
 from server.cli.explore import add_evaluate, add_explore
+from server.cli.export import add_export
 from server.cli.serve import add_robot, add_serve
 from server.cli.worlds import add_worlds
 
@@ -21,6 +22,7 @@ def build_parser() -> argparse.ArgumentParser:
         add_explore,
         add_bench,
         add_evaluate,
+        add_export,
         add_benchmark,
         add_worlds,
         add_serve,

@@ -1,4 +1,5 @@
-"""A stored mission as archive members (SPEC 2.5): captures, metrics, map, panoramas, cloud."""
+"""A stored mission as archive members (SPEC 2.5): a README, captures, metrics, map,
+panoramas with their camera models, cloud, and optionally MCAP and E57 exports."""
 
 from __future__ import annotations
 
@@ -15,6 +16,10 @@ import numpy as np
 from server import __version__
 from server.explore.geometry import FREE
 from server.explore.registry import grid_layers
+from server.missions.formats.camera import panorama_documents
+from server.missions.formats.files import EXTRA_FILES, cached_format
+from server.missions.formats.readme import archive_readme
+from server.missions.parameters import options_document, planner_options
 from server.missions.replay import replayed_grid, stored_panoramas
 from server.robots.protocol import PROTOCOL_VERSION
 from server.robots.stitch import decode_depth_png
@@ -33,6 +38,7 @@ def _json(doc) -> bytes:
 
 
 FIXED_MEMBERS = (
+    "README.md",
     "captures.json",
     "metrics.json",
     "map/map.yaml",
@@ -45,10 +51,14 @@ MEMBERS_PER_PANORAMA = 3
 """<index>_color.png, <index>_depth.png and <index>.json."""
 
 
-def mission_archive(service, mission_id: int, voxel_m: float = VOXEL_M) -> Iterator[bytes]:
+def mission_archive(
+    service, mission_id: int, voxel_m: float = VOXEL_M, include: tuple[str, ...] = ()
+) -> Iterator[bytes]:
     """The archive's bytes, streamed. Raises LookupError before the first byte if missing.
 
     A stored image that is missing or cannot be decoded does not stop it (see `problems`).
+    include: extras from formats.files.EXTRA_FILES ("mcap", "e57"), built (once, cached)
+    while the archive streams, so the first bytes go out at once.
     """
     with service.sessions() as session:
         mission = crud.get_mission(session, mission_id=mission_id)
@@ -72,15 +82,63 @@ def mission_archive(service, mission_id: int, voxel_m: float = VOXEL_M) -> Itera
         if not service.blobs.exists(digest)
     }
     problems = _problems(robots, panoramas, summary.get("problems", []), missing)
-    members = _members(service.blobs, derived, robots, panoramas, captures, metrics, missing)
-    return zip_stream(
-        members, lambda checksums: _manifest(mission, robots, voxel_m, checksums, problems)
+    options = options_document(planner_options(mission.parameters, mission.planner))
+    readme = archive_readme(
+        {k: getattr(mission, k) for k in ("id", "name", "world", "planner", "status")}
+        | {"termination": mission.termination},
+        [r.name for r in robots.values()],
+        [(p.width, p.height, *_camera(p)) for p in panoramas],
+        options,
+        include,
     )
+    members = _members(service.blobs, derived, robots, panoramas, captures, metrics, missing)
+    extras = [_extra(service, mission_id, panoramas, kind) for kind in include]
+    return zip_stream(
+        [Member("README.md", lambda: [readme.encode()]), *members, *extras],
+        lambda checksums: _manifest(mission, robots, voxel_m, checksums, problems, options),
+    )
+
+
+def exports_dir(service, mission_id: int, panoramas) -> Path:
+    """Where a mission's MCAP and E57 are cached: named, like derived_dir, by its panorama
+    count and last panorama, so a cached file is never stale."""
+    return service.settings.data_dir / "exports" / derived_dir(service, mission_id, panoramas).name
+
+
+def export_path(service, mission_id: int, kind: str) -> Path:
+    """A stored mission's `kind` export ("mcap", "e57"), built once; LookupError if missing."""
+    from server.missions.formats.source import from_service
+
+    with service.sessions() as session:
+        if crud.get_mission(session, mission_id=mission_id) is None:
+            raise LookupError(f"no mission {mission_id}")
+        panoramas = stored_panoramas(session, mission_id)
+    folder = exports_dir(service, mission_id, panoramas)
+    return cached_format(folder, kind, lambda: from_service(service, mission_id))
+
+
+def _extra(service, mission_id: int, panoramas, kind: str) -> Member:
+    """An export as a stored member (MCAP is zstd-compressed already; E57 is kept as is so
+    the stream stays fast)."""
+    from server.missions.formats.source import from_service
+
+    folder = exports_dir(service, mission_id, panoramas)
+
+    def chunks():
+        path = cached_format(folder, kind, lambda: from_service(service, mission_id))
+        return read_chunks(path)
+
+    return Member(EXTRA_FILES[kind], chunks, False)
 
 
 def _folder(robot, p) -> str:
     """The archive path of a panorama's files, before `_color.png`, `_depth.png`, `.json`."""
     return f"panoramas/{robot.name}/{p.index}"
+
+
+def _camera(p) -> tuple[float, float]:
+    """(vertical field of view in degrees, camera height in metres) of a stored panorama."""
+    return float(p.meta.get("vertical_fov_deg", 45.0)), float(p.meta.get("camera_height_m", 0.5))
 
 
 def _digest(p, which: str) -> str:
@@ -182,6 +240,7 @@ def _members(blobs, derived: Path, robots: dict, panoramas, captures, metrics, m
             "width": p.width,
             "height": p.height,
             **p.meta,
+            **panorama_documents(p.x, p.y, p.yaw, p.width, p.height, *_camera(p)),
         }
         for which in ("color", "depth"):
             if (digest := _digest(p, which)) not in missing:
@@ -190,7 +249,9 @@ def _members(blobs, derived: Path, robots: dict, panoramas, captures, metrics, m
     yield Member("pointcloud.ply", lambda: read_chunks(derived / "pointcloud.ply"), False)
 
 
-def _manifest(mission, robots: dict, voxel_m: float, checksums: dict, problems=()) -> dict:
+def _manifest(
+    mission, robots: dict, voxel_m: float, checksums: dict, problems=(), options=None
+) -> dict:
     return {
         "version": ARCHIVE_VERSION,
         "software_version": __version__,
@@ -214,6 +275,9 @@ def _manifest(mission, robots: dict, voxel_m: float, checksums: dict, problems=(
             ],
             "voxel_m": voxel_m,
             **mission.parameters,
+            # Every option with the planner's defaults filled in (older missions stored none).
+            "planner_options": options
+            or options_document(planner_options(mission.parameters, mission.planner)),
         },
         "files": checksums,
         "problems": list(problems),

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
-from fastapi import APIRouter, HTTPException
-from fastapi.responses import Response, StreamingResponse
+from typing import Annotated
+
+from fastapi import APIRouter, HTTPException, Query
+from fastapi.responses import FileResponse, Response, StreamingResponse
 
 from server.api.deps import (
     BlobsDep,
@@ -15,7 +17,8 @@ from server.api.deps import (
 )
 from server.api.errors import error_responses
 from server.api.schemas import DecisionPublic, PanoramaPublic, binary_response
-from server.missions.export import mission_archive
+from server.missions.export import export_path, mission_archive
+from server.missions.formats.files import parse_include
 from server.storage import crud
 from server.storage.models import Panorama
 
@@ -72,13 +75,49 @@ def depth_png(panorama_id: PanoramaId, session: SessionDep, blobs: BlobsDep) -> 
     response_class=StreamingResponse,
     responses=binary_response("application/zip", "The mission's zip, streamed (docs/storage.md)"),
 )
-def archive(mission_id: MissionId, service: ServiceDep) -> StreamingResponse:
-    stream = mission_archive(service, mission_id)
+def archive(
+    mission_id: MissionId,
+    service: ServiceDep,
+    include: Annotated[
+        str | None,
+        Query(description="Extras, comma-separated: `mcap` (mission.mcap), `e57` (mission.e57)"),
+    ] = None,
+) -> StreamingResponse:
+    try:
+        extras = parse_include(include)
+    except ValueError as exc:
+        raise HTTPException(422, str(exc)) from None
+    stream = mission_archive(service, mission_id, include=extras)
     return StreamingResponse(
         stream,
         media_type="application/zip",
         headers={"Content-Disposition": f'attachment; filename="mission-{mission_id}.zip"'},
     )
+
+
+def _export(service, mission_id: int, kind: str, media_type: str) -> FileResponse:
+    path = export_path(service, mission_id, kind)
+    return FileResponse(path, media_type=media_type, filename=f"mission-{mission_id}.{kind}")
+
+
+@of_mission.get(
+    "/mission.mcap",
+    response_class=FileResponse,
+    responses=binary_response("application/octet-stream", "ROS 2 bag (docs/formats.md)"),
+)
+def mission_mcap(mission_id: MissionId, service: ServiceDep) -> FileResponse:
+    """The mission as a ROS 2 bag in MCAP (built once per panorama count, then cached)."""
+    return _export(service, mission_id, "mcap", "application/octet-stream")
+
+
+@of_mission.get(
+    "/mission.e57",
+    response_class=FileResponse,
+    responses=binary_response("application/octet-stream", "ASTM E57 (docs/formats.md)"),
+)
+def mission_e57(mission_id: MissionId, service: ServiceDep) -> FileResponse:
+    """The mission as E57: a scan and a cylindrical image per panorama (cached likewise)."""
+    return _export(service, mission_id, "e57", "application/octet-stream")
 
 
 @of_mission.get(

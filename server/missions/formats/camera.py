@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 
-def T_map_panorama(x_m: float, y_m: float, yaw_rad: float, camera_height_m: float) -> np.ndarray:
+def T_map_panorama(x_m: float, y_m: float, yaw_rad: float, camera_height_m: float) -> np.ndarray:  # noqa: N802
     """float64 (4, 4): a point in the panorama frame to the map frame."""
     c, s = math.cos(yaw_rad), math.sin(yaw_rad)
     return np.array(

@@ -110,13 +110,21 @@ def write_mcap(record: MissionRecord, out: BinaryIO, voxel_m: float = VOXEL_M) -
         _write_panorama(bag, p, voxel_m)
         while maps.next_t is not None and maps.next_t <= p.t:
             t, states = maps.pop()
-            bag.write("/map", TYPES["map"], _ns(t), ros2.occupancy_grid(_ns(t), states, record.geometry))
+            bag.write(
+                "/map", TYPES["map"], _ns(t), ros2.occupancy_grid(_ns(t), states, record.geometry)
+            )
         _flush_goals(bag, goals, p.t, strict=False)
     for t, states in maps.rest():
-        bag.write("/map", TYPES["map"], _ns(t), ros2.occupancy_grid(_ns(t), states, record.geometry))
+        bag.write(
+            "/map", TYPES["map"], _ns(t), ros2.occupancy_grid(_ns(t), states, record.geometry)
+        )
     _flush_goals(bag, goals, math.inf, strict=False)
     bag.writer.finish()
     return dict(sorted(bag.counts.items()))
+
+
+def _write_map(bag: _Bag, t: float, states: np.ndarray, geometry) -> None:
+    bag.write("/map", TYPES["map"], _ns(t), ros2.occupancy_grid(_ns(t), states, geometry))
 
 
 class _Peek:
@@ -161,13 +169,24 @@ def _write_goal(bag: _Bag, goal) -> None:
         share = max(0.0, min(1.0, c["reward"] / best))
         xyz = (c["x"], c["y"], 0.05)
         markers.append(
-            {"ns": f"{ns}/candidates", "id": 2 * k, "xyz": xyz, "scale": (0.15, 0.15, 0.15),
-             "rgba": (1.0 - share, share, 0.2, 0.9)}  # fmt: skip
+            {
+                "ns": f"{ns}/candidates",
+                "id": 2 * k,
+                "xyz": xyz,
+                "scale": (0.15, 0.15, 0.15),
+                "rgba": (1.0 - share, share, 0.2, 0.9),
+            }
         )
         markers.append(
-            {"ns": f"{ns}/candidates", "id": 2 * k + 1, "type": ros2.MARKER_TEXT,
-             "xyz": (c["x"], c["y"], 0.3), "scale": (0.0, 0.0, 0.15),
-             "rgba": (1.0, 1.0, 1.0, 1.0), "text": f"{c['reward']:.1f}"}  # fmt: skip
+            {
+                "ns": f"{ns}/candidates",
+                "id": 2 * k + 1,
+                "type": ros2.MARKER_TEXT,
+                "xyz": (c["x"], c["y"], 0.3),
+                "scale": (0.0, 0.0, 0.15),
+                "rgba": (1.0, 1.0, 1.0, 1.0),
+                "text": f"{c['reward']:.1f}",
+            }
         )
     bag.write("/candidates", TYPES["candidates"], stamp, ros2.marker_array(stamp, markers))
 

@@ -102,7 +102,7 @@ def _closure(name: str, seen: list[str]) -> list[str]:
 
 
 def schema_name(name: str) -> str:
-    """"nav_msgs/OccupancyGrid" -> "nav_msgs/msg/OccupancyGrid", as ROS 2 bags name types."""
+    """ "nav_msgs/OccupancyGrid" -> "nav_msgs/msg/OccupancyGrid", as ROS 2 bags name types."""
     package, message = name.split("/")
     return f"{package}/msg/{message}"
 
