@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "api"))
-from live_server import ServerProcess, lab_mission, wait_status  # noqa: E402
+from live_server import ServerProcess, lab_mission, wait_status
 
 PLY_VERTEX = np.dtype(
     [("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("red", "u1"), ("green", "u1"), ("blue", "u1")]
