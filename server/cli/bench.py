@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 from server.cli.common import emit, log, parse_point, resolve_map
 
@@ -14,6 +15,12 @@ def _bench(args: argparse.Namespace) -> None:
     from server.bench import engine
     from server.explore.planners import PlannerOptions
 
+    if args.what == "export":
+        from server.bench.export import bench_run_folder, bench_stored
+
+        result = bench_run_folder(args.run_dir, log) if args.run_dir else bench_stored(log)
+        emit(result, args.json)
+        return
     if args.what == "stitch":
         from server.bench.stitch import measure
 
@@ -42,7 +49,9 @@ def _bench(args: argparse.Namespace) -> None:
 
 def add_bench(commands) -> None:
     bench = commands.add_parser("bench", help="engine benchmarks (see docs/benchmarks.md)")
-    bench.add_argument("what", choices=["reward", "kernel", "incremental", "planner", "stitch"])
+    bench.add_argument(
+        "what", choices=["reward", "kernel", "incremental", "planner", "stitch", "export"]
+    )
     bench.add_argument("--map", default=DEFAULT_BENCH_MAP, help="ROS map YAML or shipped map name")
     bench.add_argument("--start", type=parse_point, default=(0.33, -0.27), help="X,Y in metres")
     bench.add_argument("--known-radius", type=float, default=6.0, help="metres (reward, kernel)")
@@ -63,5 +72,11 @@ def add_bench(commands) -> None:
     bench.add_argument("--candidate-stride", type=int, default=4, help="planner candidate stride")
     bench.add_argument("--world", default="hallway", help="world for the camera (stitch)")
     bench.add_argument("--repeats", type=int, default=5, help="timed repeats (stitch)")
+    bench.add_argument(
+        "--run",
+        dest="run_dir",
+        type=Path,
+        help="export: a `vantage explore` folder (default: a stored 100-panorama mission)",
+    )
     bench.add_argument("--json", action="store_true", help="print one JSON line last")
     bench.set_defaults(run=_bench)
