@@ -114,10 +114,10 @@ def bench_stored(log, width: int = 2048) -> dict:
         for kind in ("mcap", "e57"):
             out[kind] = _timed(lambda kind=kind: export_path(service, mission_id, kind))
             log(f"{kind} from storage: {out[kind]}")
-        out["archive"] = _stream(mission_archive(service, mission_id))
-        log(f"archive: {out['archive']}")
-        extras = mission_archive(service, mission_id, include=("mcap", "e57"))
-        out["archive_with_extras"] = _stream(extras)
-        log(f"archive with mcap and e57: {out['archive_with_extras']}")
+        for key, include in (("archive", ()), ("archive_with_extras", ("mcap", "e57"))):
+            out[key] = _stream(mission_archive(service, mission_id, include=include))
+            estimate = service.archive_sizes.size(mission_id, include, estimate_only=True)
+            out[key]["estimate_error"] = round(estimate["bytes"] / (out[key]["mb"] * 1e6) - 1, 3)
+            log(f"{key}: {out[key]}")
         engine.dispose()
     return out
