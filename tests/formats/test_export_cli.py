@@ -3,6 +3,7 @@ server's data folder, to MCAP, E57 and zip; bad input is one line and exit statu
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -49,8 +50,11 @@ def test_a_run_folder_exports_to_each_format(run):
     assert counts["/robot_0/scan"] == 2  # from the depth panoramas' horizon rows
     with pye57.E57(str(run / "mission.e57")) as e57:
         assert e57.scan_count == 2
-    names = zipfile.ZipFile(run / "lab.zip").namelist()
+    zf = zipfile.ZipFile(run / "lab.zip")
+    names = zf.namelist()
     assert names[0] == "README.md" and "panoramas/0/1_depth.png" in names
+    meta = json.loads(zf.read("panoramas/0/1.json"))
+    assert meta["camera"]["width"] == 64 and len(meta["T_map_panorama"]) == 4
     assert "mission.mcap" not in names  # an earlier export is not packed again
 
 

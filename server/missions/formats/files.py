@@ -80,10 +80,11 @@ def folder_archive(folder: Path, record: MissionRecord, include: tuple[str, ...]
                 yield chunk
 
     members = [Member("README.md", lambda: [readme.encode()])]
-    members += [
-        Member(p.relative_to(folder).as_posix(), lambda p=p: read(p), p.suffix != ".png")
-        for p in files
-    ]
+    for p in files:
+        name = p.relative_to(folder).as_posix()
+        is_panorama = name.startswith("panoramas/") and p.suffix == ".json"
+        chunks = (lambda p=p: [_described(p)]) if is_panorama else (lambda p=p: read(p))
+        members.append(Member(name, chunks, p.suffix != ".png"))
     for kind in include:
         path = tmp / EXTRA_FILES[kind]
         members.append(
@@ -93,6 +94,20 @@ def folder_archive(folder: Path, record: MissionRecord, include: tuple[str, ...]
                 "planner": record.planner, "seed": record.seed,
                 "planner_options": dict(record.planner_options)}  # fmt: skip
     return zip_stream(members, lambda checksums: {**manifest, "files": checksums})
+
+
+def _described(path: Path) -> bytes:
+    """A run folder's panorama JSON with its camera model and T_map_panorama added."""
+    import json
+
+    from server.missions.formats.camera import panorama_documents
+
+    meta = json.loads(path.read_text())
+    extra = panorama_documents(
+        meta["x"], meta["y"], meta["yaw"], meta["width"], meta["height"],
+        meta.get("vertical_fov_deg", 45.0), meta.get("camera_height_m", 0.5),
+    )  # fmt: skip
+    return json.dumps({**meta, **extra}, indent=1).encode()
 
 
 def _written(record: MissionRecord, kind: str, path: Path):
