@@ -90,9 +90,11 @@ class ArchiveSizes:
         total = png_bytes + FIXED_BYTES + n * (PANORAMA_JSON_BYTES + CAPTURE_JSON_BYTES)
         total += members * (MEMBER_FRAMING_BYTES + MANIFEST_BYTES_PER_MEMBER)
         derived = self._latest_derived(mission_id)
-        if derived is not None and derived.name.endswith(f"-{n}-{last}"):
-            return total + sum(f.stat().st_size for f in derived.iterdir())
         cells = geometry.rows * geometry.cols
+        if derived is not None and derived.name.endswith(f"-{n}-{last}"):
+            # The cloud is stored as is; the grids are deflated in the zip (below).
+            ply = derived / "pointcloud.ply"
+            return total + ply.stat().st_size + cells * 16 // 10 + cells // 50
         # layers.npy deflates to about a tenth (mostly zeros), map.pgm to about a fiftieth.
         return total + n * PLY_BYTES_PER_PANORAMA + cells * 16 // 10 + cells // 50
 
