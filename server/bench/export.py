@@ -1,9 +1,11 @@
 """Export measurements for docs/benchmarks.md ("Exports"): `vantage bench export`.
 
 With --run DIR: MCAP and E57 of a `vantage explore` folder, each timed with its peak memory
-growth. Without: a stored 100-panorama office mission at W = 2048 (as server.bench.storage
-builds it), exported from storage (the map replayed after every panorama) and its zip
-streamed plain and with both extras (already cached), in MB/s with peak RSS growth.
+growth. --stored: a stored mission, exported from storage (the map replayed after every
+panorama) and its zip streamed plain and with both extras (already cached), in MB/s with
+peak RSS growth; the mission is the run folder's panoramas stored as a server stores them
+(their scans the depth panoramas' horizon rows), or without --run a 100-panorama office
+mission at W = 2048 as server.bench.storage builds it.
 """
 
 from __future__ import annotations
@@ -88,7 +90,55 @@ def _stream(chunks) -> dict:
     }
 
 
-def bench_stored(log, width: int = 2048) -> dict:
+def _store_run(service, sessions, run: Path) -> int:
+    """A run folder's mission in the database and blob store, as the server would keep it."""
+    from server.missions.formats.source import from_folder, horizon_scan
+    from server.robots.protocol import encode_scan
+    from server.storage.models import Mission, Panorama, Robot
+
+    record = from_folder(run)
+    with sessions() as session:
+        mission = Mission(name=run.name, world=record.world, planner=record.planner,
+                          status="completed", panorama_width=record.panoramas[0].width,
+                          parameters={"planner_options": record.planner_options})  # fmt: skip
+        robots = {}
+        for r in record.robots:
+            robots[r.name] = Robot(index=r.index, name=r.name, kind="sim", token_sha256="0" * 64,
+                                   start_x=r.start_xy[0], start_y=r.start_xy[1],
+                                   x=r.start_xy[0], y=r.start_xy[1])  # fmt: skip
+            mission.robots.append(robots[r.name])
+        session.add(mission)
+        session.flush()
+        for p in record.panoramas:
+            color, depth = p.color_png(), p.depth_png()
+            session.add(
+                Panorama(
+                    mission_id=mission.id,
+                    robot_id=robots[p.robot].id,
+                    index=p.index,
+                    x=p.x,
+                    y=p.y,
+                    yaw=p.yaw,
+                    t=p.t,
+                    width=p.width,
+                    height=p.height,
+                    meta={
+                        "vertical_fov_deg": p.vertical_fov_deg,
+                        "camera_height_m": p.camera_height_m,
+                    },
+                    color_sha256=service.blobs.put(color),
+                    depth_sha256=service.blobs.put(depth),
+                    color_bytes=len(color),
+                    depth_bytes=len(depth),
+                    scan=encode_scan(*horizon_scan(p)),
+                    z_max_m=p.z_max_m,
+                )
+            )
+        session.commit()
+        return mission.id
+
+
+def bench_stored(log, run: Path | None = None, width: int = 2048) -> dict:
     """A stored mission exported from storage and its archive streamed."""
     from server.bench.storage import PANORAMAS
     from server.missions.export import ensure_derived, export_path, mission_archive
@@ -106,7 +156,13 @@ def bench_stored(log, width: int = 2048) -> dict:
         engine = make_engine(settings.database_url)
         sessions = session_factory(engine)
         service = MissionService(settings, sessions, BlobStore(settings.blob_dir))
-        mission_id = _store_mission(service, sessions, width)
+        if run is None:
+            mission_id = _store_mission(service, sessions, width)
+        else:
+            mission_id = _store_run(service, sessions, run)
+            with sessions() as session:
+                out["panoramas"] = len(stored_panoramas(session, mission_id))
+                out["width"] = session.get(Mission, mission_id).panorama_width
         with sessions() as session:
             ensure_derived(
                 service, session.get(Mission, mission_id), stored_panoramas(session, mission_id)

@@ -18,7 +18,10 @@ def _bench(args: argparse.Namespace) -> None:
     if args.what == "export":
         from server.bench.export import bench_run_folder, bench_stored
 
-        result = bench_run_folder(args.run_dir, log) if args.run_dir else bench_stored(log)
+        if args.stored or not args.run_dir:
+            result = bench_stored(log, args.run_dir)
+        else:
+            result = bench_run_folder(args.run_dir, log)
         emit(result, args.json)
         return
     if args.what == "stitch":
@@ -77,6 +80,9 @@ def add_bench(commands) -> None:
         dest="run_dir",
         type=Path,
         help="export: a `vantage explore` folder (default: a stored 100-panorama mission)",
+    )
+    bench.add_argument(
+        "--stored", action="store_true", help="export: store --run's mission first, as a server"
     )
     bench.add_argument("--json", action="store_true", help="print one JSON line last")
     bench.set_defaults(run=_bench)
