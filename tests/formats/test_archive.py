@@ -9,7 +9,10 @@ import json
 import math
 
 import numpy as np
+import pye57
 import pytest
+from live_server import lab_mission
+from mcap.reader import make_reader
 
 from server.explore.planners import PlannerOptions
 from server.missions.parameters import options_document
@@ -79,3 +82,19 @@ def test_plain_archive_has_no_extras_and_bad_include_is_a_422(client, mission):
     for path in ("mission.mcap", "mission.e57", "archive?include=e57"):
         missing = client.get(f"/api/missions/999999/{path}")
         assert missing.status_code == 404 and "no mission" in missing.json()["detail"]
+
+
+def test_a_mission_without_panoramas_exports_empty_files(client, tmp_path):
+    """A mission that has not started: the bag holds the robots' start frames only and the
+    E57 no scan; neither is an error."""
+    created = client.post("/api/missions", json=lab_mission("empty")).json()
+    mcap = tmp_path / "empty.mcap"
+    mcap.write_bytes(client.get(f"/api/missions/{created['id']}/mission.mcap").content)
+    with open(mcap, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert [c.topic for c in summary.channels.values()] == ["/tf"]
+    e57 = client.get(f"/api/missions/{created['id']}/mission.e57")
+    assert e57.status_code == 200
+    (tmp_path / "empty.e57").write_bytes(e57.content)
+    with pye57.E57(str(tmp_path / "empty.e57")) as reader:
+        assert reader.scan_count == 0
