@@ -55,6 +55,9 @@ def test_a_run_folder_exports_to_each_format(run):
     assert names[0] == "README.md" and "panoramas/0/1_depth.png" in names
     meta = json.loads(zf.read("panoramas/0/1.json"))
     assert meta["camera"]["width"] == 64 and len(meta["T_map_panorama"]) == 4
+    manifest = json.loads(zf.read("manifest.json"))
+    assert "refine_reward" in manifest["parameters"]["planner_options"]
+    assert "`map.yaml, map.pgm`" in zf.read("README.md").decode()
     assert "mission.mcap" not in names  # an earlier export is not packed again
 
 

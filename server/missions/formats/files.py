@@ -59,17 +59,18 @@ def cached_format(folder: Path, kind: str, record: Callable[[], MissionRecord]) 
 def folder_archive(folder: Path, record: MissionRecord, include: tuple[str, ...], tmp: Path):
     """A `vantage explore` folder as a streamed zip: README.md, its files, the extras in
     `include` (written into tmp first) and manifest.json with every member's SHA-256."""
-    from server.missions.formats.readme import archive_readme
+    from server.missions.formats.readme import RUN_FILES, archive_readme
     from server.storage.archive import Member, zip_stream
 
     readme = archive_readme(
-        {"id": folder.name, "name": record.name, "world": record.world,
+        {"kind": "Run", "id": folder.name, "name": record.name, "world": record.world,
          "planner": record.planner, "status": "completed", "termination": record.termination},
         [r.name for r in record.robots],
         [(p.width, p.height, p.vertical_fov_deg, p.camera_height_m) for p in record.panoramas
          if p.width],
         record.planner_options,
         include,
+        RUN_FILES,
     )  # fmt: skip
     skip = {*EXTRA_FILES.values(), f"{folder.name}.zip"}
     files = sorted(p for p in folder.rglob("*") if p.is_file() and p.name not in skip)
@@ -90,9 +91,10 @@ def folder_archive(folder: Path, record: MissionRecord, include: tuple[str, ...]
         members.append(
             Member(path.name, lambda kind=kind, path=path: _written(record, kind, path), False)
         )
-    manifest = {"version": 1, "run": folder.name, "world": record.world,
-                "planner": record.planner, "seed": record.seed,
-                "planner_options": dict(record.planner_options)}  # fmt: skip
+    manifest = {"version": 1, "run": folder.name,
+                "parameters": {"world": record.world, "planner": record.planner,
+                               "seed": record.seed,
+                               "planner_options": dict(record.planner_options)}}  # fmt: skip
     return zip_stream(members, lambda checksums: {**manifest, "files": checksums})
 
 

@@ -25,6 +25,12 @@ FILES = (
     ("pointcloud.ply", "binary little-endian PLY (float x y z metres, uchar red green blue), "
      "map frame, z up; the first point in each voxel of `voxel_m`"),
 )  # fmt: skip
+RUN_FILES = tuple(
+    (name.removeprefix("map/").replace(", map/", ", "), text)
+    for name, text in FILES
+    if name not in ("map/layers.npy", "pointcloud.ply")
+)
+"""A `vantage explore` folder's files: the map at the top level, no layers or cloud."""
 EXTRAS = {
     "mcap": ("mission.mcap", "a ROS 2 bag (MCAP, CDR, schemas embedded) for Foxglove and "
              "RViz: /map, /tf, goals, panoramas, clouds, scans, candidates; docs/formats.md"),
@@ -55,14 +61,14 @@ def _size_line(widths: list[tuple[int, int, float]]) -> list[str]:
 
 
 def archive_readme(
-    mission: dict, robots: list[str], panoramas, planner_options: dict, extras=()
+    mission: dict, robots: list[str], panoramas, planner_options: dict, extras=(), files=FILES
 ) -> str:
     """mission: {"id", "name", "world", "planner", "status", "termination"}; panoramas:
-    (width, height, vertical_fov_deg, camera_height_m) of each."""
+    (width, height, vertical_fov_deg, camera_height_m) of each; files: (name, what) rows."""
     widths = [(w, h, vfov) for w, h, vfov, _ in panoramas]
     heights = sorted({height for *_, height in panoramas})
     out = [
-        f"# Mission {mission['id']}: {mission['name']}",
+        f"# {mission.get('kind', 'Mission')} {mission['id']}: {mission['name']}",
         "",
         f"World `{mission['world']}`, planner `{mission['planner']}`, robots "
         f"{', '.join(f'`{r}`' for r in robots) or '(none)'}; {len(panoramas)} panoramas; "
@@ -73,7 +79,7 @@ def archive_readme(
         "| file | what it is |",
         "| --- | --- |",
     ]
-    out += [f"| `{name}` | {text} |" for name, text in FILES]
+    out += [f"| `{name}` | {text} |" for name, text in files]
     out += [f"| `{EXTRAS[k][0]}` | {EXTRAS[k][1]} |" for k in extras]
     out += [
         "",
