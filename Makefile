@@ -3,7 +3,8 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-# Every package of the runtime and the test extra, pinned with the hashes of its files.
+# Every package of the runtime, the test and the distributed (Ray) extras, pinned with
+# the hashes of its files.
 LOCK := requirements.lock
 # The lock's resolver, in a venv of its own so it is not part of the locked set.
 UV_VERSION := 0.13.15
@@ -29,7 +30,7 @@ $(STAMP): pyproject.toml $(LOCK)
 lock:
 	test -x $(LOCK_TOOLS)/bin/uv || { $(PYTHON) -m venv $(LOCK_TOOLS) && \
 		$(LOCK_TOOLS)/bin/pip install --quiet uv==$(UV_VERSION); }
-	$(LOCK_TOOLS)/bin/uv pip compile pyproject.toml --extra test --universal \
+	$(LOCK_TOOLS)/bin/uv pip compile pyproject.toml --extra test --extra distributed --universal \
 		--python-version 3.11 --generate-hashes --custom-compile-command 'make lock' \
 		--quiet $(LOCK_FLAGS) -o $(LOCK)
 

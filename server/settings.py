@@ -9,6 +9,7 @@ from pydantic import Field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 LOOPBACK_NAMES = {"localhost", "ip6-localhost"}
+SUPPORTED_DATABASES = ("sqlite", "postgresql")
 
 
 def is_loopback(host: str) -> bool:
@@ -32,6 +33,10 @@ class Settings(BaseSettings):
     """The viser scene's port on the same host; taken -> the next free one (GET /api/viewer
     reports the bound port); 0 -> any free port."""
     data_dir: Path = Path("./data")
+    database_url: str | None = None
+    """SQLAlchemy URL of the database: None is the embedded SQLite file in data_dir;
+    `postgresql+psycopg://user:password@host:port/name` uses a PostgreSQL server (same
+    models and migrations; panorama images stay in data_dir/blobs either way)."""
     api_key: str | None = None
     """With a key set every /api route but /api/health needs `Authorization: Bearer <key>`."""
 
@@ -61,6 +66,28 @@ class Settings(BaseSettings):
     """Serve the viser scene of the missions (docs/viewer.md) next to the API."""
 
     @model_validator(mode="after")
+    def _default_or_supported_database(self) -> Settings:
+        if self.database_url is None:
+            self.database_url = f"sqlite:///{self.database_path}"
+            return self
+        from sqlalchemy.engine import make_url
+        from sqlalchemy.exc import ArgumentError
+
+        try:
+            url = make_url(self.database_url)
+        except ArgumentError:
+            raise ValueError(
+                "VANTAGE_DATABASE_URL is not a database URL (not repeated here: it may hold "
+                "a password); e.g. postgresql+psycopg://user:password@host:5432/vantage"
+            ) from None
+        if url.get_backend_name() not in SUPPORTED_DATABASES:
+            raise ValueError(
+                f"VANTAGE_DATABASE_URL names a {url.get_backend_name()} database; Vantage "
+                f"runs on {' or '.join(SUPPORTED_DATABASES)}"
+            )
+        return self
+
+    @model_validator(mode="after")
     def _refuse_open_host_without_key(self) -> Settings:
         if not is_loopback(self.host) and not self.api_key:
             raise ValueError(
@@ -76,7 +103,3 @@ class Settings(BaseSettings):
     @property
     def blob_dir(self) -> Path:
         return self.data_dir / "blobs"
-
-    @property
-    def database_url(self) -> str:
-        return f"sqlite:///{self.database_path}"

@@ -31,6 +31,7 @@ def _serve(args: argparse.Namespace) -> None:
 
     from server.api.app import create_app
     from server.settings import Settings
+    from server.storage.db import DatabaseUnavailableError
 
     flags = {k: v for k, v in vars(args).items() if k in ("host", "port", "viser_port", "data_dir")}
     try:
@@ -38,7 +39,10 @@ def _serve(args: argparse.Namespace) -> None:
     except ValidationError as exc:
         messages = (e["msg"].removeprefix("Value error, ") for e in exc.errors())
         raise CliError("; ".join(messages)) from None
-    app = create_app(settings)
+    try:
+        app = create_app(settings)
+    except DatabaseUnavailableError as exc:
+        raise CliError(str(exc)) from None
     config = uvicorn.Config(
         app,
         host=settings.host,

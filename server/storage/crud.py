@@ -6,7 +6,7 @@ import hashlib
 import secrets
 
 import numpy as np
-from sqlalchemy import func, select
+from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
 
 from server.storage.models import Decision, Event, Mission, Panorama, Robot, UploadedMap
@@ -155,9 +155,17 @@ def add_decision(
 
 
 def add_shared_bytes(session: Session, *, mission_id: int, shared: int, messages: int) -> None:
-    mission = session.get(Mission, mission_id)
-    mission.bytes_shared += shared
-    mission.messages_shared += messages
+    # One UPDATE, not read-then-write: two writers at once (PostgreSQL's READ COMMITTED lets
+    # them interleave) must not lose either's bytes.
+    session.execute(
+        update(Mission)
+        .where(Mission.id == mission_id)
+        .values(
+            bytes_shared=Mission.bytes_shared + shared,
+            messages_shared=Mission.messages_shared + messages,
+        )
+        .execution_options(synchronize_session=False)
+    )
 
 
 def get_uploaded_map(session: Session, *, name: str) -> UploadedMap | None:

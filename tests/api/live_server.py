@@ -24,10 +24,15 @@ def free_port() -> int:
 class ServerProcess:
     """`python -m server.cli serve`; start() waits for /api/health, kill() is kill -9."""
 
-    def __init__(self, data_dir: Path, env: dict | None = None):
+    def __init__(self, data_dir: Path, env: dict | None = None, database_url: str | None = None):
         self.data_dir = data_dir
         self.port = free_port()
         self.env = {**os.environ, "VANTAGE_SIM_TIME_SCALE": "0", **(env or {})}
+        self.env.pop("VANTAGE_DATABASE_URL", None)
+        if database_url is not None:
+            self.env["VANTAGE_DATABASE_URL"] = database_url
+        self.database_url = database_url or f"sqlite:///{data_dir / 'vantage.sqlite3'}"
+        """Where this server's rows are: its SQLite file, or a PostgreSQL database."""
         self.proc: subprocess.Popen | None = None
         self.log = data_dir / "server.log"
 

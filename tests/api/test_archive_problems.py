@@ -39,8 +39,8 @@ def scan() -> bytes:
 
 @pytest.fixture(scope="module")
 def store(server):
-    """(sessions, blobs) of the module's server: its own SQLite file and blob folder."""
-    engine = make_engine(f"sqlite:///{server.data_dir / 'vantage.sqlite3'}")
+    """(sessions, blobs) of the module's server: its database and blob folder."""
+    engine = make_engine(server.database_url)
     yield session_factory(engine), BlobStore(server.data_dir / "blobs")
     engine.dispose()
 
