@@ -6,6 +6,7 @@ from datetime import UTC, datetime
 
 from sqlalchemy import (
     JSON,
+    BigInteger,
     DateTime,
     Float,
     ForeignKey,
@@ -16,6 +17,12 @@ from sqlalchemy import (
     UniqueConstraint,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
+
+
+BigInt = BigInteger().with_variant(Integer(), "sqlite")
+"""64-bit ids and counters: the API accepts ids up to 2**63 - 1 and a mission can share more
+than 2 GB. SQLite's INTEGER already is 64-bit, and its INTEGER PRIMARY KEY must stay the
+rowid (a BIGINT key would not number itself), so only PostgreSQL gets BIGINT."""
 
 
 def utc_now() -> datetime:
@@ -31,7 +38,7 @@ class UploadedMap(Base):
 
     __tablename__ = "uploaded_maps"
 
-    id: Mapped[int] = mapped_column(primary_key=True)
+    id: Mapped[int] = mapped_column(BigInt, primary_key=True)
     name: Mapped[str] = mapped_column(String(100), unique=True)
     yaml_text: Mapped[str] = mapped_column(Text)
     """The map_server YAML as uploaded."""
@@ -49,7 +56,7 @@ class Mission(Base):
 
     __tablename__ = "missions"
 
-    id: Mapped[int] = mapped_column(primary_key=True)
+    id: Mapped[int] = mapped_column(BigInt, primary_key=True)
     name: Mapped[str] = mapped_column(String(200))
     world: Mapped[str] = mapped_column(String(100))
     planner: Mapped[str] = mapped_column(String(40))
@@ -59,8 +66,8 @@ class Mission(Base):
     max_panoramas: Mapped[int | None] = mapped_column(Integer, nullable=True)
     seed: Mapped[int] = mapped_column(Integer, default=0)
     parameters: Mapped[dict] = mapped_column(JSON, default=dict)
-    bytes_shared: Mapped[int] = mapped_column(Integer, default=0)
-    messages_shared: Mapped[int] = mapped_column(Integer, default=0)
+    bytes_shared: Mapped[int] = mapped_column(BigInt, default=0)
+    messages_shared: Mapped[int] = mapped_column(BigInt, default=0)
     area_covered_m2: Mapped[float | None] = mapped_column(Float, nullable=True)
     """Free area of the team map, updated with every panorama."""
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utc_now)
@@ -78,8 +85,8 @@ class Robot(Base):
     __tablename__ = "robots"
     __table_args__ = (UniqueConstraint("mission_id", "name"),)
 
-    id: Mapped[int] = mapped_column(primary_key=True)
-    mission_id: Mapped[int] = mapped_column(ForeignKey("missions.id", ondelete="CASCADE"))
+    id: Mapped[int] = mapped_column(BigInt, primary_key=True)
+    mission_id: Mapped[int] = mapped_column(BigInt, ForeignKey("missions.id", ondelete="CASCADE"))
     index: Mapped[int] = mapped_column(Integer)
     name: Mapped[str] = mapped_column(String(100))
     kind: Mapped[str] = mapped_column(String(10))
@@ -101,9 +108,9 @@ class Panorama(Base):
     __tablename__ = "panoramas"
     __table_args__ = (UniqueConstraint("robot_id", "index"),)
 
-    id: Mapped[int] = mapped_column(primary_key=True)
-    mission_id: Mapped[int] = mapped_column(ForeignKey("missions.id", ondelete="CASCADE"))
-    robot_id: Mapped[int] = mapped_column(ForeignKey("robots.id", ondelete="CASCADE"))
+    id: Mapped[int] = mapped_column(BigInt, primary_key=True)
+    mission_id: Mapped[int] = mapped_column(BigInt, ForeignKey("missions.id", ondelete="CASCADE"))
+    robot_id: Mapped[int] = mapped_column(BigInt, ForeignKey("robots.id", ondelete="CASCADE"))
     index: Mapped[int] = mapped_column(Integer)
     x: Mapped[float] = mapped_column(Float)
     y: Mapped[float] = mapped_column(Float)
@@ -130,9 +137,9 @@ class Decision(Base):
 
     __tablename__ = "decisions"
 
-    id: Mapped[int] = mapped_column(primary_key=True)
-    mission_id: Mapped[int] = mapped_column(ForeignKey("missions.id", ondelete="CASCADE"))
-    robot_id: Mapped[int] = mapped_column(ForeignKey("robots.id", ondelete="CASCADE"))
+    id: Mapped[int] = mapped_column(BigInt, primary_key=True)
+    mission_id: Mapped[int] = mapped_column(BigInt, ForeignKey("missions.id", ondelete="CASCADE"))
+    robot_id: Mapped[int] = mapped_column(BigInt, ForeignKey("robots.id", ondelete="CASCADE"))
     goal_x: Mapped[float | None] = mapped_column(Float, nullable=True)
     goal_y: Mapped[float | None] = mapped_column(Float, nullable=True)
     termination: Mapped[str | None] = mapped_column(Text, nullable=True)
@@ -145,8 +152,8 @@ class Event(Base):
 
     __tablename__ = "events"
 
-    id: Mapped[int] = mapped_column(primary_key=True)
-    mission_id: Mapped[int] = mapped_column(ForeignKey("missions.id", ondelete="CASCADE"))
+    id: Mapped[int] = mapped_column(BigInt, primary_key=True)
+    mission_id: Mapped[int] = mapped_column(BigInt, ForeignKey("missions.id", ondelete="CASCADE"))
     kind: Mapped[str] = mapped_column(String(40))
     data: Mapped[dict] = mapped_column(JSON)
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utc_now)

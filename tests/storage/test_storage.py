@@ -99,7 +99,8 @@ def test_shared_bytes_from_concurrent_writers_all_count(database_url):
 
 
 def test_stored_rows_round_trip_on_both_databases(database_url):
-    """Times come back as UTC instants, JSON and scan bytes unchanged, on either database."""
+    """Times come back as UTC instants, JSON and scan bytes unchanged, ids are 64-bit, on
+    either database."""
     migrate(database_url)
     engine = make_engine(database_url)
     sessions = session_factory(engine)
@@ -132,6 +133,7 @@ def test_stored_rows_round_trip_on_both_databases(database_url):
         assert panorama.meta == {"fov": 45.0}
         assert crud.panorama_totals(session, mission_id=mission_id) == (1, panorama.id, 30)
         assert crud.status_reasons(session) == {mission_id: "x"}
+        assert crud.get_mission(session, mission_id=2**63 - 1) is None  # the API's largest id
         (event,) = crud.events_after(session, mission_id=mission_id, after_id=0)
         moment = event.created_at
         moment = moment if moment.tzinfo else moment.replace(tzinfo=UTC)
