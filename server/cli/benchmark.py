@@ -97,6 +97,22 @@ def _run_line(done: dict) -> str:
     return f"{done['world']} {done['planner']} seed {done['seed']}: {text}"
 
 
+def _runner(ray: str | None):
+    """None (the process pool) without --ray, else what makes the Ray runner for `jobs`:
+    a local cluster for a bare --ray, the cluster at ADDRESS otherwise."""
+    if ray is None:
+        return None
+    from functools import partial
+
+    from server.evaluation.distributed import NOT_INSTALLED, RayRuns
+
+    try:
+        import ray as _ray  # noqa: F401 - a missing extra is named before anything runs
+    except ImportError:
+        raise CliError(NOT_INSTALLED) from None
+    return partial(RayRuns, ray or None)
+
+
 def _benchmark(args: argparse.Namespace) -> None:
     import shlex
     import time
@@ -117,9 +133,12 @@ def _benchmark(args: argparse.Namespace) -> None:
     if args.out.exists() and not args.out.is_dir():
         raise CliError(f"--out {args.out} is a file, not a folder")
     worlds = _benchmark_worlds(args)
+    runner, where = _runner(args.ray), f"{jobs} processes"
+    if runner is not None:
+        where = f"the Ray cluster at {args.ray}" if args.ray else f"a local Ray cluster of {jobs}"
     code = code_version()
     total = len(worlds) * seeds * len(planners)
-    log(f"vantage: {total} runs on {jobs} processes -> {args.out}")
+    log(f"vantage: {total} runs on {where} -> {args.out}")
     started = time.perf_counter()
     with tqdm(total=total, unit="run", disable=args.quiet, desc="benchmark") as bar:
 
@@ -127,11 +146,13 @@ def _benchmark(args: argparse.Namespace) -> None:
             bar.write(_run_line(done), sys.stderr)
             bar.update(1)
 
+        from server.evaluation.distributed import ClusterError
+
         try:
             summaries = run_benchmark(
-                worlds, planners, seeds, args.out, jobs, progress, args.report_only
+                worlds, planners, seeds, args.out, jobs, progress, args.report_only, runner
             )
-        except ValueError as exc:
+        except (ValueError, ClusterError) as exc:
             raise CliError(str(exc)) from exc
     meta = {
         "command": shlex.join(["vantage", *args.argv]),
@@ -140,6 +161,7 @@ def _benchmark(args: argparse.Namespace) -> None:
         "planners": planners,
         "seeds": seeds,
         "jobs": jobs,
+        "runner": "processes" if runner is None else f"ray {args.ray or 'local'}",
         "quick": args.quick,
         "report_only": args.report_only,
         "start_jitter_m": START_JITTER_M,
@@ -190,7 +212,18 @@ def add_benchmark(commands) -> None:
         nargs="+",
         help="panorama budget per run, one or one per world (default: none)",
     )
-    benchmark.add_argument("--jobs", help="processes (default: one per core)")
+    benchmark.add_argument(
+        "--jobs", help="processes, or a local Ray cluster's CPUs (default: one per core)"
+    )
+    benchmark.add_argument(
+        "--ray",
+        nargs="?",
+        const="",
+        metavar="ADDRESS",
+        help="run the runs as tasks on a Ray cluster (pip install 'vantage[distributed]'): "
+        "a new local one without ADDRESS, else e.g. auto or ray://head:10001 "
+        "(docs/distributed.md); folders and report are written here as without it",
+    )
     benchmark.add_argument("--out", type=Path, default=Path("out/benchmark"), help="output folder")
     benchmark.add_argument("--figures", type=Path, help="figure folder (default OUT/figures)")
     benchmark.add_argument(

@@ -1,4 +1,5 @@
-"""`vantage benchmark`: every planner on every world and seed, in a process pool.
+"""`vantage benchmark`: every planner on every world and seed, in a process pool (or on a
+Ray cluster: server.evaluation.distributed).
 
 A run is one (world, robots, planner, seed), run by server.evaluation.runs. Augmented
 frontier depends on the angle run of the same world and seed (its panorama count, SPEC 1.5)
@@ -36,6 +37,26 @@ def _init_worker(threads: int) -> None:
 
     numba.set_num_threads(threads)
     code_version()
+
+
+class ProcessRuns:
+    """The runs in a pool of `jobs` spawned processes on this machine (the default)."""
+
+    def __init__(self, jobs: int):
+        threads = max(1, (os.cpu_count() or 1) // jobs)
+        self.pool = ProcessPoolExecutor(
+            jobs, mp_context=get_context("spawn"), initializer=_init_worker, initargs=(threads,)
+        )
+
+    def __enter__(self) -> ProcessRuns:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.pool.shutdown()
+
+    def submit(self, spec: RunSpec, root: Path) -> Future:
+        """A Future of run_safely's summary; the run writes its folder under root itself."""
+        return self.pool.submit(run_safely, spec, root)
 
 
 def first_runs(worlds, planners, seeds: int) -> list[RunSpec]:
@@ -82,10 +103,13 @@ def run_benchmark(
     jobs: int | None = None,
     progress: Callable[[dict], None] | None = None,
     report_only: bool = False,
+    runner: Callable[[int], ProcessRuns] | None = None,
 ) -> list[dict]:
     """Run everything, jobs processes at a time (1: in this process); summaries in order
     of completion. progress is called once per finished run. report_only runs nothing:
-    it collects the finished runs and marks the others NOT_RUN."""
+    it collects the finished runs and marks the others NOT_RUN. runner(jobs) makes what
+    runs them when jobs > 1: a ProcessRuns by default, distributed.RayRuns for a cluster
+    (anything whose submit(spec, root) gives a Future of the summary, folder written)."""
     if AUGMENTED in planners and "angle" not in planners:
         raise ValueError("augmented-frontier needs the angle planner (for its panorama count)")
     jobs = jobs or os.cpu_count() or 1
@@ -104,7 +128,7 @@ def run_benchmark(
             progress(done)
         return follow_up(done, by_key, planners, counts)
 
-    if jobs == 1 or report_only:
+    if (jobs == 1 and runner is None) or report_only:
         while queue:
             spec = queue.pop(0)
             done = finished_only(spec, root) if report_only else run_safely(spec, root)
@@ -114,15 +138,12 @@ def run_benchmark(
             if extra is not None:
                 queue.append(extra)
         return summaries
-    threads = max(1, (os.cpu_count() or 1) // jobs)
-    with ProcessPoolExecutor(
-        jobs, mp_context=get_context("spawn"), initializer=_init_worker, initargs=(threads,)
-    ) as pool:
-        pending: set[Future] = {pool.submit(run_safely, run, root) for run in queue}
+    with (runner or ProcessRuns)(jobs) as runs:
+        pending: set[Future] = {runs.submit(run, root) for run in queue}
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for future in done:
                 extra = finished(future.result())
                 if extra is not None:
-                    pending.add(pool.submit(run_safely, extra, root))
+                    pending.add(runs.submit(extra, root))
     return summaries

@@ -141,6 +141,12 @@ def world_of(text: str):
     return _WORLDS[text]
 
 
+def serve_world(text: str, world) -> None:
+    """Make world_of(text) return world: a worker that received a YAML world's files in
+    another folder loads them there and runs under the caller's name for them."""
+    _WORLDS[text] = world
+
+
 def _with_curves(spec: RunSpec, folder: Path, done: dict) -> dict:
     """A finished run's summary from before the curves, with them added from its
     captures.json (and saved); OSError or ValueError if that file is gone or bad."""
@@ -339,7 +345,7 @@ def run_one(spec: RunSpec, root: Path) -> dict:
     return {**summary, "reused": reused}
 
 
-def _not_done(spec: RunSpec, error: str) -> dict:
+def not_done(spec: RunSpec, error: str) -> dict:
     """The summary of a run that has no results: what it was and why."""
     return {
         "settings": spec.settings(),
@@ -356,7 +362,7 @@ def run_safely(spec: RunSpec, root: Path) -> dict:
     try:
         return run_one(spec, root)
     except Exception as exc:  # a failed run is reported in the tables, not raised
-        return _not_done(spec, f"{type(exc).__name__}: {exc}")
+        return not_done(spec, f"{type(exc).__name__}: {exc}")
 
 
 NOT_RUN = "not run: no finished run with these settings in the output folder"
@@ -365,4 +371,4 @@ NOT_RUN = "not run: no finished run with these settings in the output folder"
 def finished_only(spec: RunSpec, root: Path) -> dict:
     """A finished run's summary, or a NOT_RUN entry: the report-only mode's "run"."""
     done = _finished(spec, spec.folder(root))
-    return _not_done(spec, NOT_RUN) if done is None else {**done, "reused": True}
+    return not_done(spec, NOT_RUN) if done is None else {**done, "reused": True}
