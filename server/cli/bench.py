@@ -1,13 +1,29 @@
-"""`vantage bench`: the engine and camera benchmarks (docs/benchmarks.md)."""
+"""`vantage bench`: the engine, camera and server-load benchmarks (docs/benchmarks.md)."""
 
 from __future__ import annotations
 
 import argparse
 import json
 
-from server.cli.common import emit, log, parse_point, resolve_map
+from server.cli.common import CliError, emit, log, parse_point, resolve_map
 
 DEFAULT_BENCH_MAP = "small_house"
+
+
+def _load(args: argparse.Namespace) -> None:
+    from server.bench.load import LoadOptions, run_load
+    from server.bench.postgres import PostgresUnavailableError
+
+    if args.missions < 1 or args.robots < 1:
+        raise CliError("--missions and --robots take positive whole numbers")
+    options = LoadOptions(
+        missions=args.missions, robots=args.robots, world=args.world or LoadOptions.world,
+        database=args.database, max_panoramas=args.max_panoramas,
+    )  # fmt: skip
+    try:
+        emit(run_load(options, log), args.json)
+    except PostgresUnavailableError as exc:
+        raise CliError(f"{exc} (or give --database sqlite or a URL)") from None
 
 
 def _bench(args: argparse.Namespace) -> None:
@@ -17,7 +33,10 @@ def _bench(args: argparse.Namespace) -> None:
     if args.what == "stitch":
         from server.bench.stitch import measure
 
-        emit(measure(args.world, repeats=args.repeats), args.json)
+        emit(measure(args.world or "hallway", repeats=args.repeats), args.json)
+        return
+    if args.what == "load":
+        _load(args)
         return
     world = resolve_map(args.map)
     start = args.start
@@ -42,7 +61,9 @@ def _bench(args: argparse.Namespace) -> None:
 
 def add_bench(commands) -> None:
     bench = commands.add_parser("bench", help="engine benchmarks (see docs/benchmarks.md)")
-    bench.add_argument("what", choices=["reward", "kernel", "incremental", "planner", "stitch"])
+    bench.add_argument(
+        "what", choices=["reward", "kernel", "incremental", "planner", "stitch", "load"]
+    )
     bench.add_argument("--map", default=DEFAULT_BENCH_MAP, help="ROS map YAML or shipped map name")
     bench.add_argument("--start", type=parse_point, default=(0.33, -0.27), help="X,Y in metres")
     bench.add_argument("--known-radius", type=float, default=6.0, help="metres (reward, kernel)")
@@ -61,7 +82,19 @@ def add_bench(commands) -> None:
         help="panoramas explored before measuring (incremental, planner)",
     )
     bench.add_argument("--candidate-stride", type=int, default=4, help="planner candidate stride")
-    bench.add_argument("--world", default="hallway", help="world for the camera (stitch)")
+    bench.add_argument(
+        "--world", help="world for the camera (stitch: hallway) or the missions (load: office)"
+    )
+    bench.add_argument("--missions", type=int, default=10, help="concurrent missions (load)")
+    bench.add_argument("--robots", type=int, default=3, help="sim robots per mission (load)")
+    bench.add_argument(
+        "--max-panoramas", type=int, default=12, help="panorama budget per mission (load)"
+    )
+    bench.add_argument(
+        "--database",
+        default="postgresql",
+        help="load: postgresql (a throwaway local server), sqlite, or a database URL",
+    )
     bench.add_argument("--repeats", type=int, default=5, help="timed repeats (stitch)")
     bench.add_argument("--json", action="store_true", help="print one JSON line last")
     bench.set_defaults(run=_bench)

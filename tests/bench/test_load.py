@@ -1,0 +1,36 @@
+"""`vantage bench load` on a small scale: several missions of simulated robots at once on
+PostgreSQL all complete, and every figure of the report is measured (not the timings'
+targets: docs/benchmarks.md has those, from the full 10 x 3 run)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+from server.bench.load import LoadOptions, run_load
+
+
+def test_three_missions_of_two_robots_on_postgresql(postgres):
+    options = LoadOptions(
+        missions=3, robots=2, world="lab", max_panoramas=2, panorama_width=128,
+        clients=2, timeout_s=240, database=postgres.new_database("load"),
+    )  # fmt: skip
+    result = run_load(options)
+    assert result["completed"] == 3 and result["statuses"] == ["completed"], result
+    assert result["panoramas"] == 3 * 2
+    # Each mission's stream saw at least its status change and both panoramas live.
+    assert result["events"] >= 3 * 3
+    assert result["requests"] > 0 and 0 < result["api_p50_ms"] <= result["api_p95_ms"]
+    assert 0 <= result["event_p50_ms"] <= result["event_p95_ms"] <= result["event_max_ms"]
+    assert result["server_rss_peak_mb"] > 50 and result["robots_rss_peak_mb"] > 50
+
+
+def test_bad_counts_are_one_line(tmp_path):
+    done = subprocess.run(
+        [sys.executable, "-m", "server.cli", "bench", "load", "--missions", "0"],
+        capture_output=True, text=True, timeout=60, check=False,
+    )  # fmt: skip
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == [
+        "vantage: error: --missions and --robots take positive whole numbers"
+    ]
