@@ -157,9 +157,10 @@ class RayRuns:
                 raise RuntimeError(
                     f"cannot join the Ray cluster at {self.address}: {exc}"
                 ) from None
-        cpus = int(ray.cluster_resources().get("CPU", 1))
-        # As the pool does: the cores of a machine shared by its runs' numba threads.
-        self._threads = max(1, (os.cpu_count() or 1) // max(1, min(cpus, self.jobs)))
+        # A local cluster shares this machine's cores as the pool does; on a real one each
+        # task holds one CPU of its node, so one numba thread.
+        local = self.address is None
+        self._threads = max(1, (os.cpu_count() or 1) // self.jobs) if local else 1
         self._task = ray.remote(num_cpus=1, max_retries=1)(run_task)
         return self
 
