@@ -60,7 +60,8 @@ class ServerProcess:
             self.proc = subprocess.Popen(
                 cmd, cwd=REPO, env=self.env, stdout=log, stderr=subprocess.STDOUT
             )
-        deadline = time.monotonic() + 30
+        # 60 s: a start imports the engine, and the shared CI machine can be very busy.
+        deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:
                 raise RuntimeError(f"server exited: {self.log.read_text()[-2000:]}")
@@ -69,7 +70,8 @@ class ServerProcess:
                     return self
             except httpx.HTTPError:
                 time.sleep(0.1)
-        raise RuntimeError("server did not come up")
+        self.kill()  # not left running (and warned about) once the test has failed
+        raise RuntimeError(f"server did not come up in 60 s: {self.log.read_text()[-2000:]}")
 
     def kill(self) -> None:
         if self.proc and self.proc.poll() is None:
