@@ -18,7 +18,6 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
-
 BigInt = BigInteger().with_variant(Integer(), "sqlite")
 """64-bit ids and counters: the API accepts ids up to 2**63 - 1 and a mission can share more
 than 2 GB. SQLite's INTEGER already is 64-bit, and its INTEGER PRIMARY KEY must stay the

@@ -9,7 +9,6 @@ import httpx
 import pytest
 from live_server import ServerProcess
 
-
 BACKENDS = ("sqlite", "postgresql")
 
 
