@@ -1,5 +1,6 @@
 """Alembic environment: migrations written against server.storage.models' metadata."""
 
+import os
 from pathlib import Path
 
 from alembic import context
@@ -10,9 +11,17 @@ from server.storage.models import Base
 target_metadata = Base.metadata
 
 
+def database_url() -> str:
+    """The server passes its URL; `alembic upgrade head` from a shell reads alembic.ini's
+    SQLite default, unless VANTAGE_DATABASE_URL names the database as for the server."""
+    if context.config.config_file_name and os.environ.get("VANTAGE_DATABASE_URL"):
+        return os.environ["VANTAGE_DATABASE_URL"]
+    return context.config.get_main_option("sqlalchemy.url")
+
+
 def run_migrations_offline() -> None:
     context.configure(
-        url=context.config.get_main_option("sqlalchemy.url"),
+        url=database_url(),
         target_metadata=target_metadata,
         literal_binds=True,
         render_as_batch=True,
@@ -22,7 +31,7 @@ def run_migrations_offline() -> None:
 
 
 def run_migrations_online() -> None:
-    url = context.config.get_main_option("sqlalchemy.url")
+    url = database_url()
     if url.startswith("sqlite:///") and url != "sqlite:///:memory:":
         Path(url.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
     engine = create_engine(url)
