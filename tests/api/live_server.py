@@ -24,10 +24,15 @@ def free_port() -> int:
 class ServerProcess:
     """`python -m server.cli serve`; start() waits for /api/health, kill() is kill -9."""
 
-    def __init__(self, data_dir: Path, env: dict | None = None):
+    def __init__(self, data_dir: Path, env: dict | None = None, database_url: str | None = None):
         self.data_dir = data_dir
         self.port = free_port()
         self.env = {**os.environ, "VANTAGE_SIM_TIME_SCALE": "0", **(env or {})}
+        self.env.pop("VANTAGE_DATABASE_URL", None)
+        if database_url is not None:
+            self.env["VANTAGE_DATABASE_URL"] = database_url
+        self.database_url = database_url or f"sqlite:///{data_dir / 'vantage.sqlite3'}"
+        """Where this server's rows are: its SQLite file, or a PostgreSQL database."""
         self.proc: subprocess.Popen | None = None
         self.log = data_dir / "server.log"
 
@@ -55,7 +60,8 @@ class ServerProcess:
             self.proc = subprocess.Popen(
                 cmd, cwd=REPO, env=self.env, stdout=log, stderr=subprocess.STDOUT
             )
-        deadline = time.monotonic() + 30
+        # 60 s: a start imports the engine, and the shared CI machine can be very busy.
+        deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
             if self.proc.poll() is not None:
                 raise RuntimeError(f"server exited: {self.log.read_text()[-2000:]}")
@@ -64,7 +70,8 @@ class ServerProcess:
                     return self
             except httpx.HTTPError:
                 time.sleep(0.1)
-        raise RuntimeError("server did not come up")
+        self.kill()  # not left running (and warned about) once the test has failed
+        raise RuntimeError(f"server did not come up in 60 s: {self.log.read_text()[-2000:]}")
 
     def kill(self) -> None:
         if self.proc and self.proc.poll() is None:
