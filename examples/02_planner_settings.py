@@ -34,9 +34,11 @@ BUDGETS = (5, 10, 15, 20, 30, 50, 100, 200)
 def parse_setting(text: str) -> tuple[str, object]:
     name, _, value = text.partition("=")
     types = {f.name: f.type for f in fields(PlannerOptions)}
-    if name not in types or types[name] not in ("int", "float", "str", "bool"):
+    if name not in types or types[name] not in ("int", "float", "str", "bool", "float | None"):
         raise argparse.ArgumentTypeError(f"no planner option {name!r}")
     kind = types[name]
+    if kind == "float | None":
+        return name, None if value.lower() == "none" else float(value)
     if kind == "bool":
         return name, value.lower() in ("1", "true", "yes")
     return name, {"int": int, "float": float, "str": str}[kind](value)

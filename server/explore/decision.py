@@ -64,6 +64,11 @@ class PlannerOptions:
     any frontier remains anywhere."""
     frontier_reach_m: float = 1.0
     """How close to an open frontier's goal a candidate explores."""
+    explore_reward: float | None = None
+    """A candidate whose reward on the grid's collapsed view (the unknown space it would map)
+    reaches this explores too, wherever it lies; None: only candidates near a frontier's goal
+    explore. A frontier's goal is one snapped cell per frontier group, so a pose that looks
+    down an unmapped corridor from its side is otherwise counted as refining."""
     explore_first: bool = True
     """While a candidate that explores is eligible, the best of those is chosen and refining
     waits. A new room shows more unseen wall per panorama than a new view of a known wall, so

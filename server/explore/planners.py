@@ -137,6 +137,12 @@ class CsqmiPlanner(Planner):
             reward[~exploring] = self.surface(grid).evaluate(grid.probabilities, cells[~exploring])
         return reward
 
+    def _collapsed_rewards(self, grid: AngleGrid, cells: np.ndarray) -> np.ndarray:
+        """CSQMI at the candidates on the grid's collapsed one-layer view."""
+        if grid.layers == 1:
+            return self.surface(grid).evaluate(grid.probabilities, cells)
+        return self.collapsed_surface(grid).evaluate(lambda: grid.max_probability()[None], cells)
+
     def plan(self, request: PlanRequest) -> Decision:
         o = self.options
         grid = request.grid
@@ -155,6 +161,8 @@ class CsqmiPlanner(Planner):
             return _stop(self.name, request, NO_REACHABLE_CANDIDATE, seconds={"ground": t1 - t0})
         x, y = g.world_from_cell(cells[:, 0], cells[:, 1])
         exploring = self._exploring(x, y, open_frontiers(grid, ground, request, o))
+        if o.explore_reward is not None and o.refine_while_exploring:
+            exploring |= self._collapsed_rewards(grid, cells) >= o.explore_reward
         reward = self._rewards(grid, cells, exploring)
         t2 = time.perf_counter()
         excluded = excluded_mask(x, y, request, o)

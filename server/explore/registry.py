@@ -30,6 +30,7 @@ _CSQMI_OPTIONS = (
     "min_reward",
     "refine_reward",
     "refine_while_exploring",
+    "explore_reward",
     "explore_first",
     "explore_collapsed",
     "frontier_reach_m",

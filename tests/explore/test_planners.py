@@ -136,6 +136,28 @@ def test_refining_needs_the_refine_threshold_while_frontiers_remain():
     assert going.goal_xy is not None and going.phase == "explore"
 
 
+def test_a_candidate_that_maps_enough_unknown_space_explores_away_from_frontier_goals():
+    """explore_reward: a candidate whose collapsed-view reward reaches it explores (needs
+    only min_reward, scored on the collapsed view) even far from every frontier's goal."""
+    solid = _room_solid()
+    grid = AngleGrid(ROOM, 4)
+    start = (1.5, 1.5)
+    _observe(grid, solid, start)
+    far = dict(candidate_stride=2, frontier_reach_m=0.0, refine_reward=1e9)
+    request = PlanRequest(grid, start, captures=(start,))
+    assert CsqmiPlanner(PlannerOptions(**far)).plan(request).goal_xy is None
+    planner = CsqmiPlanner(PlannerOptions(**far, explore_reward=50.0))
+    going = planner.plan(request)
+    assert going.goal_xy is not None and going.phase == "explore"
+    assert going.threshold == planner.options.min_reward
+    goal = np.array([ROOM.cell_of_point(*going.goal_xy)])
+    collapsed = planner.collapsed_surface(grid).evaluate(grid.max_probability()[None], goal)
+    assert collapsed[0] >= 50.0 and going.reward == pytest.approx(collapsed[0])
+    # Nothing is worth an unreachable explore_reward: back to stopping.
+    unreachable = CsqmiPlanner(PlannerOptions(**far, explore_reward=1e9))
+    assert unreachable.plan(request).goal_xy is None
+
+
 def test_a_robot_walled_in_is_reported_blocked():
     grid = AngleGrid(ROOM, 4)  # nothing known: no traversable cell anywhere
     decision = CsqmiPlanner().plan(PlanRequest(grid, (1.5, 1.5)))
