@@ -8,9 +8,12 @@ from server.explore.planners import PlannerOptions
 from server.explore.registry import planner_spec
 
 STORED_OPTIONS = tuple(
-    f.name for f in fields(PlannerOptions) if f.type in ("int", "float", "str", "bool")
+    f.name
+    for f in fields(PlannerOptions)
+    if f.type in ("int", "float", "str", "bool", "float | None")
 )
-"""The scalar options, which a mission keeps; the beam model keeps its defaults."""
+"""The scalar options (None for an optional threshold that is off), which a mission keeps;
+the beam model keeps its defaults."""
 
 
 def options_document(options: PlannerOptions) -> dict:

@@ -158,6 +158,16 @@ def test_a_candidate_that_maps_enough_unknown_space_explores_away_from_frontier_
     assert unreachable.plan(request).goal_xy is None
 
 
+def test_a_missions_parameters_keep_the_explore_threshold_on_or_off():
+    from server.missions.parameters import options_document, planner_options
+
+    off = options_document(planner_spec("angle").options())
+    assert off["explore_reward"] is None and off["refine_reward"] == 90.0
+    on = options_document(planner_spec("angle").options(explore_reward=120.0))
+    assert planner_options({"planner_options": on}, "angle").explore_reward == 120.0
+    assert planner_options({"planner_options": off}, "angle").explore_reward is None
+
+
 def test_a_robot_walled_in_is_reported_blocked():
     grid = AngleGrid(ROOM, 4)  # nothing known: no traversable cell anywhere
     decision = CsqmiPlanner().plan(PlanRequest(grid, (1.5, 1.5)))
