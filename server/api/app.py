@@ -10,7 +10,7 @@ from fastapi import Depends, FastAPI
 from fastapi.staticfiles import StaticFiles
 
 from server import __version__
-from server.api.deps import require_api_key
+from server.api.deps import KeyGate, require_api_key
 from server.api.errors import error_responses, install_error_handlers
 from server.api.routes import (
     console,
@@ -18,6 +18,7 @@ from server.api.routes import (
     missions,
     panoramas,
     planners,
+    session,
     sockets,
     viewer,
     worlds,
@@ -65,7 +66,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.service = service
     app.state.port = None
     install_error_handlers(app)
+    app.add_middleware(KeyGate)
     app.include_router(health.router)
+    app.include_router(session.router)
     protected = [Depends(require_api_key)]
     for router in (
         worlds.router,

@@ -7,6 +7,7 @@ from collections.abc import Iterator
 from typing import Annotated
 
 from fastapi import Depends, HTTPException, Path, Request, WebSocket
+from fastapi.responses import JSONResponse
 from sqlalchemy.orm import Session
 
 from server.api.schemas import ID_MAX
@@ -48,35 +49,82 @@ MissionId = Annotated[int, Path(ge=1, le=ID_MAX, description="The mission's id")
 PanoramaId = Annotated[int, Path(ge=1, le=ID_MAX, description="The panorama's id")]
 
 
-def key_matches(settings: Settings, authorization: str | None, query_key: str | None) -> bool:
-    """True without a configured key, or with `Bearer <key>` (or the ?access_token= key)."""
+KEY_COOKIE = "vantage_key"
+"""The cookie the console's key dialog sets (POST /api/session): HttpOnly, SameSite=Strict."""
+OPEN_PATHS = frozenset({"/api/health", "/api/session"})
+"""HTTP paths under /api that need no key: the health check, and the login that sets the cookie."""
+
+
+def key_matches(
+    settings: Settings,
+    authorization: str | None,
+    query_key: str | None,
+    cookie_key: str | None = None,
+) -> bool:
+    """True without a configured key, or with `Bearer <key>`, the ?access_token= key or the
+    key cookie."""
     if not settings.api_key:
         return True
-    given = None
+    expected = settings.api_key.encode()
+    given = []
     if authorization and authorization.lower().startswith("bearer "):
-        given = authorization[7:].strip()
-    given = given or query_key
-    return given is not None and hmac.compare_digest(given.encode(), settings.api_key.encode())
+        given.append(authorization[7:].strip())
+    given += [k for k in (query_key, cookie_key) if k]
+    return any(hmac.compare_digest(k.encode(), expected) for k in given)
+
+
+def request_key_ok(request: Request | WebSocket, *, query_allowed: bool) -> bool:
+    """The request's key: its header, its cookie, and (reads, sockets) ?access_token=."""
+    query_key = request.query_params.get("access_token") if query_allowed else None
+    return key_matches(
+        request.app.state.settings,
+        request.headers.get("authorization"),
+        query_key,
+        request.cookies.get(KEY_COOKIE),
+    )
+
+
+def unauthorized() -> HTTPException:
+    return HTTPException(
+        401,
+        "missing or wrong API key: send 'Authorization: Bearer <key>'",
+        headers={"WWW-Authenticate": "Bearer"},
+    )
 
 
 def require_api_key(request: Request) -> None:
-    """The key as a header; reads (GET) also take ?access_token=, so that a plain link or
-    <img> in the console can fetch archives and images."""
-    query_key = request.query_params.get("access_token") if request.method == "GET" else None
-    if not key_matches(request.app.state.settings, request.headers.get("authorization"), query_key):
-        raise HTTPException(
-            401,
-            "missing or wrong API key: send 'Authorization: Bearer <key>'",
-            headers={"WWW-Authenticate": "Bearer"},
-        )
+    """The key as a header or the console's cookie; reads (GET) also take ?access_token=,
+    so that a plain link or <img> can fetch archives and images."""
+    if not request_key_ok(request, query_allowed=request.method in ("GET", "HEAD")):
+        raise unauthorized()
+
+
+class KeyGate:
+    """ASGI middleware: an /api request without the key is a 401 before its route runs, so
+    nothing of its body is read or parsed (malformed JSON without a key is a 401, not a 422).
+
+    The routes keep `require_api_key` too (it documents the 401 in OpenAPI); WebSockets and
+    /viewer/ check the key themselves (close 4401, 401).
+    """
+
+    def __init__(self, app):
+        self.app = app
+
+    async def __call__(self, scope, receive, send):
+        path = scope.get("path", "")
+        guarded = scope["type"] == "http" and path.startswith("/api/")
+        if guarded and path not in OPEN_PATHS:
+            request = Request(scope)
+            if not request_key_ok(request, query_allowed=request.method in ("GET", "HEAD")):
+                exc = unauthorized()
+                response = JSONResponse({"detail": exc.detail}, 401, headers=exc.headers)
+                await response(scope, receive, send)
+                return
+        await self.app(scope, receive, send)
 
 
 def websocket_key_ok(websocket: WebSocket) -> bool:
-    return key_matches(
-        websocket.app.state.settings,
-        websocket.headers.get("authorization"),
-        websocket.query_params.get("access_token"),
-    )
+    return request_key_ok(websocket, query_allowed=True)
 
 
 def mission_or_404(session: Session, mission_id: int) -> Mission:

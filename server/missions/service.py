@@ -12,6 +12,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from server.missions.archive_sizes import ArchiveSizes
 from server.missions.knowledge import MissionKnowledge, RewardMap
 from server.missions.live import LiveMission
+from server.missions.quality_map import QualityMaps
 from server.missions.states import FINAL, MissionStatus, check_action
 from server.missions.worlds_catalog import WorldCatalog
 from server.settings import Settings
@@ -64,6 +65,8 @@ class MissionService:
         """Grids and reward maps for the console and the viewer, rebuilt from storage."""
         self.archive_sizes = ArchiveSizes(self)
         """Archive sizes for the download buttons (exact once a mission is over)."""
+        self.quality = QualityMaps(self)
+        """The live image-quality map of each mission's known walls (quality_map.py)."""
 
     def set_address(self, host: str, port: int) -> None:
         connect = "127.0.0.1" if host in ("0.0.0.0", "", "localhost") else host

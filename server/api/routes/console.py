@@ -13,14 +13,43 @@ from typing import Literal
 
 from fastapi import APIRouter, HTTPException
 from fastapi.responses import Response
+from pydantic import BaseModel
 
 from server.api.deps import MissionId, ServiceDep
 from server.api.errors import error_responses
 from server.api.schemas import ArchiveSize, binary_response
 from server.missions import images
+from server.missions.quality_map import quality_pixels
 from server.worlds.errors import WorldError
 
 router = APIRouter(prefix="/api", tags=["console"])
+
+
+class QualitySummary(BaseModel):
+    """The live image-quality map's figures (server/missions/quality_map.py)."""
+
+    mission_id: int
+    panoramas: int
+    """Panoramas the map holds."""
+    threshold_px: float
+    """Pixels per 10 cm under which a wall counts as poorly imaged (the paper's 20)."""
+    wall_segments: int
+    """10 cm segments of known wall (faces of occupied cells next to reachable free ones)."""
+    segments_seen: int
+    share_seen_under_threshold: float | None
+    """Of the seen known-wall segments, the share under the threshold (None: none seen)."""
+    share_all_unseen_or_under: float | None
+    median_px_seen: float | None
+
+    @classmethod
+    def empty(cls, mission_id: int) -> QualitySummary:
+        return cls(
+            mission_id=mission_id, panoramas=0, threshold_px=20.0, wall_segments=0,
+            segments_seen=0, share_seen_under_threshold=None, share_all_unseen_or_under=None,
+            median_px_seen=None,
+        )  # fmt: skip
+
+
 FRAME_HEADERS = {
     "X-Pixel-Metres": "Metres per pixel (the cell size, times k on downscaled maps)",
     "X-Origin": "x,y: map-frame metres of the image's lower-left corner",
@@ -120,3 +149,56 @@ async def reward_png(
 async def archive_size(mission_id: MissionId, service: ServiceDep) -> dict:
     """Exact once the mission is over, an estimate before."""
     return await asyncio.to_thread(service.archive_size, mission_id)
+
+
+QUALITY_HEADERS = {
+    **FRAME_HEADERS,
+    "X-Panoramas": "Panoramas the map holds",
+    "X-Share-Under": "Share of seen known-wall segments under the threshold (empty: none seen)",
+}
+
+
+def _quality_png(service, mission_id: int) -> tuple[bytes, object, dict] | None:
+    q = service.quality.get(mission_id)
+    if q is None:
+        return None
+    share = q.summary["share_seen_under_threshold"]
+    headers = {
+        "X-Panoramas": str(q.panoramas),
+        "X-Share-Under": "" if share is None else str(share),
+    }
+    return images.png_bytes(quality_pixels(q)), q.geometry, headers
+
+
+@router.get(
+    "/missions/{mission_id}/quality.png",
+    response_class=Response,
+    responses={
+        **binary_response(
+            "image/png", "RGB PNG, row 0 on top: walls red under 20 px, green over, grey unseen",
+            QUALITY_HEADERS,
+        ),
+        **error_responses(404, 422),
+    },
+)  # fmt: skip
+async def quality_png(mission_id: MissionId, service: ServiceDep) -> Response:
+    """The live image-quality map of the known walls over the grey explored map."""
+    result = await asyncio.to_thread(_quality_png, service, mission_id)
+    if result is None:
+        raise HTTPException(404, f"mission {mission_id} has no map yet: no panorama is stored")
+    data, geometry, headers = result
+    return _png(data, geometry, headers)
+
+
+@router.get(
+    "/missions/{mission_id}/quality",
+    response_model=QualitySummary,
+    responses=error_responses(404, 422),
+)
+async def quality_summary(mission_id: MissionId, service: ServiceDep) -> dict:
+    """The live figure: the share of known wall under 20 px (and the counts behind it)."""
+    q = await asyncio.to_thread(service.quality.get, mission_id)
+    if q is None:
+        await asyncio.to_thread(service.status, mission_id)  # 404 for an unknown mission
+        return QualitySummary.empty(mission_id).model_dump()
+    return q.public()

@@ -1,0 +1,220 @@
+"""The live image-quality map: the best pixel density any panorama has given each known wall.
+
+The paper's metric (SPEC 1.6, server/evaluation/metric.py) scores ground-truth walls after
+a mission. This is the same geometry on what the team knows while it runs: the walls are
+the faces between the team grid's occupied cells and its known free cells reachable from
+the capture points, cut into the metric's 10 cm segments; a segment is seen from a capture
+when the line to its centre crosses no known-occupied cell, and its image size is its
+angular extent times W / (2 pi), W the paper's 8229 px. Nothing here reads ground truth.
+
+The map is recomputed whole when a panorama arrives (the walls themselves change as the map
+grows, so an old segment's score cannot simply be kept); the metric's kernel scores
+office's 150 panoramas in well under a second. Results are cached per mission and panorama
+count.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import numpy as np
+
+from server.evaluation.metric import (
+    DEFAULT_THRESHOLD_PX,
+    PAPER_WIDTH_PX,
+    quality_summary,
+    segment_pixels,
+    wall_segments,
+)
+from server.evaluation.visibility import reachable_free
+from server.explore.geometry import FREE, OCCUPIED, GridGeometry
+from server.missions import images
+
+UNSEEN_RGB = (150, 150, 150)
+LOW_RGB = (220, 40, 40)
+GOOD_RGB = (40, 170, 70)
+"""Wall cells: no panorama sees them (grey), best image under the threshold (red), at or
+over it (green)."""
+
+
+@dataclass(frozen=True)
+class QualityMap:
+    """Best pixels per 10 cm of known wall after `panoramas` panoramas.
+
+    cell_px: float (rows, cols), the best segment on each wall cell (0 unseen, NaN where the
+    cell is no known wall); summary: metric.quality_summary of the segments.
+    """
+
+    mission_id: int
+    panoramas: int
+    geometry: GridGeometry
+    states: np.ndarray  # int8 (rows, cols) collapsed team grid
+    cell_px: np.ndarray  # float64 (rows, cols)
+    segment_px: np.ndarray  # float64 (n,)
+    summary: dict
+    threshold_px: float = DEFAULT_THRESHOLD_PX
+
+    def public(self) -> dict:
+        """The summary the console shows: shares of known wall under the threshold."""
+        s = self.summary
+        return {
+            "mission_id": self.mission_id,
+            "panoramas": self.panoramas,
+            "threshold_px": self.threshold_px,
+            "wall_segments": s["segments"],
+            "segments_seen": s["segments_seen"],
+            "share_seen_under_threshold": s["share_seen_under_threshold"],
+            "share_all_unseen_or_under": s["share_all_unseen_or_under"],
+            "median_px_seen": s["median_px_seen"],
+        }
+
+
+def known_walls(states: np.ndarray, geometry: GridGeometry, captures_xy) -> tuple:
+    """(occupied, reachable): the known walls and the known free cells connected to a capture."""
+    occupied = states == OCCUPIED
+    reachable = np.zeros(states.shape, dtype=bool)
+    blocked = states != FREE
+    for x, y in np.asarray(captures_xy, dtype=float).reshape(-1, 2):
+        row, col = geometry.cell_of_point(x, y)
+        if geometry.contains(row, col) and not reachable[row, col] and not blocked[row, col]:
+            reachable |= reachable_free(blocked, geometry, (x, y))
+    return occupied, reachable
+
+
+def compute_quality(
+    mission_id: int,
+    states: np.ndarray,
+    geometry: GridGeometry,
+    captures_xy,
+    width_px: int = PAPER_WIDTH_PX,
+    threshold_px: float = DEFAULT_THRESHOLD_PX,
+) -> QualityMap:
+    """The quality map of a collapsed grid `states` seen from `captures_xy` ((n, 2) metres)."""
+    captures = np.asarray(captures_xy, dtype=float).reshape(-1, 2)
+    occupied, reachable = known_walls(states, geometry, captures)
+    segments = wall_segments(occupied, geometry, reachable)
+    pixels = segment_pixels(occupied, geometry, segments, captures, width_px)
+    cell_px = np.full(states.shape, np.nan)
+    if len(segments):
+        # Each segment lies on a face of its wall cell: half a cell behind the face.
+        inside = segments.centre - segments.normal * (0.5 * geometry.resolution_m)
+        rows, cols = geometry.cell_from_world(inside[:, 0], inside[:, 1])
+        rows, cols = np.asarray(rows, dtype=np.int64), np.asarray(cols, dtype=np.int64)
+        cell_px[rows, cols] = 0.0
+        np.fmax.at(cell_px, (rows, cols), pixels)
+    summary = quality_summary(pixels, threshold_px)
+    return QualityMap(
+        mission_id, len(captures), geometry, states, cell_px, pixels, summary, threshold_px
+    )
+
+
+def quality_cells_rgb(q: QualityMap) -> np.ndarray:
+    """uint8 (rows, cols, 3): the explored map in grey, known walls grey / red / green."""
+    rgb = np.repeat(images.explored_grey(q.states)[..., None], 3, axis=2)
+    wall = ~np.isnan(q.cell_px)
+    px = np.where(wall, q.cell_px, 0.0)
+    rgb[wall & (px == 0)] = UNSEEN_RGB
+    rgb[wall & (px > 0) & (px < q.threshold_px)] = LOW_RGB
+    rgb[wall & (px >= q.threshold_px)] = GOOD_RGB
+    return rgb
+
+
+def _worst_first(blocks: np.ndarray, axis: int) -> np.ndarray:
+    """A block reducer for downscaled maps: red, then grey, then green, then the ground."""
+    return np.max(blocks, axis=axis)
+
+
+def quality_pixels(q: QualityMap) -> np.ndarray:
+    """uint8 (H, W, 3) in the console's pixel frame (images.py); a downscaled block shows
+    its lowest-quality wall, so one poor cell is never hidden by good neighbours."""
+    rank = np.zeros(q.states.shape, dtype=np.uint8)  # 0 ground, 1 good, 2 unseen, 3 low
+    wall = ~np.isnan(q.cell_px)
+    px = np.where(wall, q.cell_px, 0.0)
+    rank[wall & (px >= q.threshold_px)] = 1
+    rank[wall & (px == 0)] = 2
+    rank[wall & (px > 0) & (px < q.threshold_px)] = 3
+    k = images.downscale_factor(q.geometry)
+    if k == 1:
+        return np.ascontiguousarray(quality_cells_rgb(q)[::-1])
+    ground = images.image_from_cells(
+        np.repeat(images.explored_grey(q.states)[..., None], 3, axis=2), k, 150,
+        images.first_of_block,
+    )  # fmt: skip
+    worst = images.image_from_cells(rank, k, 0, _worst_first)
+    colours = np.array([(0, 0, 0), GOOD_RGB, UNSEEN_RGB, LOW_RGB], dtype=np.uint8)
+    return np.where(worst[..., None] > 0, colours[worst], ground).astype(np.uint8)
+
+
+class QualityMaps:
+    """Quality maps of recently viewed missions, one per mission, kept until the next
+    panorama (an LRU of `max_entries`)."""
+
+    def __init__(self, service, max_entries: int = 8):
+        self.service = service
+        self.max_entries = max_entries
+        self._maps: OrderedDict[int, QualityMap] = OrderedDict()
+        self._lock = threading.Lock()
+        self._compute_lock = threading.Lock()
+
+    def get(self, mission_id: int) -> QualityMap | None:
+        """The mission's map now; None before its first panorama. Blocking; LookupError for
+        an unknown mission."""
+        grid, panoramas = self.service.mission_grid(mission_id, 4)
+        if not panoramas:
+            return None
+        with self._lock:
+            cached = self._maps.get(mission_id)
+        if cached is not None and cached.panoramas == len(panoramas):
+            return cached
+        with self._compute_lock:  # one kernel at a time: it uses every core
+            captures = [(p.x, p.y) for p in panoramas]
+            q = compute_quality(mission_id, grid.collapsed(), grid.geometry, captures)
+        with self._lock:
+            self._maps[mission_id] = q
+            self._maps.move_to_end(mission_id)
+            while len(self._maps) > self.max_entries:
+                self._maps.popitem(last=False)
+        return q
+
+
+def compare_with_ground_truth(run_dir, world_name: str) -> dict:
+    """The live figure on a finished run's explored map (`vantage explore --out` folder: its
+    map.yaml and captures.json) next to `vantage evaluate`'s ground-truth figure."""
+    import json
+    from pathlib import Path
+
+    from server.evaluation.report import evaluate_captures
+    from server.worlds.rosmap import load_map
+    from server.worlds.world import load_world
+
+    run = Path(run_dir)
+    explored = load_map(run / "map.yaml")
+    captures_doc = json.loads((run / "captures.json").read_text())
+    xy = [(c["x"], c["y"]) for c in captures_doc["captures"]]
+    live = compute_quality(0, explored.states, explored.geometry, xy).summary
+    truth = evaluate_captures(load_world(world_name), captures_doc)
+    keys = ("share_seen_under_threshold", "share_all_unseen_or_under", "segments")
+    out = {"world": world_name, "panoramas": len(xy)}
+    for key in keys:
+        out[f"live_{key}"], out[f"truth_{key}"] = live[key], truth[key]
+    a, b = live["share_seen_under_threshold"], truth["share_seen_under_threshold"]
+    out["difference_points"] = None if a is None or b is None else round(100 * (a - b), 2)
+    return out
+
+
+def main(argv=None) -> None:
+    """python -m server.missions.quality_map RUN_DIR WORLD: print the comparison as JSON."""
+    import argparse
+    import json
+
+    parser = argparse.ArgumentParser(description=main.__doc__)
+    parser.add_argument("run_dir")
+    parser.add_argument("world")
+    args = parser.parse_args(argv)
+    print(json.dumps(compare_with_ground_truth(args.run_dir, args.world)))
+
+
+if __name__ == "__main__":
+    main()
