@@ -21,6 +21,7 @@ from server.api.routes import (
     session,
     sockets,
     viewer,
+    viewer_proxy,
     worlds,
 )
 from server.missions.service import MissionService
@@ -80,6 +81,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     ):
         app.include_router(router, dependencies=protected, responses=error_responses(401))
     app.include_router(sockets.router)  # sockets check the key themselves (close 4401)
+    app.include_router(viewer_proxy.router)  # checks the key itself (401, close 4401)
     mount_console(app)
     return app
 

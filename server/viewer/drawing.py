@@ -1,7 +1,8 @@
 """The scene nodes of one mission: built from snapshots, updated in place, clouds added once.
 
 Node names (a flat catalogue, so tests and the console can name them):
-/map/explored, /map/reward, /map/angle_marks (images on the ground, the marks an RGBA overlay),
+/map/explored, /map/reward, /map/angle_marks, /map/quality (images on the ground, the marks
+and the quality map RGBA overlays),
 /goals/candidates (batched mesh), /robots/poses (batched mesh), /robots/labels/<name>,
 /robots/paths (a ground overlay image), /captures (batched mesh, one instance per panorama),
 /clouds/<robot>/<index> (per panorama, the voxels it saw first, placed at its capture point),
@@ -22,8 +23,13 @@ from server.storage.pointcloud import VoxelCloud
 from server.viewer import layers
 from server.viewer.clouds import CloudCache
 
-LAYERS = ("explored", "reward", "angle_marks", "candidates", "robots", "paths", "captures")
-GROUND_Z_M = {"explored": 0.0, "reward": 0.003, "angle_marks": 0.006, "paths": 0.009}
+LAYERS = (
+    "explored", "reward", "angle_marks", "quality", "candidates", "robots", "paths", "captures"
+)  # fmt: skip
+GROUND_Z_M = {
+    "explored": 0.0, "reward": 0.003, "angle_marks": 0.006, "quality": 0.006, "paths": 0.009
+}  # fmt: skip
+HIDDEN_AT_START = ("reward", "quality")
 CAPTURE_MESH = layers.cylinder_mesh(0.09, 0.5)
 CANDIDATE_MESH = layers.cylinder_mesh(0.07, 0.06, sides=8)
 ROBOT_MESH = layers.arrow_mesh()
@@ -45,7 +51,7 @@ class MissionDrawing:
         self.on_capture = on_capture
         self.on_candidate = on_candidate
         self.point_size_m = point_size_m or clouds.options.voxel_m
-        self.visible = {name: name != "reward" for name in LAYERS}
+        self.visible = {name: name not in HIDDEN_AT_START for name in LAYERS}
         self.show_clouds = True
         self.cloud_hidden: set[int] = set()
         self.mission_id: int | None = None
@@ -154,6 +160,16 @@ class MissionDrawing:
             vmax = float(m.rewards.max()) if len(m.rewards) else 1.0
             rgb = images.reward_cells_rgb(m.states, m.cells, m.rewards, m.stride, vmax)
             self._image("/map/reward", rgb, m.geometry)
+
+    def show_quality(self, quality_map) -> None:
+        """The live image-quality map (server.missions.quality_map) as /map/quality."""
+        with self._lock:
+            if quality_map is None or quality_map.mission_id != self.mission_id:
+                return
+            q = quality_map
+            k = layers.marks_pixels_per_cell(q.geometry)
+            rgba = layers.quality_rgba(q.cell_px, q.threshold_px, k)
+            self._image("/map/quality", rgba, q.geometry, flipped=True)
 
     def _clickable_marks(self, name, mesh, positions, colors, layer, on_click, scales=None):
         """One batched mesh instance per position (n, 3), on layer `layer`; a click on

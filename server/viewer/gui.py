@@ -7,6 +7,8 @@ import html
 import numpy as np
 from PIL import Image
 
+from server.missions.states import ACTIONS as TRANSITIONS
+from server.missions.states import MissionStatus
 from server.storage.pointcloud import decode_rgb_png
 
 GROUND_CHOICES = {
@@ -14,8 +16,15 @@ GROUND_CHOICES = {
     "reward (angle grid)": "angle",
     "reward (occupancy grid)": "occupancy",
 }
+WALL_COLOURS = {"seen directions": "directions", "best image resolution so far": "quality"}
+LEGENDS = {
+    "directions": "Wall faces, by the direction they were seen from: "
+    "**E** red, **N** green, **W** blue, **S** yellow (the cell in front of the face)",
+    "quality": "Walls by their best image so far: **red** under 20 px per 10 cm, "
+    "**green** 20 px or more, **grey** unseen",
+}
 LAYER_LABELS = {
-    "angle_marks": "Angle marks (E red, N green, W blue, S yellow)",
+    "angle_marks": "Wall colours",
     "candidates": "Candidate goals",
     "robots": "Robots",
     "paths": "Paths",
@@ -39,7 +48,7 @@ def mission_id_of(label: str) -> int | None:
 
 
 class ControlPanel:
-    """GUI elements of the shared panel; `viewer` is the server.viewer.scene.Viewer."""
+    """GUI elements of one browser's panel; `viewer` is its server.viewer.scene.MissionView."""
 
     def __init__(self, gui, viewer):
         self.gui = gui
@@ -47,14 +56,17 @@ class ControlPanel:
         self._labels: tuple[str, ...] = ()
         self._selected_panorama = None
         with gui.add_folder("Mission"):
-            self.mission = gui.add_dropdown("Mission", (NO_MISSION,))
+            self.mission = gui.add_dropdown("Mission", (NO_MISSION,), visible=not viewer.fixed)
             self.summary = gui.add_markdown("No mission selected.")
-            self.actions = gui.add_button_group(
-                "Operator", [a.title() for a in ACTIONS], visible=viewer.actions_allowed
-            )
+            self.actions = {
+                a: gui.add_button(a.title(), disabled=True, visible=viewer.actions_allowed)
+                for a in ACTIONS
+            }
             self.message = gui.add_markdown("")
             self.archive = gui.add_markdown("")
         with gui.add_folder("Layers"):
+            self.wall_colours = gui.add_dropdown("Wall colours", tuple(WALL_COLOURS))
+            self.legend = gui.add_markdown(LEGENDS["directions"])
             self.ground = gui.add_dropdown("Ground", tuple(GROUND_CHOICES))
             self.toggles = {
                 layer: gui.add_checkbox(label, initial_value=True)
@@ -78,9 +90,14 @@ class ControlPanel:
         def _(_) -> None:
             v.select(mission_id_of(self.mission.value))
 
-        @self.actions.on_click
+        for action, button in self.actions.items():
+            button.on_click(lambda _, a=action: self._act(a))
+
+        @self.wall_colours.on_update
         def _(_) -> None:
-            self.message.content = v.act(self.actions.value.lower())
+            mode = WALL_COLOURS[self.wall_colours.value]
+            self.legend.content = LEGENDS[mode]
+            v.set_wall_colours(mode)
 
         @self.ground.on_update
         def _(_) -> None:
@@ -122,8 +139,22 @@ class ControlPanel:
         if self.mission.value != current:
             self.mission.value = current
 
-    def show_mission(self, snapshot, api_url: str, archive: dict | None) -> None:
+    def _act(self, action: str) -> None:
+        self.message.content = self.viewer.act(action)
+
+    def enable_actions(self, status: str) -> None:
+        """Only the buttons the mission's state allows (none once it is over)."""
+        for action, button in self.actions.items():
+            button.disabled = MissionStatus(status) not in TRANSITIONS[action][0]
+
+    def show_missing(self, mission_id: int) -> None:
+        self.summary.content = f"No mission {mission_id} on this server."
+        for button in self.actions.values():
+            button.disabled = True
+
+    def show_mission(self, snapshot, archive: dict | None) -> None:
         s = snapshot
+        self.enable_actions(s.status)
         robots = ", ".join(f"{r.name} {r.state}" for r in s.robots)
         self.summary.content = (
             f"**{html.escape(s.name)}** on `{s.world}`: {s.status}, "
@@ -132,7 +163,7 @@ class ControlPanel:
         size = ""
         if archive is not None:
             size = f" ({archive['bytes'] / 1e6:.1f} MB{'' if archive['exact'] else ', estimate'})"
-        self.archive.content = f"[Download archive]({api_url}/api/missions/{s.id}/archive){size}"
+        self.archive.content = f"[Download archive](/api/missions/{s.id}/archive){size}"
 
     def show_candidate(self, info: dict) -> None:
         self._selected_panorama = None

@@ -58,25 +58,52 @@ def marks_pixels_per_cell(geometry: GridGeometry, max_side_px: int = MARKS_MAX_S
 
 
 def angle_marks_rgba(grid: AngleGrid, k: int | None = None) -> np.ndarray:
-    """uint8 (rows k, cols k, 4) overlay, row 0 at the top: each cell is k x k pixels and
-    each seen side of an occupied cell is its edge row or column in that side's colour
-    (corners left clear, so adjacent sides stay apart); transparent elsewhere.
+    """uint8 (rows k, cols k, 4) overlay, row 0 at the top, each cell k x k pixels: for each
+    side an occupied cell has been seen from, the cell in front of that face (where the view
+    came from) is painted whole in the side's colour; transparent elsewhere.
 
+    A whole cell per seen face, not a one-pixel edge: at the default zoom a cell is two or
+    three screen pixels, and an edge line's colour could not be told apart (issue 12). A
+    wall seen from both sides shows two colours, one on each side of the dark wall.
     One image instead of a line per mark: a textured quad costs the browser the same for
     ten or ten thousand walls.
     """
     k = k or marks_pixels_per_cell(grid.geometry)
     seen = seen_sides(grid)
+    occupied = grid.collapsed() == OCCUPIED
     rows, cols = grid.geometry.shape
-    out = np.zeros((rows, k, cols, k, 4), dtype=np.uint8)
-    inner = slice(1, k - 1) if k > 2 else slice(0, k)
-    # Within a cell block (row axis 1 runs up in the map, flipped at the end).
-    edges = {0: (inner, k - 1), 1: (k - 1, inner), 2: (inner, 0), 3: (0, inner)}
-    for side, (dr, dc) in edges.items():
+    cells = np.zeros((rows, cols, 4), dtype=np.uint8)
+    # The neighbour a side looks out of: east (0, +1), north (+1, 0), west (0, -1), south.
+    offsets = {0: (0, 1), 1: (1, 0), 2: (0, -1), 3: (-1, 0)}
+    for side, (dr, dc) in offsets.items():
         r, c = np.nonzero(seen[side])
-        out[r, dr, c, dc, :3] = DIRECTION_COLORS[side]
-        out[r, dr, c, dc, 3] = 255
-    return np.ascontiguousarray(out.reshape(rows * k, cols * k, 4)[::-1])
+        r, c = r + dr, c + dc
+        inside = (r >= 0) & (r < rows) & (c >= 0) & (c < cols)
+        r, c = r[inside], c[inside]
+        front = ~occupied[r, c]
+        cells[r[front], c[front], :3] = DIRECTION_COLORS[side]
+        cells[r[front], c[front], 3] = 255
+    out = np.repeat(np.repeat(cells, k, axis=0), k, axis=1)
+    return np.ascontiguousarray(out[::-1])
+
+
+def quality_rgba(cell_px: np.ndarray, threshold_px: float, k: int) -> np.ndarray:
+    """uint8 (rows k, cols k, 4) overlay, row 0 at the top: every known wall cell of a
+    quality map (cell_px NaN elsewhere) grey unseen, red under threshold_px, green over."""
+    from server.missions.quality_map import GOOD_RGB, LOW_RGB, UNSEEN_RGB
+
+    wall = ~np.isnan(cell_px)
+    px = np.where(wall, cell_px, 0.0)
+    cells = np.zeros((*cell_px.shape, 4), dtype=np.uint8)
+    for mask, rgb in (
+        (wall & (px == 0), UNSEEN_RGB),
+        (wall & (px > 0) & (px < threshold_px), LOW_RGB),
+        (wall & (px >= threshold_px), GOOD_RGB),
+    ):
+        cells[mask, :3] = rgb
+        cells[mask, 3] = 255
+    out = np.repeat(np.repeat(cells, k, axis=0), k, axis=1)
+    return np.ascontiguousarray(out[::-1])
 
 
 @dataclass(frozen=True)

@@ -15,30 +15,47 @@ from server.viewer import layers
 G = GridGeometry(origin_x_m=1.0, origin_y_m=2.0, resolution_m=0.1, rows=3, cols=4)
 
 
-def test_angle_marks_sit_on_the_sides_each_cell_was_seen_from():
-    """Row 1, col 2 is a wall seen from the east and the north; row 0, col 0 from the south.
+def test_angle_marks_paint_the_cell_in_front_of_each_seen_face():
+    """Row 1, col 2 is a wall seen from the east and the north; row 0, col 0 from the south
+    (its front cell would be off the map: no mark) and from the east.
 
-    row 2  . . . .
-    row 1  . . W .      W: seen E + N
-    row 0  S . . .      S: seen S only
+    row 2  . . n .      n, e: the cells painted for W's north and east faces
+    row 1  . . W e      W: seen E + N
+    row 0  S e . .      S: seen S (off the map) + E
     """
     grid = AngleGrid(G, 4)
     grid.log_odds[0, 1, 2] = grid.log_odds[1, 1, 2] = 3.0  # E, N
-    grid.log_odds[3, 0, 0] = 3.0  # S
+    grid.log_odds[3, 0, 0] = grid.log_odds[0, 0, 0] = 3.0  # S, E
     grid.log_odds[2, 2, 3] = 0.2  # below the occupied threshold: not a wall, no mark
     rgba = layers.angle_marks_rgba(grid, k=4)
     assert rgba.shape == (12, 16, 4)
     e, n, w, s = (tuple(c) for c in layers.DIRECTION_COLORS)
-    # Cell (1, 2) is image rows 4-7 (row 1 from the top), columns 8-11.
-    cell = rgba[4:8, 8:12]
-    assert [tuple(p[:3]) for p in cell[1:3, 3]] == [e, e]  # east edge, corners clear
-    assert [tuple(p[:3]) for p in cell[0, 1:3]] == [n, n]  # north edge is the top row
-    assert cell[3, 1:3, 3].tolist() == [0, 0] and cell[1:3, 0, 3].tolist() == [0, 0]
-    assert cell[1:3, 1:3, 3].sum() == 0 and cell[0, 0, 3] == 0  # inside and corner clear
-    south = rgba[8:12, 0:4]  # cell (0, 0): the bottom-left block
-    assert [tuple(p[:3]) for p in south[3, 1:3]] == [s, s]
-    assert (rgba[..., 3] > 0).sum() == 6
+
+    def block(row: int, col: int) -> set:
+        """The colours of cell (row, col)'s 4 x 4 block (image row 0 is the top)."""
+        top = (G.rows - 1 - row) * 4
+        return {
+            tuple(p[:3]) if p[3] else None
+            for p in rgba[top : top + 4, col * 4 : col * 4 + 4].reshape(-1, 4)
+        }
+
+    assert block(1, 3) == {e} and block(2, 2) == {n} and block(0, 1) == {e}
+    assert block(1, 2) == {None} and block(0, 0) == {None}  # the walls themselves stay dark
+    assert (rgba[..., 3] > 0).sum() == 3 * 16
     assert w not in {tuple(p[:3]) for p in rgba.reshape(-1, 4) if p[3]}
+    assert s not in {tuple(p[:3]) for p in rgba.reshape(-1, 4) if p[3]}
+
+
+def test_quality_overlay_colours_walls_by_their_best_image():
+    cell_px = np.full((3, 4), np.nan)
+    cell_px[0, 0], cell_px[1, 1], cell_px[2, 3] = 0.0, 12.0, 35.0
+    rgba = layers.quality_rgba(cell_px, 20.0, k=2)
+    from server.missions.quality_map import GOOD_RGB, LOW_RGB, UNSEEN_RGB
+
+    assert tuple(rgba[5, 0, :3]) == UNSEEN_RGB  # cell (0, 0): the bottom-left block
+    assert tuple(rgba[2, 2, :3]) == LOW_RGB
+    assert tuple(rgba[0, 7, :3]) == GOOD_RGB
+    assert (rgba[..., 3] > 0).sum() == 3 * 4
 
 
 def test_mark_resolution_shrinks_on_large_maps():
