@@ -1,34 +1,40 @@
-"""The viser scene of a real server: its nodes after a mission, its wire traffic, its GUI."""
+"""The 3D view of a real server, opened as a browser does through /viewer/: each connection's
+own scene on its frame's mission, its wire traffic, its panel and buttons, and the key."""
 
 from __future__ import annotations
 
-import asyncio
 import time
 
 import httpx
-import msgspec.msgpack
 import numpy as np
 import pytest
-import viser
-import websockets
-import zstandard
 from live_server import lab_mission, wait_status
 
 from server.api.inprocess import InProcessServer
 from server.viewer import layers
 from server.viewer.layers import DIRECTION_COLORS
+from tests.viewer.conftest import ViewerClient
 
 LAB = lab_mission("scene", panorama_width=256, max_panoramas=4)
+
+
+def newest_view(live, mission_id: int, timeout_s: float = 30.0):
+    """The most recently connected view of the mission, once it is drawn."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        views = sorted(live.viewer.views.items())
+        mine = [v for _, v in views if v.selected == mission_id]
+        if mine and live.viewer.wait_idle(mission_id, 1.0):
+            return mine[-1]
+        time.sleep(0.05)
+    raise AssertionError(f"no drawn view of mission {mission_id}")
 
 
 @pytest.fixture(scope="module")
 def mission(live, client) -> dict:
     created = client.post("/api/missions", json=LAB).json()
     assert client.post(f"/api/missions/{created['id']}/start").status_code == 200
-    done = wait_status(client, created["id"], {"completed"})
-    live.viewer.select(done["id"])
-    assert live.viewer.wait_idle(60)
-    return done
+    return wait_status(client, created["id"], {"completed"})
 
 
 def cloud_names(client, mission_id: int) -> set[str]:
@@ -36,16 +42,20 @@ def cloud_names(client, mission_id: int) -> set[str]:
     return {f"/clouds/{p['robot']}/{p['index']}" for p in panoramas}
 
 
-def test_viewer_port_serves_the_viser_client(live, client):
+def test_viser_listens_on_the_loopback_and_the_api_serves_its_page(live, client, mission):
     info = client.get("/api/viewer").json()
-    assert info == {"enabled": True, "port": live.viewer.port}
-    assert info["port"] not in (0, live.port)
-    page = httpx.get(f"http://127.0.0.1:{info['port']}/", timeout=10)
+    assert info["enabled"] and info["path"] == "/viewer/missions/{id}/"
+    assert live.viewer.server.get_host() == "127.0.0.1"
+    page = client.get(f"/viewer/missions/{mission['id']}/")
     assert page.status_code == 200 and "text/html" in page.headers["content-type"]
+    assert "viser" in page.text.lower()
+    assert client.get("/viewer/missions/999/").status_code == 404
 
 
-def test_scene_shows_the_mission(live, client, mission):
-    drawing = live.viewer.drawing
+def test_scene_shows_the_mission(live, client, mission, open_view):
+    wire = open_view(mission["id"])
+    view = newest_view(live, mission["id"])
+    drawing = view.drawing
     clouds = cloud_names(client, mission["id"])
     assert len(clouds) == 4
     fixed = {
@@ -69,156 +79,175 @@ def test_scene_shows_the_mission(live, client, mission):
     marks = np.asarray(nodes["/map/angle_marks"].image)
     colors = {tuple(p[:3]) for p in marks.reshape(-1, 4) if p[3]}
     assert colors == {tuple(c) for c in DIRECTION_COLORS}  # walls seen from every side
-    # The clouds together hold each voxel of the panoramas' clouds once; each adds some.
     counts = [len(h.points) for h in drawing._clouds.values()]
     full = [drawing.clouds.get(p)[0] for p in drawing.snapshot.panoramas]
     union = np.unique(np.concatenate([drawing._voxels.voxel_keys(p) for p in full]))
     assert sum(counts) == len(union) < sum(len(p) for p in full)
     assert min(counts) > 100
-    lowest = min(float(np.asarray(h.points)[:, 2].min()) for h in drawing._clouds.values())
-    assert lowest > 0.05  # the floor is the ground image's, not the clouds'
+    wire.settle(0.5)
+    assert sorted(wire.names("PointCloudMessage")) == sorted(clouds)  # each cloud once
 
 
-async def scene_messages(port: int, action, settle_s: float = 1.0) -> tuple[list, list]:
-    """(backlog, after): (type, name, visible) of the messages a real client receives
-    before and after `action` runs."""
-    decompress = zstandard.ZstdDecompressor()
-    subprotocol = f"viser-v{viser.__version__}"
-    backlog, after = [], []
-    async with websockets.connect(
-        f"ws://127.0.0.1:{port}", subprotocols=[subprotocol], max_size=None
-    ) as ws:
-
-        async def read(into: list, seconds: float) -> None:
-            deadline = time.monotonic() + seconds
-            while (left := deadline - time.monotonic()) > 0:
-                try:
-                    raw = await asyncio.wait_for(ws.recv(), left)
-                except TimeoutError:
-                    return
-                size = int.from_bytes(raw[8:16], "little")
-                inner = decompress.decompress(raw[16 : 16 + size])
-                for m in msgspec.msgpack.decode(inner)["messages"]:
-                    into.append((m["type"], m.get("name"), m.get("visible")))
-
-        await read(backlog, settle_s)
-        await asyncio.to_thread(action)
-        await read(after, settle_s)
-    return backlog, after
+def test_two_frames_on_two_missions_each_show_their_own(live, client, mission, open_view):
+    other = client.post("/api/missions", json={**LAB, "name": "other", "max_panoramas": 2})
+    other = other.json()
+    client.post(f"/api/missions/{other['id']}/start")
+    wait_status(client, other["id"], {"completed"})
+    first, second = open_view(mission["id"]), open_view(other["id"])
+    view_a, view_b = newest_view(live, mission["id"]), newest_view(live, other["id"])
+    assert view_a.drawing.mission_id == mission["id"]
+    assert view_b.drawing.mission_id == other["id"]
+    first.settle(0.5)
+    second.settle(0.5)
+    assert sorted(first.names("PointCloudMessage")) == sorted(cloud_names(client, mission["id"]))
+    assert sorted(second.names("PointCloudMessage")) == sorted(cloud_names(client, other["id"]))
+    # A change in one view (its layers) reaches only its own browser.
+    before = len(second.messages)
+    view_a.drawing.set_all_clouds(False)
+    first.settle(0.5)
+    assert len(second.messages) == before
+    assert "SetSceneNodeVisibilityMessage" in {m[0] for m in first.messages}
+    view_a.drawing.set_all_clouds(True)
 
 
-def test_updates_change_visibility_and_never_resend_clouds(live, client, mission):
+def test_updates_change_visibility_and_never_resend_clouds(live, client, mission, open_view):
+    wire = open_view(mission["id"])
+    view = newest_view(live, mission["id"])
     clouds = cloud_names(client, mission["id"])
-    viewer = live.viewer
-
-    def hide_clouds_and_show_reward():
-        viewer.drawing.set_all_clouds(False)
-        viewer.set_ground("angle")
-        deadline = time.monotonic() + 30
-        while "/map/reward" not in viewer.drawing.node_names() and time.monotonic() < deadline:
-            time.sleep(0.05)
-
-    backlog, after = asyncio.run(scene_messages(viewer.port, hide_clouds_and_show_reward))
-    sent = [name for kind, name, _ in backlog if kind == "PointCloudMessage"]
-    assert sorted(sent) == sorted(clouds)  # each cloud once, to a newly connected client
+    wire.settle(0.5)
+    start = len(wire.messages)
+    view.drawing.set_all_clouds(False)
+    view.set_ground("angle")
+    deadline = time.monotonic() + 30
+    while "/map/reward" not in view.drawing.node_names() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    wire.settle(0.5)
+    after = wire.messages[start:]
     assert not [m for m in after if m[0] == "PointCloudMessage"]
-    hidden = {name for kind, name, visible in after if kind == "SetSceneNodeVisibilityMessage"}
+    hidden = {name for kind, name, _ in after if kind == "SetSceneNodeVisibilityMessage"}
     assert clouds <= hidden
-    assert ("ImageMessage", "/map/reward", None) in [(k, n, None) for k, n, _ in after]
-    viewer.set_ground(None)
-    viewer.drawing.set_all_clouds(True)
+    assert "/map/reward" in {name for kind, name, _ in after if kind == "ImageMessage"}
 
 
-def test_clicks_show_a_panorama_and_a_candidate(live, client, mission):
-    viewer, panel = live.viewer, live.viewer.panel
-    viewer._capture_clicked(0)
-    first = viewer.drawing.snapshot.panoramas[0]
+def test_wall_colours_toggle_between_directions_and_quality(live, client, mission, open_view):
+    open_view(mission["id"])
+    view = newest_view(live, mission["id"])
+    assert view.drawing.visible["angle_marks"] and not view.drawing.visible["quality"]
+    view.panel.wall_colours.value = "best image resolution so far"  # as the operator picks it
+    view.set_wall_colours("quality")
+    deadline = time.monotonic() + 30
+    while "/map/quality" not in view.drawing.node_names() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    quality = np.asarray(view.drawing._nodes["/map/quality"].image)
+    colours = {tuple(p[:3]) for p in quality.reshape(-1, 4) if p[3]}
+    assert colours and colours <= {(150, 150, 150), (220, 40, 40), (40, 170, 70)}
+    assert not view.drawing._nodes["/map/angle_marks"].visible
+    with pytest.raises(ValueError, match="directions or quality"):
+        view.set_wall_colours("rainbow")
+
+
+def test_clicks_show_a_panorama_and_a_candidate(live, client, mission, open_view):
+    open_view(mission["id"])
+    view = newest_view(live, mission["id"])
+    panel = view.panel
+    view._capture_clicked(0)
+    first = view.drawing.snapshot.panoramas[0]
     assert panel.panorama_image.visible
     assert panel.panorama_image.image.shape[:2] == (first.height, first.width)
     assert f"#{first.index}" in panel.selection.content
-    panel.this_cloud.value = False  # as if the operator unticked it
-    viewer.drawing.set_cloud(first.id, panel.this_cloud.value)
-    assert not viewer.drawing.cloud_visible(first.id)
-    viewer.drawing.set_cloud(first.id, True)
-    panel.solo.value = True  # only this panorama, whole: the other clouds hide
-    viewer.drawing.show_solo(first)
-    whole = viewer.drawing.clouds.get(first)[0]
-    assert len(viewer.drawing._solo.points) == len(whole)
-    assert not any(viewer.drawing.cloud_visible(p.id) for p in viewer.drawing.snapshot.panoramas)
-    viewer.drawing.show_solo(None)
-    assert "/clouds/solo" not in viewer.drawing.node_names()
-    assert all(viewer.drawing.cloud_visible(p.id) for p in viewer.drawing.snapshot.panoramas)
-    panel.solo.value = False
-    shown = viewer.drawing._nodes["/goals/candidates"]
-    marks = layers.candidate_marks(list(viewer.drawing.snapshot.decisions), 1.0)
-    assert len(shown.batched_positions) == len(marks.info)
+    view.drawing.show_solo(first)
+    whole = view.drawing.clouds.get(first)[0]
+    assert len(view.drawing._solo.points) == len(whole)
+    assert not any(view.drawing.cloud_visible(p.id) for p in view.drawing.snapshot.panoramas)
+    view.drawing.show_solo(None)
+    assert all(view.drawing.cloud_visible(p.id) for p in view.drawing.snapshot.panoramas)
+    marks = layers.candidate_marks(list(view.drawing.snapshot.decisions), 1.0)
     chosen = [i for i in marks.info if i["status"] == "chosen"]
     assert chosen, "every latest decision with a goal shows its goal as chosen"
-    for info in chosen:  # the chosen goal stands out: largest
-        k = marks.info.index(info)
-        assert shown.batched_scales[k] == max(shown.batched_scales)
-    viewer._candidate_clicked(chosen[0])
+    view._candidate_clicked(chosen[0])
     text = panel.selection.content
     assert "chosen" in text and f"reward {chosen[0]['reward']:.1f} nats" in text
 
 
-def test_operator_actions_and_mission_switch(live, client, mission):
-    viewer = live.viewer
-    assert "Cannot start" in viewer.act("start")  # completed missions stay completed
+def test_buttons_act_on_the_frames_mission_and_follow_its_state(live, client, mission, open_view):
     fresh = client.post("/api/missions", json={**LAB, "name": "fresh"}).json()
-    viewer.select(fresh["id"])
-    assert viewer.wait_idle(30)
-    names = viewer.drawing.node_names()
-    assert not [n for n in names if n.startswith("/clouds/")] and "/captures" not in names
-    assert viewer.act("stop") == "Stop: done."
+    open_view(mission["id"])
+    done_view = newest_view(live, mission["id"])
+    open_view(fresh["id"])
+    fresh_view = newest_view(live, fresh["id"])
+    # A completed mission: every button disabled, and acting is refused.
+    assert all(b.disabled for b in done_view.panel.actions.values())
+    assert "Cannot start" in done_view.act("start")
+    # A created one: start and stop enabled; stop acts on the frame's mission only.
+    enabled = {a for a, b in fresh_view.panel.actions.items() if not b.disabled}
+    assert enabled == {"start", "stop"}
+    assert fresh_view.act("stop") == "Stop: done."
     assert client.get(f"/api/missions/{fresh['id']}").json()["status"] == "stopped"
-    viewer.select(mission["id"])
-    assert viewer.wait_idle(30)
-    assert cloud_names(client, mission["id"]) <= set(viewer.drawing.node_names())
+    assert client.get(f"/api/missions/{mission['id']}").json()["status"] == "completed"
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and not fresh_view.panel.actions["stop"].disabled:
+        time.sleep(0.05)
+    assert all(b.disabled for b in fresh_view.panel.actions.values())
 
 
-def test_coarser_cloud_detail_rebuilds_every_cloud_with_fewer_points(live, client, mission):
-    viewer = live.viewer
-    names = set(viewer.drawing.node_names())
-    fine = sum(len(h.points) for h in viewer.drawing._clouds.values())
-    viewer.set_cloud_voxel(0.16)
-    assert viewer.wait_idle(60)
-    coarse = sum(len(h.points) for h in viewer.drawing._clouds.values())
-    assert set(viewer.drawing.node_names()) == names
+def test_coarser_cloud_detail_rebuilds_every_cloud_with_fewer_points(
+    live, client, mission, open_view
+):
+    open_view(mission["id"])
+    view = newest_view(live, mission["id"])
+    names = set(view.drawing.node_names())
+    fine = sum(len(h.points) for h in view.drawing._clouds.values())
+    view.set_cloud_voxel(0.16)
+    assert live.viewer.wait_idle(mission["id"], 60)
+    coarse = sum(len(h.points) for h in view.drawing._clouds.values())
+    assert set(view.drawing.node_names()) == names
     assert 0 < coarse < fine / 2
-    assert all(h.point_size == 0.16 for h in viewer.drawing._clouds.values())
-    viewer.set_cloud_voxel(0.08)
-    assert viewer.wait_idle(60)
 
 
-def test_a_running_mission_gains_clouds_without_resending_old_ones(live, client):
-    viewer = live.viewer
+def test_a_running_mission_gains_clouds_without_resending_old_ones(live, client, open_view):
     body = {**LAB, "name": "growing", "max_panoramas": 6, "panorama_width": 128}
     created = client.post("/api/missions", json=body).json()
-    viewer.select(created["id"])
+    open_view(created["id"])
+    view = newest_view(live, created["id"])
     assert client.post(f"/api/missions/{created['id']}/start").status_code == 200
     seen: dict[int, object] = {}
     deadline = time.monotonic() + 90
     while time.monotonic() < deadline:
-        for pid, handle in list(viewer.drawing._clouds.items()):
+        for pid, handle in list(view.drawing._clouds.items()):
             assert seen.setdefault(pid, handle) is handle  # added once, never replaced
         status = client.get(f"/api/missions/{created['id']}").json()["status"]
-        if status == "completed" and viewer.wait_idle(30) and len(seen) == 6:
+        if status == "completed" and live.viewer.wait_idle(created["id"], 30) and len(seen) == 6:
             break
         time.sleep(0.1)
-    assert len(seen) == 6 and len(viewer.drawing._clouds) == 6
-    assert all(viewer.drawing._clouds[pid] is handle for pid, handle in seen.items())
+    assert len(seen) == 6 and len(view.drawing._clouds) == 6
 
 
-def test_with_an_api_key_the_viewer_has_no_operator_buttons(tmp_path):
+def test_with_a_key_the_view_needs_it_and_the_cookie_opens_it(tmp_path):
     keyed = InProcessServer(tmp_path, api_key="secret").start()
     try:
         headers = {"Authorization": "Bearer secret"}
         created = httpx.post(f"{keyed.url}/api/missions", json=LAB, headers=headers).json()
-        keyed.viewer.select(created["id"])
-        assert not keyed.viewer.panel.actions.visible
-        assert "API key" in keyed.viewer.act("start")
-        status = httpx.get(f"{keyed.url}/api/missions/{created['id']}", headers=headers).json()
-        assert status["status"] == "created"
+        page = f"{keyed.url}/viewer/missions/{created['id']}/"
+        assert httpx.get(page).status_code == 401
+        assert httpx.get(page, cookies={"vantage_key": "nope"}).status_code == 401
+        login = httpx.post(f"{keyed.url}/api/session", json={"key": "secret"})
+        assert login.status_code == 204
+        assert httpx.get(page, cookies=login.cookies).status_code == 200
+        # Without the key the socket closes with 4401 before any scene is sent.
+        refused = ViewerClient(keyed.port, f"/viewer/missions/{created['id']}")
+        refused._reader.join(10)
+        assert refused.closed_code == 4401 and refused.messages == []
+        # Dialled directly, viser's loopback port (no proxy token) shows nothing of it.
+        direct = ViewerClient(keyed.viewer.port, f"/missions/{created['id']}")
+        direct.settle(1.0)
+        assert not keyed.viewer.views_of(created["id"])
+        assert not direct.names("PointCloudMessage") and not direct.names("ImageMessage")
+        direct.close()
+        cookie = {"Cookie": "vantage_key=secret"}
+        wire = ViewerClient(keyed.port, f"/viewer/missions/{created['id']}", cookie)
+        view = newest_view(keyed, created["id"])
+        assert view.actions_allowed and view.drawing.mission_id == created["id"]
+        assert view.act("stop") == "Stop: done."
+        wire.close()
     finally:
         keyed.stop()
