@@ -97,7 +97,8 @@ def empty_scene_fps(browser, seconds: float) -> float:
     return round(orbit["frames"] / orbit["seconds"], 2)
 
 
-def measure(port: int, seconds: float, screenshot: Path | None) -> dict:
+def measure(url: str, seconds: float, screenshot: Path | None, describe=dict) -> dict:
+    """Frame rates of the page at url; describe() -> dict is added while it is open."""
     sync_playwright = optional("playwright.sync_api").sync_playwright
 
     with sync_playwright() as p:
@@ -113,7 +114,7 @@ def measure(port: int, seconds: float, screenshot: Path | None) -> dict:
 
         page.on("websocket", lambda ws: ws.on("framereceived", on_frame))
         t0 = time.monotonic()
-        page.goto(f"http://127.0.0.1:{port}/")
+        page.goto(url)
         while time.monotonic() - received["last"] < 3.0 or received["frames"] == 0:
             page.wait_for_timeout(250)
             if time.monotonic() - t0 > 600:
@@ -124,8 +125,10 @@ def measure(port: int, seconds: float, screenshot: Path | None) -> dict:
         orbit = orbit_fps(page, seconds)
         if screenshot:
             page.screenshot(path=str(screenshot))
+        described = describe()
         browser.close()
     return {
+        **described,
         "scene_loaded_seconds": round(loaded_s, 1),
         "bytes_received": received["bytes"],
         "fps_orbiting": round(orbit["frames"] / orbit["seconds"], 2),
@@ -156,25 +159,28 @@ def main(argv=None) -> None:
         with httpx.Client(base_url=server.url, timeout=60) as client:
             mission_id = ensure_mission(client, args.panoramas, args.world, args.robots, args.width)
         viewer = server.viewer
-        viewer.set_cloud_voxel(args.voxel)
-        viewer.select(mission_id)
+        viewer.default_voxel_m = args.voxel
         t0 = time.monotonic()
-        if not viewer.wait_idle(900):
-            raise SystemExit("the viewer did not finish building the scene")
-        drawing = viewer.drawing
-        drawing.set_all_clouds(not args.no_clouds)
-        points = sum(len(h.points) for h in drawing._clouds.values())
-        report = {
-            "mission": mission_id,
-            "panoramas": len(drawing.snapshot.panoramas),
-            "clouds": drawing.cloud_count(),
-            "points": points,
-            "voxel_m": drawing.clouds.options.voxel_m,
-            "clouds_shown": not args.no_clouds,
-            "scene_nodes": len(drawing.node_names()),
-            "scene_build_seconds": round(time.monotonic() - t0, 1),
-            **measure(viewer.port, args.seconds, args.screenshot),
-        }
+
+        def describe() -> dict:
+            if not viewer.wait_idle(mission_id, 900):
+                raise SystemExit("the viewer did not finish building the scene")
+            drawing = viewer.views_of(mission_id)[-1].drawing
+            drawing.set_all_clouds(not args.no_clouds)
+            return {
+                "mission": mission_id,
+                "panoramas": len(drawing.snapshot.panoramas),
+                "clouds": drawing.cloud_count(),
+                "points": sum(len(h.points) for h in drawing._clouds.values()),
+                "voxel_m": drawing.point_size_m,
+                "clouds_shown": not args.no_clouds,
+                "scene_nodes": len(drawing.node_names()),
+                "scene_build_seconds": round(time.monotonic() - t0, 1),
+            }
+
+        # Through the API's proxy, as the console's frame opens it.
+        url = f"{server.url}/viewer/missions/{mission_id}/"
+        report = measure(url, args.seconds, args.screenshot, describe)
     finally:
         server.stop()
     print(json.dumps(report) if args.json else "\n".join(f"{k}: {v}" for k, v in report.items()))

@@ -91,6 +91,8 @@ class MissionView:
         client.scene.set_up_direction("+z")
         client.gui.configure_theme(control_width="large", show_share_button=False)
         self.panel = ControlPanel(client.gui, self)
+        if viewer.default_voxel_m is not None:
+            self.set_cloud_voxel(viewer.default_voxel_m)
         if embedded:
             client.gui.main_panel.minimize()  # the console shows the legend; the scene first
 
@@ -248,6 +250,8 @@ class Viewer:
         self.token = secrets.token_urlsafe(24)
         """Sent by the /viewer/ proxy with each connection; required when there is a key."""
         self.clouds = CloudCache(service.blobs, self.options.clouds)
+        self.default_voxel_m: float | None = None
+        """Cloud voxel edge of new views (None: the cache's, 0.08 m); benchmarks set it."""
         self.server = viser.ViserServer(host=LOOPBACK, port=settings.viser_port, verbose=False)
         self.port = self.server.get_port()
         self.views: dict[int, MissionView] = {}
