@@ -15,7 +15,9 @@ count.
 
 from __future__ import annotations
 
+import math
 import threading
+import time
 from collections import OrderedDict
 from dataclasses import dataclass
 
@@ -24,14 +26,18 @@ import numpy as np
 from server.evaluation.metric import (
     DEFAULT_THRESHOLD_PX,
     PAPER_WIDTH_PX,
+    WallSegments,
     quality_summary,
     segment_pixels,
     wall_segments,
 )
 from server.evaluation.visibility import reachable_free
 from server.explore.geometry import FREE, OCCUPIED, GridGeometry
+from server.explore.grid import AngleGrid
 from server.missions import images
 
+SIDE_NORMALS = ((1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0))
+"""The outward normal of the face each angle layer sees: east, north, west, south."""
 UNSEEN_RGB = (150, 150, 150)
 LOW_RGB = (220, 40, 40)
 GOOD_RGB = (40, 170, 70)
@@ -71,37 +77,68 @@ class QualityMap:
         }
 
 
-def known_walls(states: np.ndarray, geometry: GridGeometry, captures_xy) -> tuple:
-    """(occupied, reachable): the known walls and the known free cells connected to a capture."""
-    occupied = states == OCCUPIED
+def seen_sides(grid: AngleGrid) -> np.ndarray:
+    """bool (4, rows, cols): occupied cells seen from the east, north, west, south.
+
+    A side counts as seen when its layer's own probability is above the collapse's
+    occupied threshold (SPEC 1.1).
+    """
+    if grid.layers != 4:
+        raise ValueError("seen sides need the 4-layer angle grid")
+    threshold = math.log(grid.model.p_occupied / (1.0 - grid.model.p_occupied))
+    occupied = grid.collapsed() == OCCUPIED
+    return occupied[None] & (grid.log_odds > threshold)
+
+
+def reachable_known_free(states: np.ndarray, geometry: GridGeometry, captures_xy) -> np.ndarray:
+    """bool (rows, cols): the known free cells connected (8-way) to a capture point."""
     reachable = np.zeros(states.shape, dtype=bool)
     blocked = states != FREE
     for x, y in np.asarray(captures_xy, dtype=float).reshape(-1, 2):
         row, col = geometry.cell_of_point(x, y)
         if geometry.contains(row, col) and not reachable[row, col] and not blocked[row, col]:
             reachable |= reachable_free(blocked, geometry, (x, y))
-    return occupied, reachable
+    return reachable
+
+
+def known_wall_segments(grid: AngleGrid, reachable: np.ndarray) -> WallSegments:
+    """The metric's 10 cm segments on the faces of known walls that were seen from their side.
+
+    A face counts when the wall cell's angle layer for the face's direction is occupied: the
+    robots have seen that wall from that side. Without this, the staircase of cells a wall
+    seen at a slant leaves in the grid would add faces across the wall, seen edge-on (under
+    20 px) by construction: on office they were half the explored map's low segments.
+    """
+    g = grid.geometry
+    sides = seen_sides(grid)
+    parts = []
+    for side, normal in enumerate(SIDE_NORMALS):
+        segments = wall_segments(sides[side], g, reachable)
+        keep = np.all(segments.normal == normal, axis=1)
+        parts.append((segments.p0[keep], segments.p1[keep], segments.normal[keep]))
+    return WallSegments(*(np.concatenate([p[i] for p in parts]) for i in range(3)))
 
 
 def compute_quality(
     mission_id: int,
-    states: np.ndarray,
-    geometry: GridGeometry,
+    grid: AngleGrid,
     captures_xy,
     width_px: int = PAPER_WIDTH_PX,
     threshold_px: float = DEFAULT_THRESHOLD_PX,
 ) -> QualityMap:
-    """The quality map of a collapsed grid `states` seen from `captures_xy` ((n, 2) metres)."""
+    """The quality map of a 4-layer team grid seen from `captures_xy` ((n, 2) metres)."""
     captures = np.asarray(captures_xy, dtype=float).reshape(-1, 2)
-    occupied, reachable = known_walls(states, geometry, captures)
-    segments = wall_segments(occupied, geometry, reachable)
+    geometry = grid.geometry
+    states = grid.collapsed()
+    occupied = states == OCCUPIED  # what blocks a line of sight: every known wall
+    reachable = reachable_known_free(states, geometry, captures)
+    segments = known_wall_segments(grid, reachable)
     pixels = segment_pixels(occupied, geometry, segments, captures, width_px)
     cell_px = np.full(states.shape, np.nan)
     if len(segments):
         # Each segment lies on a face of its wall cell: half a cell behind the face.
         inside = segments.centre - segments.normal * (0.5 * geometry.resolution_m)
         rows, cols = geometry.cell_from_world(inside[:, 0], inside[:, 1])
-        rows, cols = np.asarray(rows, dtype=np.int64), np.asarray(cols, dtype=np.int64)
         cell_px[rows, cols] = 0.0
         np.fmax.at(cell_px, (rows, cols), pixels)
     summary = quality_summary(pixels, threshold_px)
@@ -170,7 +207,7 @@ class QualityMaps:
             return cached
         with self._compute_lock:  # one kernel at a time: it uses every core
             captures = [(p.x, p.y) for p in panoramas]
-            q = compute_quality(mission_id, grid.collapsed(), grid.geometry, captures)
+            q = compute_quality(mission_id, grid, captures)
         with self._lock:
             self._maps[mission_id] = q
             self._maps.move_to_end(mission_id)
@@ -179,41 +216,42 @@ class QualityMaps:
         return q
 
 
-def compare_with_ground_truth(run_dir, world_name: str) -> dict:
-    """The live figure on a finished run's explored map (`vantage explore --out` folder: its
-    map.yaml and captures.json) next to `vantage evaluate`'s ground-truth figure."""
-    import json
-    from pathlib import Path
-
+def compare_with_ground_truth(world_name: str, robots: int = 1, seed: int = 0) -> dict:
+    """The live figure at a simulated mission's end (the team grid the robots built, as a
+    live mission's) next to `vantage evaluate`'s ground-truth figure for its captures."""
     from server.evaluation.report import evaluate_captures
-    from server.worlds.rosmap import load_map
+    from server.missions.simulation import SimOptions, SimulatedMission
     from server.worlds.world import load_world
 
-    run = Path(run_dir)
-    explored = load_map(run / "map.yaml")
-    captures_doc = json.loads((run / "captures.json").read_text())
-    xy = [(c["x"], c["y"]) for c in captures_doc["captures"]]
-    live = compute_quality(0, explored.states, explored.geometry, xy).summary
-    truth = evaluate_captures(load_world(world_name), captures_doc)
-    keys = ("share_seen_under_threshold", "share_all_unseen_or_under", "segments")
-    out = {"world": world_name, "panoramas": len(xy)}
-    for key in keys:
+    world = load_world(world_name)
+    options = SimOptions(planner="angle", robots=robots, seed=seed, panorama_width=None)
+    result = SimulatedMission(world, options).run(lambda capture: None)
+    xy = [(c.x, c.y) for c in result.captures]
+    t0 = time.perf_counter()
+    live = compute_quality(0, result.team_grid, xy).summary
+    live_s = time.perf_counter() - t0
+    captures_doc = {"world": world.name, "captures": [{"x": x, "y": y} for x, y in xy]}
+    truth = evaluate_captures(world, captures_doc)
+    out = {"world": world_name, "robots": robots, "panoramas": len(xy)}
+    for key in ("share_seen_under_threshold", "share_all_unseen_or_under", "segments"):
         out[f"live_{key}"], out[f"truth_{key}"] = live[key], truth[key]
     a, b = live["share_seen_under_threshold"], truth["share_seen_under_threshold"]
     out["difference_points"] = None if a is None or b is None else round(100 * (a - b), 2)
+    out["live_map_seconds"] = round(live_s, 3)
     return out
 
 
 def main(argv=None) -> None:
-    """python -m server.missions.quality_map RUN_DIR WORLD: print the comparison as JSON."""
+    """python -m server.missions.quality_map WORLD [--robots N]: the comparison as JSON."""
     import argparse
     import json
 
     parser = argparse.ArgumentParser(description=main.__doc__)
-    parser.add_argument("run_dir")
     parser.add_argument("world")
+    parser.add_argument("--robots", type=int, default=1)
+    parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
-    print(json.dumps(compare_with_ground_truth(args.run_dir, args.world)))
+    print(json.dumps(compare_with_ground_truth(args.world, args.robots, args.seed)))
 
 
 if __name__ == "__main__":

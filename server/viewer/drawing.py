@@ -281,13 +281,17 @@ class MissionDrawing:
             novel = self._novel(keys)
             new = np.unique(keys[novel])
             self._filled = np.insert(self._filled, np.searchsorted(self._filled, new), new)
+            points, colors = points[novel], colors[novel]
+            if len(points) == 0:
+                # Nothing new (depot's later panoramas, often): one point at the capture
+                # point's floor, because viser's client rejects an empty colour buffer
+                # ("Invalid color buffer length, got 0") and the panorama keeps its node.
+                points = np.array([[panorama.x, panorama.y, 0.0]], dtype=np.float32)
+                colors = np.zeros((1, 3), dtype=np.uint8)
             self._clouds[panorama.id] = self._point_cloud(
-                self._cloud_name(panorama),
-                panorama,
-                points[novel],
-                colors[novel],
+                self._cloud_name(panorama), panorama, points, colors,
                 self._cloud_shown(panorama.id),
-            )
+            )  # fmt: skip
             return True
 
     def _novel(self, keys: np.ndarray) -> np.ndarray:

@@ -15,6 +15,7 @@ from PIL import Image, ImageDraw
 
 from server.explore.geometry import OCCUPIED, GridGeometry
 from server.explore.grid import AngleGrid
+from server.missions.quality_map import seen_sides
 
 ROBOT_COLORS = np.array(
     [(230, 80, 60), (50, 130, 230), (60, 180, 90), (240, 170, 30), (160, 90, 210),
@@ -38,19 +39,6 @@ def robot_color(index: int) -> np.ndarray:
 def map_center(geometry: GridGeometry) -> tuple[float, float]:
     g = geometry
     return (g.origin_x_m + g.cols * g.resolution_m / 2, g.origin_y_m + g.rows * g.resolution_m / 2)
-
-
-def seen_sides(grid: AngleGrid) -> np.ndarray:
-    """bool (4, rows, cols): occupied cells seen from the east, north, west, south.
-
-    A side counts as seen when its layer's own probability is above the collapse's
-    occupied threshold (SPEC 1.1).
-    """
-    if grid.layers != 4:
-        raise ValueError("angle marks need the 4-layer angle grid")
-    threshold = math.log(grid.model.p_occupied / (1.0 - grid.model.p_occupied))
-    occupied = grid.collapsed() == OCCUPIED
-    return occupied[None] & (grid.log_odds > threshold)
 
 
 def marks_pixels_per_cell(geometry: GridGeometry, max_side_px: int = MARKS_MAX_SIDE_PX) -> int:

@@ -57,10 +57,21 @@ def test_operator_flow(page, server, client, house_map, tmp_path):
     world = next(w for w in client.get("/api/worlds").json() if w["name"] == MAP_NAME)
     assert (world["rows"], world["cols"]) == (500, 500)
 
+    # The rows default to the world's starts: one robot on each.
+    rows = page.locator("#robot-rows .robot-row")
+    expect(rows).to_have_count(len(world["starts"]))
+    for index, xy in enumerate(world["starts"]):
+        assert abs(float(page.input_value(f"#robot-{index}-x")) - xy[0]) < 1e-6
+        assert abs(float(page.input_value(f"#robot-{index}-y")) - xy[1]) < 1e-6
+    while rows.count() > 2:
+        page.locator("#robot-rows .robot-row").last.locator(".danger").click()
+    expect(rows).to_have_count(2)
+
     # Starts picked on the map: the world's first two default starts, which are reachable.
     starts = [tuple(world["starts"][0]), tuple(world["starts"][1])]
     expect(page.locator(".map-canvas")).to_be_visible()
     for index, xy in enumerate(starts):
+        page.click(f"#robot-{index}-place")
         expect(page.locator(f"#robot-{index}-place")).to_have_attribute("aria-pressed", "true")
         click_world(page, world, xy)
         x = float(page.input_value(f"#robot-{index}-x"))
@@ -207,16 +218,41 @@ def test_a_refused_mission_is_explained(page, server, client):
         "name": "x",
         "world": "hallway",
         "planner": "angle",
-        "robots": [
-            {"name": "alpha", "kind": "sim", "start": world["origin"]},
-            {"name": "bravo", "kind": "sim"},
-        ],
+        "robots": [{"name": "alpha", "kind": "sim", "start": world["origin"]}],
     }
     refused = client.post("/api/missions", json=body)
     assert refused.status_code == 422
     expect(error).to_contain_text(refused.json()["detail"])
     expect(page).to_have_url(re.compile(r"#/new$"))
     assert len(client.get("/api/missions").json()) == before
+    # The form's defaults fit the world (one robot on hallway's one start): a plain Create
+    # works, and the last form's 422 does not follow the operator to the new mission.
+    page.fill("#robot-0-x", str(world["starts"][0][0]))
+    page.fill("#robot-0-y", str(world["starts"][0][1]))
+    page.locator("#robot-0-y").blur()
+    page.click("#create-mission")
+    expect(page).to_have_url(re.compile(r"#/missions/\d+$"))
+    expect(page.locator(".notice.error")).to_have_count(0)
+    created = client.get(f"/api/missions/{int(page.url.rsplit('/', 1)[1])}").json()
+    assert created["world"] == "hallway" and len(created["robots"]) == 1
+
+
+def test_a_plain_create_fits_the_world(page, server, client):
+    """Untouched, the form has one robot row per default start of the world, on it."""
+    page.goto(f"{server.url}/#/new")
+    expect(page.locator("#world-select")).to_have_value("hallway")
+    expect(page.locator("#robot-rows .robot-row")).to_have_count(1)
+    page.select_option("#world-select", "lab")
+    lab = next(w for w in client.get("/api/worlds").json() if w["name"] == "lab")
+    expect(page.locator("#robot-rows .robot-row")).to_have_count(len(lab["starts"]))
+    assert float(page.input_value("#robot-1-x")) == lab["starts"][1][0]
+    page.select_option("#world-select", "hallway")
+    expect(page.locator("#robot-rows .robot-row")).to_have_count(1)
+    page.fill("#panorama-width", "128")
+    page.fill("#max-panoramas", "1")
+    page.click("#create-mission")
+    expect(page).to_have_url(re.compile(r"#/missions/\d+$"))
+    expect(page.locator("#mission-status")).to_have_text("created")
 
 
 def test_a_refused_action_is_explained(page, server, client):

@@ -28,7 +28,35 @@ export function forgetApiKey() {
   localStorage.removeItem(KEY_NAME);
 }
 
+/**
+ * POST /api/session: the server checks the key and sets it as an HttpOnly, SameSite=Strict
+ * cookie, so plain links, images and the embedded 3D view need no key in their URL.
+ * Resolves true when the server took the key.
+ */
+export async function login(key, remember) {
+  const response = await fetch("/api/session", {
+    method: "POST",
+    headers: { "Content-Type": "application/json" },
+    body: JSON.stringify({ key, remember }),
+  });
+  return response.ok;
+}
+
+export async function logout() {
+  await fetch("/api/session", { method: "DELETE" });
+}
+
 let askForKey = async () => false;
+let keyNeeded = false;
+
+/** Whether the server has refused a request for want of the key (since the last key). */
+export function needsKey() {
+  return keyNeeded;
+}
+
+export function keyAccepted() {
+  keyNeeded = false;
+}
 
 /** ask(message) -> Promise<boolean>: shows the key dialog; true when a new key was entered. */
 export function onUnauthorized(ask) {
@@ -75,8 +103,9 @@ export async function send(path, { method = "GET", json, form, signal } = {}) {
     }
     if (response.ok) return response;
     const error = await errorFrom(response);
-    if (response.status === 401 && attempt < 3) {
-      if (apiKey() !== usedKey) continue; // the key changed while this request was out
+    if (response.status === 401) {
+      keyNeeded = true;
+      if (attempt < 3 && apiKey() !== usedKey) continue; // the key changed meanwhile
       if (attempt === 0 && (await askForKey(error.message))) continue;
     }
     throw error;
@@ -99,6 +128,7 @@ export const api = {
   panoramas: (id) => getJson(`/api/missions/${id}/panoramas`),
   decisions: (id) => getJson(`/api/missions/${id}/decisions`),
   archiveSize: (id) => getJson(`/api/missions/${id}/archive/size`),
+  quality: (id) => getJson(`/api/missions/${id}/quality`),
   uploadMap(name, yamlFile, imageFile) {
     const form = new FormData();
     form.append("name", name);
@@ -111,7 +141,13 @@ export const api = {
 export const paths = {
   worldPreview: (name) => `/api/worlds/${encodeURIComponent(name)}/preview.png`,
   reward: (id, grid) => `/api/missions/${id}/reward.png?grid=${grid}`,
-  archive: (id) => `/api/missions/${id}/archive`,
+  /** The archive; include: optional extras ("mcap", "e57") the server adds to the zip. */
+  archive: (id, include = []) =>
+    include.length
+      ? `/api/missions/${id}/archive?include=${include.map(encodeURIComponent).join(",")}`
+      : `/api/missions/${id}/archive`,
+  quality: (id) => `/api/missions/${id}/quality.png`,
+  viewer: (id) => `/viewer/missions/${id}/`,
   panoramaColor: (id) => `/api/panoramas/${id}/color.png`,
 };
 

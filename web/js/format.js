@@ -20,12 +20,29 @@ export function formatDuration(seconds) {
   return `${s} s`;
 }
 
-/** Wall-clock seconds since the mission started (to its end when it has finished). */
-export function elapsedSeconds(mission, nowMs = Date.now()) {
+/**
+ * Seconds the mission has run: from its start to its end (or now), less its pauses.
+ * pauses: {totalMs, sinceMs} from its status events (sinceMs: paused since, or null).
+ */
+export function elapsedSeconds(mission, nowMs = Date.now(), pauses = null) {
   const started = parseServerTime(mission.started_at);
   if (started === null) return null;
-  const finished = parseServerTime(mission.finished_at);
-  return ((finished ?? nowMs) - started) / 1000;
+  const end = parseServerTime(mission.finished_at) ?? nowMs;
+  const open = pauses?.sinceMs != null ? Math.max(0, end - pauses.sinceMs) : 0;
+  return Math.max(0, end - started - (pauses?.totalMs ?? 0) - open) / 1000;
+}
+
+/** Fold one status event ({status}, its ISO time) into pauses ({totalMs, sinceMs}). */
+export function notePause(pauses, status, timeText) {
+  const at = parseServerTime(timeText);
+  if (at === null) return pauses;
+  if (status === "paused") {
+    return pauses.sinceMs == null ? { ...pauses, sinceMs: at } : pauses;
+  }
+  if (pauses.sinceMs != null) {
+    return { totalMs: pauses.totalMs + Math.max(0, at - pauses.sinceMs), sinceMs: null };
+  }
+  return pauses;
 }
 
 export function formatBytes(bytes) {

@@ -1,6 +1,6 @@
 // The console's entry point: routes (#/, #/new, #/missions/<id>), the mission list, the API key.
 
-import { api, onUnauthorized } from "./api.js";
+import { api, needsKey, onUnauthorized } from "./api.js";
 import { byId, h, replaceChildren } from "./dom.js";
 import { askForApiKey, installKeyDialog } from "./key-dialog.js";
 import { clearErrors, showError } from "./notices.js";
@@ -23,6 +23,7 @@ function route() {
   const content = byId("content");
   state.page?.close?.();
   state.page = null;
+  clearErrors(); // a failure on the last page (a 422 from the form) is not this page's
   state.selectedId = null;
   const missionMatch = hash.match(/^#\/missions\/(\d+)$/);
   if (missionMatch) {
@@ -54,16 +55,48 @@ function titleFor(hash) {
   return "Vantage mission console";
 }
 
-function welcome() {
+function onWelcome() {
+  return !window.location.hash || window.location.hash === "#/";
+}
+
+/** The screen for a visitor without the key: nothing of the missions, and a way in. */
+function keyScreen() {
   return h(
     "section",
-    { class: "panel welcome" },
+    { class: "panel welcome key-screen", id: "key-screen" },
+    h("h2", {}, "This server needs an API key"),
+    h(
+      "p",
+      {},
+      "Missions, maps and the 3D view are shown only with the server's key " +
+        "(VANTAGE_API_KEY). Ask the server's operator for it.",
+    ),
+    h(
+      "button",
+      {
+        type: "button",
+        class: "primary",
+        id: "key-screen-button",
+        onclick: () => askForApiKey(null, { force: true }),
+      },
+      "Enter the API key",
+    ),
+  );
+}
+
+function welcome() {
+  if (needsKey()) return keyScreen();
+  const running = state.missions.filter((m) => m.status === "running").length;
+  return h(
+    "section",
+    { class: "panel welcome", id: "welcome" },
     h("h2", {}, "Welcome"),
     h(
       "p",
       {},
       state.missions.length
-        ? "Choose a mission on the left to follow it live, or create a new one."
+        ? `${running ? `${running} running now. ` : ""}` +
+            "Choose a mission on the left to follow it live, or create a new one."
         : "There are no missions yet. ",
       state.missions.length ? null : h("a", { href: "#/new" }, "Create the first mission."),
     ),
@@ -91,11 +124,19 @@ async function refreshMissions() {
     renderMissionList(byId("mission-list"), state.missions, state.selectedId);
     if (!state.listedOnce) performance.mark("vantage:missions-listed"); // server/bench/console.py
     setServerState("connected", "Server connected");
-    const onWelcome = !window.location.hash || window.location.hash === "#/";
-    if (onWelcome && !state.listedOnce) route();
+    if (onWelcome()) replaceChildren(byId("content"), welcome()); // counts stay current
     state.listedOnce = true;
   } catch (error) {
-    setServerState("error", `Server: ${error.message}`);
+    if (error.status === 401) {
+      setServerState("locked", "This server needs an API key");
+      replaceChildren(
+        byId("mission-list"),
+        h("li", { class: "muted", id: "mission-list-locked" }, "Enter the API key to list missions."),
+      );
+      if (onWelcome()) replaceChildren(byId("content"), keyScreen());
+    } else {
+      setServerState("error", `Server: ${error.message}`);
+    }
   } finally {
     state.listTimer = setTimeout(refreshMissions, LIST_REFRESH_MS);
   }

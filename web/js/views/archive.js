@@ -1,8 +1,13 @@
-// The archive download (a streamed zip) with its size.
+// The archive download (a streamed zip) with its live size, and its optional extras.
 
 import { api, apiKey, paths } from "../api.js";
 import { h } from "../dom.js";
 import { formatBytes } from "../format.js";
+
+const EXTRAS = [
+  ["mcap", "MCAP (ROS 2)"],
+  ["e57", "E57 point cloud"],
+];
 
 export class ArchiveLink {
   constructor(missionId) {
@@ -20,24 +25,53 @@ export class ArchiveLink {
       "Download archive ",
       this.size,
     );
-    this.element = this.link;
+    this.extras = EXTRAS.map(([value, label]) =>
+      h(
+        "label",
+        { class: "inline" },
+        h("input", {
+          type: "checkbox",
+          id: `archive-include-${value}`,
+          value,
+          onchange: () => this.clicked(),
+        }),
+        ` ${label}`,
+      ),
+    );
+    this.element = h(
+      "span",
+      { class: "download-extras" },
+      this.link,
+      h("span", { class: "muted" }, "add:"),
+      this.extras,
+    );
   }
 
+  /** The size as the server counts it now; the page calls this after each panorama. */
   async refresh() {
     try {
       const { bytes, exact } = await api.archiveSize(this.missionId);
       this.size.textContent = `(${exact ? "" : "about "}${formatBytes(bytes)})`;
       this.link.dataset.bytes = bytes;
+      this.link.dataset.exact = String(exact);
     } catch {
       this.size.textContent = "";
     }
   }
 
-  /** A plain link cannot send the header, so with an API key the link carries it (reads
-   * accept ?access_token=) and the browser streams the zip to disk itself. */
+  included() {
+    return this.extras.map((label) => label.querySelector("input")).filter((box) => box.checked);
+  }
+
+  /** The link's URL: the extras ticked (?include=mcap,e57) and, with a key kept in this tab
+   * (not only as the cookie), ?access_token= since a plain link cannot send the header. */
   clicked() {
     const key = apiKey();
-    const base = paths.archive(this.missionId);
-    this.link.href = key ? `${base}?access_token=${encodeURIComponent(key)}` : base;
+    const url = new URL(
+      paths.archive(this.missionId, this.included().map((box) => box.value)),
+      window.location.href,
+    );
+    if (key) url.searchParams.set("access_token", key);
+    this.link.href = url.pathname + url.search;
   }
 }

@@ -103,6 +103,6 @@ function row(decision) {
     h("td", { class: "number" }, formatNumber(decision.cost, 2)),
     h("td", { class: "number" }, formatNumber(decision.ratio, 1)),
     h("td", { class: "candidates" }, candidates ? `${candidates}${counted}` : counted || "–"),
-    h("td", {}, decision.termination ?? ""),
+    h("td", { class: "note-cell" }, decision.termination ?? ""),
   );
 }

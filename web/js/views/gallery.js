@@ -76,12 +76,13 @@ export class Gallery {
       robot === "" ? `${total} panoramas` : `${shown} of ${total} panoramas (${robot})`;
   }
 
-  /** Panoramas as listed by GET /api/missions/{id}/panoramas or carried by panorama events. */
+  /** Panoramas as listed by GET /api/missions/{id}/panoramas (oldest first) or carried by
+   * panorama events; the gallery shows the newest first. */
   add(panoramas) {
     for (const panorama of panoramas) {
       if (this.ids.has(panorama.id)) continue;
       this.ids.add(panorama.id);
-      this.grid.append(this.thumbnail(panorama));
+      this.grid.prepend(this.thumbnail(panorama));
     }
     this.empty.hidden = this.ids.size > 0;
     this.applyFilter();

@@ -21,9 +21,9 @@ export class MissionForm {
       onPick: (xy) => this.placeActive(xy, { advance: true }),
       onNudge: ([dx, dy]) => this.nudgeActive(dx, dy),
     });
+    this.robotsEdited = false;
     this.build();
-    this.addRobot();
-    this.addRobot();
+    this.addRobot({ edited: false });
     this.activeRobot = 0;
     this.renderRobots();
     this.loadWorlds();
@@ -181,17 +181,30 @@ export class MissionForm {
   }
 
   worldChanged() {
+    if (!this.robotsEdited) this.robotsFromWorld();
     this.picker.load(this.world).then(() => this.redrawStarts());
     this.redrawStarts();
   }
 
-  addRobot() {
+  /** One robot row per default start of the world, each on its start, until the operator
+   * changes the rows themselves (a plain Create then always fits the world). */
+  robotsFromWorld() {
+    const starts = this.world?.starts ?? [];
+    if (starts.length === 0) return;
+    this.robots = [];
+    for (const start of starts) this.addRobot({ edited: false, xy: [start[0], start[1]] });
+    this.activeRobot = 0;
+    this.renderRobots();
+  }
+
+  addRobot({ edited = true, xy = null } = {}) {
+    if (edited) this.robotsEdited = true;
     const index = this.robots.length;
     const robot = {
       name: ROBOT_NAMES[index] ?? `robot${index + 1}`,
       kind: "sim",
-      xy: null,
-      typed: [null, null],
+      xy,
+      typed: xy ? [...xy] : [null, null],
     };
     this.robots.push(robot);
     this.activeRobot = index;
@@ -199,6 +212,7 @@ export class MissionForm {
   }
 
   removeRobot(index) {
+    this.robotsEdited = true;
     this.robots.splice(index, 1);
     this.activeRobot = Math.min(this.activeRobot, this.robots.length - 1);
     this.renderRobots();

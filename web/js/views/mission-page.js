@@ -3,10 +3,11 @@
 import { api } from "../api.js";
 import { h, replaceChildren } from "../dom.js";
 import { MissionEvents, StreamState } from "../events.js";
-import { formatBytes, formatNumber } from "../format.js";
+import { formatBytes, formatNumber, notePause } from "../format.js";
 import { showError, showInfo } from "../notices.js";
 import { ArchiveLink } from "./archive.js";
 import { DecisionLog } from "./decisions.js";
+import { QualityView, qualityFigure } from "./quality.js";
 import { Gallery } from "./gallery.js";
 import { RewardView } from "./reward.js";
 import {
@@ -36,6 +37,9 @@ const ROBOT_COLUMNS = [
   "Travelled",
 ];
 const AREA_NOTE = "Known free area; shown when the server reports area_covered_m2 for the mission.";
+const QUALITY_NOTE =
+  "Of the known walls the panoramas see, the share imaged under 20 px per 10 cm so far " +
+  "(the paper's threshold), on the map the robots have built.";
 
 /** new MissionPage(container, id, {onChange, tokens}); .close() when leaving the page. */
 export class MissionPage {
@@ -48,7 +52,10 @@ export class MissionPage {
     this.timers = {};
     this.gallery = new Gallery();
     this.decisions = new DecisionLog(missionId);
-    this.viewer = new ViewerPanel();
+    this.viewer = new ViewerPanel(missionId);
+    this.quality = new QualityView(missionId);
+    this.qualityText = "–";
+    this.pauses = { totalMs: 0, sinceMs: null };
     this.archive = new ArchiveLink(missionId);
     this.visibleTab = "panoramas";
     this.stream = new MissionEvents(missionId, {
@@ -67,12 +74,14 @@ export class MissionPage {
         api.panoramas(this.id),
       ]);
       if (this.closed) return; // the operator left (or the page was rebuilt) meanwhile
+      mission.pauses = this.pauses;
       this.mission = mission;
       this.build();
       this.gallery.setRobots(mission.robots.map((robot) => robot.name));
       this.gallery.add(panoramas);
       this.render();
       this.archive.refresh();
+      this.refreshQuality();
       this.stream.open();
     } catch (error) {
       if (this.closed) return;
@@ -82,7 +91,13 @@ export class MissionPage {
           "section",
           { class: "panel" },
           h("h2", {}, `Mission ${this.id}`),
-          h("p", { class: "note" }, error.message),
+          h(
+            "p",
+            { class: "note", id: "mission-error" },
+            error.status === 401
+              ? "This server needs an API key: enter it with the API key button above."
+              : error.message,
+          ),
         ),
       );
     }
@@ -164,6 +179,7 @@ export class MissionPage {
             { id: "panoramas", label: "Panoramas", panel: this.gallery.element },
             { id: "decisions", label: "Decision log", panel: this.decisions.element },
             { id: "reward", label: "Reward surface", panel: this.reward.element },
+            { id: "quality", label: "Image quality", panel: this.quality.element },
             { id: "viewer", label: "3D view", panel: this.viewer.element },
           ],
           { onShow: (id) => this.showTab(id) },
@@ -191,6 +207,7 @@ export class MissionPage {
     this.visibleTab = id;
     if (id === "decisions") this.decisions.refresh();
     if (id === "reward") this.reward.refresh();
+    if (id === "quality") this.quality.refresh();
     if (id === "viewer") this.viewer.show();
   }
 
@@ -217,7 +234,8 @@ export class MissionPage {
       this.figures,
       figure("Panoramas", panoramaProgress(mission), "figure-panoramas"),
       figure("Area covered", areaCovered(mission) ?? "–", "figure-area", AREA_NOTE),
-      figure("Elapsed", elapsedText(mission), "figure-elapsed"),
+      figure("Elapsed", elapsedText(mission), "figure-elapsed", "Run time, pauses excluded"),
+      figure("Known wall under 20 px", this.qualityText, "figure-quality", QUALITY_NOTE),
       figure("Shared", formatBytes(mission.bytes_shared), "figure-shared"),
     );
   }
@@ -248,6 +266,8 @@ export class MissionPage {
     const data = event.data ?? {};
     switch (event.type) {
       case "status":
+        this.pauses = notePause(this.pauses, data.status, event.time);
+        if (this.mission) this.mission.pauses = this.pauses;
         this.setStatus(data.status, data.reason);
         this.later("mission", () => this.reload());
         if (FINAL_STATUSES.has(data.status)) {
@@ -283,6 +303,22 @@ export class MissionPage {
     this.onChange(this.mission);
     if (this.visibleTab === "reward") this.later("reward", () => this.reward.refresh(), 1500);
     this.later("mission", () => this.reload(), 1000);
+    // Live figures: the quality map within a second of the panorama, the archive's size.
+    this.later("quality", () => this.refreshQuality(), 150);
+    this.later("archive", () => this.archive.refresh(), 1000);
+  }
+
+  async refreshQuality() {
+    try {
+      const { text } = await qualityFigure(this.id);
+      if (this.closed) return;
+      this.qualityText = text;
+      this.renderProgress();
+      if (this.visibleTab === "quality") await this.quality.refresh();
+      performance.mark(`vantage:quality-${this.gallery.ids.size}`);
+    } catch {
+      // Before the first panorama there is nothing to show; the figure stays "–".
+    }
   }
 
   movedRobot(pose) {
@@ -298,6 +334,7 @@ export class MissionPage {
       const mission = await api.mission(this.id);
       if (this.closed) return;
       mission.panorama_count = Math.max(mission.panorama_count, this.gallery.ids.size);
+      mission.pauses = this.pauses;
       this.mission = mission;
       this.render();
       this.onChange(mission);

@@ -20,6 +20,7 @@ export function areaCovered(mission) {
   return m2 === undefined || m2 === null ? null : formatArea(m2);
 }
 
+/** The run time, pauses excluded when the mission's pauses are known (mission.pauses). */
 export function elapsedText(mission) {
-  return formatDuration(elapsedSeconds(mission));
+  return formatDuration(elapsedSeconds(mission, Date.now(), mission.pauses ?? null));
 }
