@@ -51,8 +51,8 @@ PanoramaId = Annotated[int, Path(ge=1, le=ID_MAX, description="The panorama's id
 
 KEY_COOKIE = "vantage_key"
 """The cookie the console's key dialog sets (POST /api/session): HttpOnly, SameSite=Strict."""
-OPEN_PATHS = frozenset({"/api/health", "/api/session"})
-"""HTTP paths under /api that need no key: the health check, and the login that sets the cookie."""
+OPEN_ROUTES = frozenset({("GET", "/api/health"), ("POST", "/api/session")})
+"""The /api requests that need no key: the health check, and the login that sets the cookie."""
 
 
 def key_matches(
@@ -113,7 +113,7 @@ class KeyGate:
     async def __call__(self, scope, receive, send):
         path = scope.get("path", "")
         guarded = scope["type"] == "http" and path.startswith("/api/")
-        if guarded and path not in OPEN_PATHS:
+        if guarded and (scope.get("method"), path) not in OPEN_ROUTES:
             request = Request(scope)
             if not request_key_ok(request, query_allowed=request.method in ("GET", "HEAD")):
                 exc = unauthorized()

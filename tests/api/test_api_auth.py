@@ -87,3 +87,41 @@ def test_api_key_guards_every_route_but_health(start_server):
             assert "status" in await asyncio.wait_for(ws.recv(), 10)
 
     asyncio.run(sockets())
+
+
+def test_the_key_is_checked_before_the_body_is_read(start_server):
+    server = start_server({"VANTAGE_API_KEY": KEY})
+    bad_json = {"Content-Type": "application/json"}
+    for path in ("/api/missions", "/api/missions/1/start"):
+        r = httpx.post(f"{server.url}{path}", content=b"{not json", headers=bad_json)
+        assert r.status_code == 401, (path, r.text)
+        assert "API key" in r.json()["detail"]
+    # With the key the same body is the 422 it deserves.
+    auth = {**bad_json, "Authorization": f"Bearer {KEY}"}
+    r = httpx.post(f"{server.url}/api/missions", content=b"{not json", headers=auth)
+    assert r.status_code == 422 and "malformed JSON" in r.json()["detail"]
+
+
+def test_the_console_cookie_stands_for_the_key(start_server):
+    server = start_server({"VANTAGE_API_KEY": KEY})
+    base = server.url
+    assert httpx.post(f"{base}/api/session", json={"key": "nope"}).status_code == 401
+    assert httpx.post(f"{base}/api/session", json={}).status_code == 422
+    login = httpx.post(f"{base}/api/session", json={"key": KEY})
+    assert login.status_code == 200 and login.json() == {"cookie": True, "remember": False}
+    cookie = login.headers["set-cookie"]
+    assert "vantage_key=" in cookie and "HttpOnly" in cookie
+    assert "samesite=strict" in cookie.lower() and "Max-Age" not in cookie  # a session cookie
+    remembered = httpx.post(f"{base}/api/session", json={"key": KEY, "remember": True})
+    assert "Max-Age=2592000" in remembered.headers["set-cookie"]
+    with httpx.Client(base_url=base, cookies=login.cookies, timeout=30) as browser:
+        assert browser.get("/api/missions").status_code == 200
+        created = browser.post("/api/missions", json=BODY)
+        assert created.status_code == 201
+        assert browser.get(f"/viewer/missions/{created.json()['id']}/").status_code == 200
+        logout = browser.delete("/api/session")
+        assert logout.status_code == 200 and 'vantage_key=""' in logout.headers["set-cookie"]
+    wrong = httpx.get(f"{base}/api/missions", cookies={"vantage_key": "nope"})
+    assert wrong.status_code == 401
+    assert httpx.get(f"{base}/viewer/missions/1/").status_code == 401
+    assert httpx.delete(f"{base}/api/session").status_code == 401

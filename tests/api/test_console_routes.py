@@ -126,3 +126,32 @@ def test_archive_size_estimates_a_live_mission(client):
     assert size["exact"] is False and 0 < size["bytes"] < 1_000_000
     assert "no mission" in detail(client.get("/api/missions/999999/archive/size"), 404)
     assert detail(client.get("/api/missions/nope/archive/size"), 422)
+
+
+def test_quality_map_needs_a_mission_with_a_map(client):
+    created = client.post("/api/missions", json={**LAB, "name": "no quality yet"}).json()
+    assert "no map yet" in detail(client.get(f"/api/missions/{created['id']}/quality.png"), 404)
+    empty = client.get(f"/api/missions/{created['id']}/quality").json()
+    assert empty["panoramas"] == 0 and empty["share_seen_under_threshold"] is None
+    assert "no mission" in detail(client.get("/api/missions/99999/quality"), 404)
+    detail(client.get("/api/missions/0/quality.png"), 422)
+
+
+def test_quality_map_colours_known_walls_in_the_preview_frame(client, finished):
+    mission_id = finished["id"]
+    summary = client.get(f"/api/missions/{mission_id}/quality").json()
+    assert summary["panoramas"] == finished["panorama_count"] == 3
+    assert 0 < summary["segments_seen"] <= summary["wall_segments"]
+    share = summary["share_seen_under_threshold"]
+    assert 0.0 <= share <= 1.0
+    response = client.get(f"/api/missions/{mission_id}/quality.png")
+    pixels = png(response)
+    world = world_info(client, finished["world"])
+    assert pixels.shape == (world["rows"], world["cols"], 3)
+    assert response.headers["X-Panoramas"] == "3"
+    assert float(response.headers["X-Share-Under"]) == share
+    colours = {tuple(p) for p in pixels.reshape(-1, 3)}
+    walls = {(220, 40, 40), (40, 170, 70), (150, 150, 150)}
+    assert colours & walls and (40, 170, 70) in colours
+    greys = {(g, g, g) for g in GREYS}
+    assert colours <= walls | greys

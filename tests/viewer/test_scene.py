@@ -44,7 +44,7 @@ def cloud_names(client, mission_id: int) -> set[str]:
 
 def test_viser_listens_on_the_loopback_and_the_api_serves_its_page(live, client, mission):
     info = client.get("/api/viewer").json()
-    assert info["enabled"] and info["path"] == "/viewer/missions/{id}/"
+    assert info["enabled"] and info["port"] == live.viewer.port
     assert live.viewer.server.get_host() == "127.0.0.1"
     page = client.get(f"/viewer/missions/{mission['id']}/")
     assert page.status_code == 200 and "text/html" in page.headers["content-type"]
@@ -231,7 +231,7 @@ def test_with_a_key_the_view_needs_it_and_the_cookie_opens_it(tmp_path):
         assert httpx.get(page).status_code == 401
         assert httpx.get(page, cookies={"vantage_key": "nope"}).status_code == 401
         login = httpx.post(f"{keyed.url}/api/session", json={"key": "secret"})
-        assert login.status_code == 204
+        assert login.status_code == 200
         assert httpx.get(page, cookies=login.cookies).status_code == 200
         # Without the key the socket closes with 4401 before any scene is sent.
         refused = ViewerClient(keyed.port, f"/viewer/missions/{created['id']}")

@@ -73,3 +73,56 @@ def test_key_is_asked_for_remembered_and_used(browser, keyed_server):
             assert "manifest.json" in archive.namelist()
     finally:
         context.close()
+
+
+def test_without_the_key_a_visitor_sees_a_key_screen_and_cancel_sticks(browser, keyed_server):
+    headers = {"Authorization": f"Bearer {KEY}"}
+    body = {"name": "hidden", "world": "lab", "planner": "angle", "robots": [{"name": "alpha"}]}
+    mission_id = httpx.post(f"{keyed_server.url}/api/missions", json=body, headers=headers)
+    mission_id = mission_id.json()["id"]
+    context = browser.new_context()
+    page = context.new_page()
+    try:
+        page.goto(keyed_server.url)
+        dialog = page.locator("#key-dialog")
+        expect(dialog).to_be_visible()
+        page.click("#key-cancel")
+        expect(page.locator("#key-screen")).to_contain_text("This server needs an API key")
+        expect(page.locator("#mission-list")).to_contain_text("Enter the API key")
+        expect(page.locator("body")).not_to_contain_text("No missions yet")
+        expect(page.locator("body")).not_to_contain_text("Create the first mission")
+        page.wait_for_timeout(4000)  # the list is asked for every 3 s
+        expect(dialog).to_be_hidden()  # a cancel sticks
+
+        # The key screen's button opens the dialog; the key sets an HttpOnly cookie.
+        page.click("#key-screen-button")
+        page.fill("#key-input", KEY)
+        page.click("#key-dialog button[type=submit]")
+        expect(page.locator(f"#mission-list li[data-mission-id='{mission_id}']")).to_be_visible()
+        expect(page.locator("#welcome")).to_be_visible()
+        page.wait_for_function("() => true")
+        cookie = next(c for c in context.cookies() if c["name"] == "vantage_key")
+        assert cookie["httpOnly"] and cookie["sameSite"] == "Strict"
+        assert page.evaluate("() => document.cookie") == ""  # not readable by scripts
+
+        # The 3D view opens through /viewer/ with the cookie alone.
+        page.goto(f"{keyed_server.url}/#/missions/{mission_id}")
+        page.click("#tab-viewer")
+        frame = page.frame_locator("#viewer-frame")
+        expect(frame.get_by_text("Connected", exact=True)).to_be_visible(timeout=60_000)
+        frame.get_by_text("Connected", exact=True).click()
+        expect(frame.get_by_text("hidden on lab: created")).to_be_visible()
+        viewer_url = f"{keyed_server.url}/viewer/missions/{mission_id}/"
+        assert page.request.get(viewer_url).status == 200  # the context's cookie
+    finally:
+        context.close()
+
+    # Another browser, no key and no cookie: refused, nothing of the mission shown.
+    stranger = browser.new_context()
+    try:
+        page = stranger.new_page()
+        response = page.goto(f"{keyed_server.url}/viewer/missions/{mission_id}/")
+        assert response.status == 401
+        assert "hidden" not in page.content()
+    finally:
+        stranger.close()

@@ -4,6 +4,7 @@ keyboard use, and the live event stream when its connection drops."""
 from __future__ import annotations
 
 import re
+import time
 
 import httpx
 import pytest
@@ -29,27 +30,148 @@ def finished_mission(client) -> dict:
     return wait_status(client, mission["id"], {"completed"})
 
 
-def test_viewer_iframe_connects(page, server, client, finished_mission):
-    page.goto(f"{server.url}/#/missions/{finished_mission['id']}")
+def open_frame(page, mission_id: int):
+    """Open the page's 3D view tab; (frame locator, seconds to the first drawn frame)."""
     page.click("#tab-viewer")
-    info = client.get("/api/viewer").json()
-    assert info["enabled"], "the test server runs with VANTAGE_ENABLE_VISER=1"
-    if info["port"] is None:
-        expect(page.locator("#panel-viewer")).to_contain_text("did not report its port")
-        pytest.xfail("GET /api/viewer says enabled but gives no port (server-side fix pending)")
+    t0 = time.monotonic()
     frame = page.frame_locator("#viewer-frame")
     expect(frame.get_by_text("Connected", exact=True)).to_be_visible(timeout=60_000)
-    viser = next(f for f in page.frames if f.url.startswith(f"http://127.0.0.1:{info['port']}"))
-    drawn = viser.wait_for_function(
+    # viser's client adds ?websocket=... to its own URL.
+    viser = next(f for f in page.frames if f"/viewer/missions/{mission_id}/" in f.url)
+    viser.wait_for_function(
         """() => [...document.querySelectorAll('canvas')].some(c => c.width > 0 && c.height > 0)""",
         timeout=60_000,
     )
-    assert drawn.json_value()
-    # Software WebGL keeps the CPU busy: no waiting for the frame to be "stable".
-    page.eval_on_selector("#viewer-frame", "frame => frame.scrollIntoView()")
-    page.wait_for_timeout(1500)  # let the scene draw before the screenshot
-    screenshot(page, "06-viewer")
-    page.goto("about:blank")  # stop rendering it
+    return frame, time.monotonic() - t0
+
+
+def test_two_pages_on_two_missions_each_frame_shows_and_acts_on_its_own(
+    browser, server, client, finished_mission
+):
+    fresh = client.post("/api/missions", json={**LAB, "name": "fresh frame"}).json()
+    context = browser.new_context(viewport={"width": 1280, "height": 800})
+    try:
+        first, second = context.new_page(), context.new_page()
+        first.goto(f"{server.url}/#/missions/{finished_mission['id']}")
+        second.goto(f"{server.url}/#/missions/{fresh['id']}")
+        frame_a, first_frame_s = open_frame(first, finished_mission["id"])
+        frame_b, _ = open_frame(second, fresh["id"])
+        print(f"embedded viewer: first frame {first_frame_s:.2f} s after the tab opened")
+        assert first_frame_s < 15  # target 3 s (docs/console.md has the figures)
+        # The legend is in the page, the panel folded in the frame until asked for.
+        expect(first.locator("#viewer-legend-directions")).to_contain_text("E: seen from the east")
+        expect(first.locator("#viewer-legend-quality")).to_contain_text("under 20 px")
+        expect(frame_a.get_by_text("Wall colours", exact=True)).to_have_count(0)
+        frame_a.get_by_text("Connected", exact=True).click()
+        frame_b.get_by_text("Connected", exact=True).click()
+        expect(frame_a.get_by_text("lab views on lab: completed")).to_be_visible()
+        expect(frame_b.get_by_text("fresh frame on lab: created")).to_be_visible()
+        # Buttons follow each frame's mission: all off for the completed one.
+        for name in ("Start", "Pause", "Resume", "Stop"):
+            expect(frame_a.get_by_role("button", name=name, exact=True)).to_be_disabled()
+        expect(frame_b.get_by_role("button", name="Pause", exact=True)).to_be_disabled()
+        frame_b.get_by_role("button", name="Stop", exact=True).click()
+        expect(second.locator("#mission-status")).to_have_text("stopped")
+        assert client.get(f"/api/missions/{fresh['id']}").json()["status"] == "stopped"
+        assert client.get(f"/api/missions/{finished_mission['id']}").json()["status"] == "completed"
+        expect(frame_b.get_by_role("button", name="Start", exact=True)).to_be_disabled()
+        # The wall colour toggle: seen directions <-> best image resolution so far.
+        frame_a.locator("input[value='seen directions']").first.click()
+        frame_a.get_by_role("option", name="best image resolution so far").click()
+        expect(frame_a.get_by_text("Walls by their best image so far")).to_be_visible()
+        first.eval_on_selector("#viewer-frame", "frame => frame.scrollIntoView()")
+        first.wait_for_timeout(1500)  # let the scene draw before the screenshot
+        screenshot(first, "06-viewer")
+    finally:
+        context.close()
+
+
+def test_quality_map_and_its_live_figure(page, server, client, finished_mission):
+    mission_id = finished_mission["id"]
+    quality = client.get(f"/api/missions/{mission_id}/quality").json()
+    assert quality["panoramas"] == finished_mission["panorama_count"]
+    page.goto(f"{server.url}/#/missions/{mission_id}")
+    share = quality["share_seen_under_threshold"]
+    expected = "–" if share is None else f"{100 * share:.1f} %"
+    expect(page.locator("#figure-quality")).to_have_text(expected)
+    page.click("#tab-quality")
+    expect(page.locator("#quality-image")).to_be_visible()
+    expect(page.locator("#quality-legend")).to_contain_text("under 20 px per 10 cm")
+    expect(page.locator("#panel-quality")).to_contain_text(
+        f"After {quality['panoramas']} panoramas"
+    )
+    # Red, green or grey walls are in the picture the page shows.
+    colours = page.eval_on_selector(
+        "#quality-image",
+        """c => { const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+                  const seen = new Set();
+                  for (let i = 0; i < d.length; i += 4) seen.add(`${d[i]},${d[i+1]},${d[i+2]}`);
+                  return [...seen]; }""",
+    )
+    assert {"220,40,40", "40,170,70", "150,150,150"} & set(colours)
+    screenshot(page, "08-quality-map")
+
+
+def test_small_console_faults_are_fixed(page, server, client, finished_mission):
+    """Newest panoramas first, the note column within 1280 px, the download's extras."""
+    mission_id = finished_mission["id"]
+    page.goto(f"{server.url}/#/missions/{mission_id}")
+    panoramas = client.get(f"/api/missions/{mission_id}/panoramas").json()
+    newest = max(panoramas, key=lambda p: p["id"])
+    expect(page.locator("#gallery li").first).to_have_attribute(
+        "data-panorama-id", str(newest["id"])
+    )
+    link = page.locator("#archive-link")
+    page.check("#archive-include-mcap")
+    expect(link).to_have_attribute("href", f"/api/missions/{mission_id}/archive?include=mcap")
+    page.check("#archive-include-e57")
+    expect(link).to_have_attribute("href", f"/api/missions/{mission_id}/archive?include=mcap,e57")
+    page.click("#tab-decisions")
+    expect(page.locator("#decision-log tbody tr").first).to_be_visible()
+    fits = page.eval_on_selector(
+        "#decision-log", "t => t.scrollWidth <= t.parentElement.clientWidth + 1"
+    )
+    assert fits, "the decision log (with its note column) fits a 1280 px window"
+
+
+def test_a_running_mission_keeps_its_figures_live(page, server, client):
+    """The welcome text knows a mission runs; the archive size follows the panoramas; the
+    elapsed time stands still while paused; the quality figure arrives with the panoramas."""
+    body = {
+        **LAB, "name": "live figures", "world": "office", "robots": [{"name": "alpha"}],
+        "max_panoramas": 40, "panorama_width": 128,
+    }  # fmt: skip
+    mission_id = client.post("/api/missions", json=body).json()["id"]
+    assert client.post(f"/api/missions/{mission_id}/start").status_code == 200
+    page.goto(f"{server.url}/#/")
+    expect(page.locator("#welcome")).to_contain_text("running now")
+    expect(page.locator("#content")).not_to_contain_text("There are no missions yet")
+    page.goto(f"{server.url}/#/missions/{mission_id}")
+    size = page.locator("#archive-size")
+    expect(page.locator("#figure-panoramas")).to_have_text(re.compile(r"^[1-9]"), timeout=60_000)
+    expect(size).to_have_text(re.compile(r"\(about \d"))
+    first_size = size.inner_text()
+    expect(page.locator("#figure-panoramas")).to_have_text(re.compile(r"^[3-9]"), timeout=60_000)
+    expect(size).not_to_have_text(first_size, timeout=10_000)  # asked again after panoramas
+    expect(page.locator("#figure-quality")).to_have_text(re.compile(r"%"))
+    page.click("#action-pause")
+    expect(page.locator("#mission-status")).to_have_text("paused")
+    paused_at = page.inner_text("#figure-elapsed")
+    page.wait_for_timeout(2500)
+    assert page.inner_text("#figure-elapsed") == paused_at  # pauses do not count
+    page.click("#action-stop")
+    expect(page.locator("#mission-status")).to_have_text("stopped")
+    wait_status(client, mission_id, {"stopped"})
+    exact = None
+    for _ in range(60):
+        exact = client.get(f"/api/missions/{mission_id}/archive/size").json()
+        if exact["exact"]:
+            break
+        page.wait_for_timeout(500)
+    assert exact["exact"]
+    expect(page.locator("#archive-link")).to_have_attribute(
+        "data-bytes", str(exact["bytes"]), timeout=20_000
+    )
 
 
 def test_viewer_disabled_is_explained(page, server, finished_mission):
@@ -187,7 +309,10 @@ def test_map_starts_can_be_placed_with_the_keyboard(page, server, client):
     low_x, low_y = lab["origin"]
     size = lab["cols"] * lab["resolution_m"]
     assert low_x < x0 < low_x + size and low_y < y0 < low_y + size
+    # Robot 2's row starts on the world's second start: select it to place it by hand.
+    page.click("#robot-1-place")
     expect(page.locator("#robot-1-place")).to_have_attribute("aria-pressed", "true")
+    canvas.focus()
     page.keyboard.press("Enter")
     page.keyboard.press("Shift+ArrowUp")  # robot 2, 1 m north of the centre
     page.keyboard.press("ArrowRight")

@@ -8,7 +8,8 @@ unless the operator asks to be remembered.
 
 from __future__ import annotations
 
-from fastapi import APIRouter, HTTPException, Request, Response
+from fastapi import APIRouter, HTTPException, Request
+from fastapi.responses import JSONResponse
 from pydantic import BaseModel, ConfigDict, Field
 
 from server.api.deps import KEY_COOKIE, SettingsDep, key_matches
@@ -16,6 +17,13 @@ from server.api.errors import error_responses
 
 router = APIRouter(prefix="/api", tags=["session"])
 REMEMBER_S = 30 * 24 * 3600
+
+
+class SessionState(BaseModel):
+    cookie: bool
+    """Whether the response sets the key cookie (False: it clears it)."""
+    remember: bool
+    """Whether the cookie outlives the browser session (30 days)."""
 
 
 class SessionLogin(BaseModel):
@@ -26,12 +34,12 @@ class SessionLogin(BaseModel):
     """Keep the cookie for 30 days instead of the browser session."""
 
 
-@router.post("/session", status_code=204, responses=error_responses(401, 422))
-def login(body: SessionLogin, request: Request, settings: SettingsDep) -> Response:
+@router.post("/session", response_model=SessionState, responses=error_responses(401, 422))
+def login(body: SessionLogin, request: Request, settings: SettingsDep) -> JSONResponse:
     """Check the key and set it as the console's cookie; 401 for a wrong key."""
     if settings.api_key and not key_matches(settings, None, body.key):
         raise HTTPException(401, "wrong API key", headers={"WWW-Authenticate": "Bearer"})
-    response = Response(status_code=204)
+    response = JSONResponse({"cookie": True, "remember": body.remember})
     response.set_cookie(
         KEY_COOKIE,
         body.key,
@@ -44,9 +52,9 @@ def login(body: SessionLogin, request: Request, settings: SettingsDep) -> Respon
     return response
 
 
-@router.delete("/session", status_code=204)
-def logout() -> Response:
-    """Forget the cookie (the console's "Forget key")."""
-    response = Response(status_code=204)
+@router.delete("/session", response_model=SessionState, responses=error_responses(401))
+def logout() -> JSONResponse:
+    """Forget the cookie (the console's "Forget key"); like every /api route, with the key."""
+    response = JSONResponse({"cookie": False, "remember": False})
     response.delete_cookie(KEY_COOKIE, path="/", httponly=True, samesite="strict")
     return response

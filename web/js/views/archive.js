@@ -47,16 +47,26 @@ export class ArchiveLink {
     );
   }
 
-  /** The size as the server counts it now; the page calls this after each panorama. */
+  /** The size as the server counts it now; the page calls this after each panorama.
+   * Resolves to whether the size is exact. */
   async refresh() {
     try {
       const { bytes, exact } = await api.archiveSize(this.missionId);
       this.size.textContent = `(${exact ? "" : "about "}${formatBytes(bytes)})`;
       this.link.dataset.bytes = bytes;
       this.link.dataset.exact = String(exact);
+      return exact;
     } catch {
       this.size.textContent = "";
+      return false;
     }
+  }
+
+  /** After the mission's end: ask until the server has counted the archive exactly. */
+  async refreshUntilExact(tries = 20, delayMs = 1500) {
+    clearTimeout(this.timer);
+    if ((await this.refresh()) || tries <= 1) return;
+    this.timer = setTimeout(() => this.refreshUntilExact(tries - 1, delayMs), delayMs);
   }
 
   included() {

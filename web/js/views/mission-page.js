@@ -80,7 +80,8 @@ export class MissionPage {
       this.gallery.setRobots(mission.robots.map((robot) => robot.name));
       this.gallery.add(panoramas);
       this.render();
-      this.archive.refresh();
+      if (FINAL_STATUSES.has(mission.status)) this.archive.refreshUntilExact();
+      else this.archive.refresh();
       this.refreshQuality();
       this.stream.open();
     } catch (error) {
@@ -271,7 +272,7 @@ export class MissionPage {
         this.setStatus(data.status, data.reason);
         this.later("mission", () => this.reload());
         if (FINAL_STATUSES.has(data.status)) {
-          this.later("archive", () => this.archive.refresh(), 1500);
+          this.later("archive-final", () => this.archive.refreshUntilExact(), 1000);
         }
         break;
       case "panorama":
@@ -381,6 +382,7 @@ export class MissionPage {
     this.closed = true;
     this.stream.close();
     clearInterval(this.ticker);
+    clearTimeout(this.archive.timer);
     for (const timer of Object.values(this.timers)) clearTimeout(timer);
   }
 }
