@@ -139,6 +139,47 @@ def measure(url: str, seconds: float, screenshot: Path | None, describe=dict) ->
     }
 
 
+FIRST_FRAME_JS = """() => [...document.querySelectorAll('canvas')]
+  .some(c => c.width > 0 && c.height > 0)"""
+
+
+def first_frames(console_url: str, mission_id: int, runs: int) -> dict:
+    """Seconds from clicking the console's "3D view" tab to the frame's first scene frame
+    (its socket has delivered scene messages and its canvas is drawn), fresh contexts."""
+    sync_playwright = optional("playwright.sync_api").sync_playwright
+    seconds = []
+    with sync_playwright() as p:
+        browser = launch_chromium(p, WEBGL_ARGS)
+        for _ in range(runs + 1):  # the first run warms the server's caches: not counted
+            context = browser.new_context(viewport={"width": 1280, "height": 800})
+            page = context.new_page()
+            page.goto(f"{console_url}/#/missions/{mission_id}")
+            page.wait_for_selector("#tab-viewer")
+            scene = {"frames": 0}
+
+            def count(ws, scene=scene) -> None:
+                if "/viewer/" in ws.url:
+                    ws.on("framereceived", lambda _: scene.update(frames=scene["frames"] + 1))
+
+            page.on("websocket", count)
+            t0 = time.monotonic()
+            page.click("#tab-viewer")
+            frame = page.wait_for_selector("#viewer-frame").content_frame()
+            frame.wait_for_function(FIRST_FRAME_JS, timeout=60_000)
+            while scene["frames"] == 0:
+                page.wait_for_timeout(10)
+            page.evaluate("() => new Promise(r => requestAnimationFrame(() => r()))")
+            seconds.append(time.monotonic() - t0)
+            context.close()
+        browser.close()
+    counted = sorted(seconds[1:])
+    return {
+        "runs": len(counted),
+        "first_frame_median_s": round(counted[len(counted) // 2], 2),
+        "first_frame_max_s": round(counted[-1], 2),
+    }
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--data-dir", type=Path, required=True)
@@ -151,6 +192,10 @@ def main(argv=None) -> None:
     parser.add_argument("--no-clouds", action="store_true", help="measure with clouds hidden")
     parser.add_argument("--screenshot", type=Path)
     parser.add_argument("--json", action="store_true")
+    parser.add_argument(
+        "--first-frame", type=int, metavar="RUNS",
+        help="only time the console's 3D tab to its first frame, RUNS times",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     httpx = optional("httpx")
     optional("playwright.sync_api")  # before the mission runs, not after
@@ -160,6 +205,13 @@ def main(argv=None) -> None:
             mission_id = ensure_mission(client, args.panoramas, args.world, args.robots, args.width)
         viewer = server.viewer
         viewer.default_voxel_m = args.voxel
+        if args.first_frame:
+            report = {
+                "mission": mission_id,
+                **first_frames(server.url, mission_id, args.first_frame),
+            }
+            print(json.dumps(report) if args.json else report)
+            return
         t0 = time.monotonic()
 
         def describe() -> dict:
