@@ -113,7 +113,15 @@ def known_wall_segments(grid: AngleGrid, reachable: np.ndarray) -> WallSegments:
     sides = seen_sides(grid)
     parts = []
     for side, normal in enumerate(SIDE_NORMALS):
-        segments = wall_segments(sides[side], g, reachable)
+        # Only the free cells in front of this side's walls: the metric's cutter then walks
+        # few other faces (4 full passes took office 0.44 s, most of the live map's time).
+        dc, dr = int(normal[0]), int(normal[1])
+        front = np.zeros_like(reachable)
+        rows, cols = reachable.shape
+        front[max(dr, 0) : rows + min(dr, 0), max(dc, 0) : cols + min(dc, 0)] = sides[side][
+            max(-dr, 0) : rows + min(-dr, 0), max(-dc, 0) : cols + min(-dc, 0)
+        ]
+        segments = wall_segments(sides[side], g, reachable & front)
         keep = np.all(segments.normal == normal, axis=1)
         parts.append((segments.p0[keep], segments.p1[keep], segments.normal[keep]))
     return WallSegments(*(np.concatenate([p[i] for p in parts]) for i in range(3)))
