@@ -127,6 +127,19 @@ def known_wall_segments(grid: AngleGrid, reachable: np.ndarray) -> WallSegments:
     return WallSegments(*(np.concatenate([p[i] for p in parts]) for i in range(3)))
 
 
+def segment_cells(segments: WallSegments, geometry: GridGeometry) -> tuple:
+    """(rows, cols, segment index) of the wall cells each segment lies on: a 10 cm segment
+    covers two 5 cm cells, half a cell behind its face."""
+    res = geometry.resolution_m
+    counts = np.maximum(1, np.round(segments.length_m / res).astype(np.int64))
+    index = np.repeat(np.arange(len(segments)), counts)
+    k = np.concatenate([np.arange(n) for n in counts]) + 0.5
+    along = (segments.p1 - segments.p0)[index] / counts[index, None]
+    points = segments.p0[index] + along * k[:, None] - segments.normal[index] * (0.5 * res)
+    rows, cols = geometry.cell_from_world(points[:, 0], points[:, 1])
+    return rows, cols, index
+
+
 def compute_quality(
     mission_id: int,
     grid: AngleGrid,
@@ -144,11 +157,9 @@ def compute_quality(
     pixels = segment_pixels(occupied, geometry, segments, captures, width_px)
     cell_px = np.full(states.shape, np.nan)
     if len(segments):
-        # Each segment lies on a face of its wall cell: half a cell behind the face.
-        inside = segments.centre - segments.normal * (0.5 * geometry.resolution_m)
-        rows, cols = geometry.cell_from_world(inside[:, 0], inside[:, 1])
+        rows, cols, index = segment_cells(segments, geometry)
         cell_px[rows, cols] = 0.0
-        np.fmax.at(cell_px, (rows, cols), pixels)
+        np.fmax.at(cell_px, (rows, cols), pixels[index])
     summary = quality_summary(pixels, threshold_px)
     return QualityMap(
         mission_id, len(captures), geometry, states, cell_px, pixels, summary, threshold_px

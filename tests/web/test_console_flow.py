@@ -81,7 +81,8 @@ def test_operator_flow(page, server, client, house_map, tmp_path):
     page.check("input[name=planner][value=angle]")
     page.fill("#panorama-width", "256")
     page.fill("#max-panoramas", "30")
-    page.locator(".notice .ghost").first.click()  # dismiss the upload message
+    # The upload's message closes itself after 6 s; close it now if it is still there.
+    page.evaluate("() => document.querySelectorAll('#notices .notice').forEach(n => n.remove())")
     page.evaluate("window.scrollTo(0, 0)")
     screenshot(page, "02-new-mission", full_page=True)
     page.click("#create-mission")
