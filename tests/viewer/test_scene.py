@@ -48,7 +48,7 @@ def test_viser_listens_on_the_loopback_and_the_api_serves_its_page(live, client,
     assert live.viewer.server.get_host() == "127.0.0.1"
     page = client.get(f"/viewer/missions/{mission['id']}/")
     assert page.status_code == 200 and "text/html" in page.headers["content-type"]
-    assert "viser" in page.text.lower()
+    assert "viser" in page.text.lower() and 'id="vantage-embed"' in page.text
     assert client.get("/viewer/missions/999/").status_code == 404
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import gzip
 import logging
 
 import httpx
@@ -33,6 +34,17 @@ from server.api.deps import (
 log = logging.getLogger("vantage.api")
 router = APIRouter(prefix="/viewer", tags=["viewer"], include_in_schema=False)
 PASSED_HEADERS = ("content-type", "content-encoding", "content-length", "cache-control")
+EMBED_STYLE = (
+    '<style id="vantage-embed">'
+    # viser's notices (e.g. "Software WebGL rendering detected") as one-line titles: their
+    # text covered a quarter of the console's frame. Mantine's static class names.
+    ".mantine-Notification-description{display:none}"
+    ".mantine-Notifications-root{width:16em!important;font-size:0.85em}"
+    "</style>"
+)
+"""Added to viser's page in the console's frame; the rest of the page is viser's own."""
+_embedded_page: dict[str, bytes] = {}
+"""viser's page with EMBED_STYLE, plain and gzipped, built once (the page is static)."""
 
 
 def _viewer(app):
@@ -62,13 +74,28 @@ async def _page(request: Request, asset: str) -> Response:
     return Response(body, status_code=upstream.status_code, headers=passed)
 
 
+async def _embedded(request: Request) -> Response:
+    if not _embedded_page:
+        viewer = _viewer(request.app)
+        async with httpx.AsyncClient(timeout=10) as client:
+            upstream = await client.get(f"http://127.0.0.1:{viewer.port}/")
+        upstream.raise_for_status()
+        html = upstream.text.replace("</head>", EMBED_STYLE + "</head>", 1).encode()
+        _embedded_page.update(plain=html, gzip=gzip.compress(html, 6))
+    headers = {"content-type": "text/html; charset=utf-8", "cache-control": "no-cache"}
+    if "gzip" in request.headers.get("accept-encoding", ""):
+        headers["content-encoding"] = "gzip"
+        return Response(_embedded_page["gzip"], headers=headers)
+    return Response(_embedded_page["plain"], headers=headers)
+
+
 @router.get("/missions/{mission_id}/")
 async def mission_page(mission_id: MissionId, request: Request, service: ServiceDep) -> Response:
     """The 3D view of one mission (embedded by the console's "3D view" tab)."""
     if not request_key_ok(request, query_allowed=True):
         raise unauthorized()
     await asyncio.to_thread(service.status, mission_id)  # 404 for an unknown mission
-    return await _page(request, "")
+    return await _embedded(request)
 
 
 @router.get("/missions/{mission_id}/{asset:path}")
