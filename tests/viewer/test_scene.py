@@ -251,3 +251,16 @@ def test_with_a_key_the_view_needs_it_and_the_cookie_opens_it(tmp_path):
         wire.close()
     finally:
         keyed.stop()
+
+
+def test_a_panorama_with_nothing_new_keeps_a_one_point_cloud(live, client, mission, open_view):
+    """viser's client refuses an empty colour buffer ("Invalid color buffer length, got 0"),
+    so a panorama whose voxels are all filled gets one point at its capture point's floor."""
+    open_view(mission["id"])
+    view = newest_view(live, mission["id"])
+    drawing = view.drawing
+    panorama = drawing.snapshot.panoramas[-1]
+    drawing._clouds.pop(panorama.id).remove()  # its voxels stay filled: nothing is new
+    assert drawing.add_cloud(panorama)
+    handle = drawing._clouds[panorama.id]
+    assert len(handle.points) == 1 and np.asarray(handle.colors).shape == (1, 3)
