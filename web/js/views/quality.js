@@ -19,7 +19,8 @@ export class QualityView {
         "p",
         { class: "muted" },
         "Pixels per 10 cm of wall in the best panorama so far (the paper's metric, on the " +
-          "map the robots have built, no ground truth).",
+          "map the robots have built, no ground truth). Dark cells are known walls with no " +
+          "face seen yet from the free side.",
       ),
       legend(QUALITY, { id: "quality-legend", label: "Wall image quality" }),
       this.note,
