@@ -10,7 +10,7 @@ from fastapi import Depends, FastAPI
 from fastapi.staticfiles import StaticFiles
 
 from server import __version__
-from server.api.deps import require_api_key
+from server.api.deps import KeyGate, require_api_key
 from server.api.errors import error_responses, install_error_handlers
 from server.api.routes import (
     console,
@@ -18,8 +18,10 @@ from server.api.routes import (
     missions,
     panoramas,
     planners,
+    session,
     sockets,
     viewer,
+    viewer_proxy,
     worlds,
 )
 from server.missions.service import MissionService
@@ -65,7 +67,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.service = service
     app.state.port = None
     install_error_handlers(app)
+    app.add_middleware(KeyGate)
     app.include_router(health.router)
+    app.include_router(session.router)
     protected = [Depends(require_api_key)]
     for router in (
         worlds.router,
@@ -77,6 +81,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     ):
         app.include_router(router, dependencies=protected, responses=error_responses(401))
     app.include_router(sockets.router)  # sockets check the key themselves (close 4401)
+    app.include_router(viewer_proxy.router)  # checks the key itself (401, close 4401)
     mount_console(app)
     return app
 
