@@ -5,14 +5,18 @@ from __future__ import annotations
 import logging
 
 from fastapi import FastAPI, Request
+from fastapi.exception_handlers import http_exception_handler
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.routing import compile_path
 
 from server.api.schemas import ErrorMessage, ValidationErrorMessage
 from server.missions.states import IllegalTransitionError
 from server.worlds.errors import WorldError
 
 log = logging.getLogger("vantage.api")
+HTTP_METHODS = {"get", "put", "post", "delete", "options", "head", "patch", "trace"}
 
 ERROR_DESCRIPTIONS = {
     401: "Missing or wrong API key (send 'Authorization: Bearer <key>')",
@@ -54,6 +58,16 @@ def install_error_handlers(app: FastAPI) -> None:
         ]
         return JSONResponse({"detail": _validation_message(exc), "errors": errors}, 422)
 
+    @app.exception_handler(StarletteHTTPException)
+    async def _http(request: Request, exc: StarletteHTTPException):
+        if exc.status_code == 400:  # FastAPI could not read the body (not UTF-8, say)
+            return JSONResponse({"detail": f"malformed body: {exc.detail}", "errors": []}, 422)
+        if exc.status_code == 405:
+            allow = _allowed_methods(app, request)
+            headers = {"Allow": ", ".join(allow)} if allow else exc.headers
+            return JSONResponse({"detail": exc.detail}, 405, headers=headers)
+        return await http_exception_handler(request, exc)
+
     @app.exception_handler(IllegalTransitionError)
     async def _conflict(request: Request, exc: IllegalTransitionError):
         return JSONResponse({"detail": str(exc)}, 409)
@@ -70,3 +84,13 @@ def install_error_handlers(app: FastAPI) -> None:
     async def _internal(request: Request, exc: Exception):
         log.exception("unhandled error on %s %s", request.method, request.url.path)
         return JSONResponse({"detail": f"internal error: {type(exc).__name__}"}, 500)
+
+
+def _allowed_methods(app: FastAPI, request: Request) -> list[str]:
+    """The methods the schema documents for this path. Starlette's 405 names only its first
+    route's methods, and GET and POST /api/missions are two routes."""
+    path = request.scope.get("path", "")
+    for template, item in app.openapi()["paths"].items():
+        if compile_path(template)[0].match(path):
+            return sorted(m.upper() for m in item if m in HTTP_METHODS)
+    return []

@@ -104,3 +104,20 @@ def test_oversized_map_is_413(client):
     big = b"P5\n6000 6000\n255\n" + b"\xfe" * (6000 * 6000)
     files = {"yaml": ("x.yaml", MAP_YAML), "image": ("x.pgm", big)}
     assert_message(client.post("/api/maps", data={"name": "huge"}, files=files), 413, "limit")
+
+
+def test_a_body_that_is_not_utf8_is_a_422_with_the_errors_shape(client):
+    headers = {"Content-Type": "application/json"}
+    response = client.post("/api/missions", content=b"t\\J\xef\xbfS\xe1>C", headers=headers)
+    assert_message(response, 422, "malformed body")
+    assert response.json()["errors"] == []
+
+
+@pytest.mark.parametrize(
+    ("path", "allowed"),
+    [("/api/missions", "GET, POST"), ("/api/health", "GET"), ("/api/missions/1/start", "POST")],
+)
+def test_a_wrong_method_names_every_method_of_the_path(client, path, allowed):
+    response = client.put(path)
+    assert_message(response, 405, "method not allowed")
+    assert response.headers["allow"] == allowed
