@@ -57,7 +57,16 @@ def _serve(args: argparse.Namespace) -> None:
 def _robot(args: argparse.Namespace) -> None:
     import asyncio
 
-    from server.robots.client import ClientError, RobotClient, SimulatedDriver
+    from server.robots.client import (
+        DEFAULT_GIVE_UP_AFTER_S,
+        ClientError,
+        RobotClient,
+        SimulatedDriver,
+    )
+
+    give_up = DEFAULT_GIVE_UP_AFTER_S if args.give_up_after is None else args.give_up_after
+    if not give_up >= 0:
+        raise CliError(f"--give-up-after must be 0 (never) or more seconds, not {give_up:g}")
 
     if not args.sim:
         raise CliError("only --sim robots run from the command line; see examples/ for real ones")
@@ -67,7 +76,7 @@ def _robot(args: argparse.Namespace) -> None:
     if not token:
         raise CliError("give --token or set VANTAGE_ROBOT_TOKEN")
     api_key = args.api_key or os.environ.get("VANTAGE_ROBOT_API_KEY")
-    client = RobotClient(args.server, token, driver, api_key=api_key)
+    client = RobotClient(args.server, token, driver, api_key=api_key, give_up_after_s=give_up)
     try:
         print(f"stopped: {asyncio.run(client.run())}")
     except ClientError as exc:
@@ -93,4 +102,11 @@ def add_robot(commands) -> None:
     robot.add_argument("--time-scale", type=float, default=0.0, help="sim driving time factor")
     robot.add_argument("--seed", type=int, default=0, help="depth noise seed (simulated robots)")
     robot.add_argument("--api-key", help="the server's API key, if it has one")
+    robot.add_argument(
+        "--give-up-after",
+        type=float,
+        metavar="SECONDS",
+        help="stop retrying after this long without a connection to the server; 0 = never "
+        "(default 300, the client's DEFAULT_GIVE_UP_AFTER_S)",
+    )
     robot.set_defaults(run=_robot)

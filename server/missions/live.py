@@ -245,6 +245,7 @@ class LiveMission:
             return
         await self._release(r, Phase.LOST)
         await self.write_robot(r, "robot_lost", {})
+        self.sims.lost(r)  # a simulated robot is started again if it does not come back
 
     async def _release(self, r: RobotRuntime, phase: Phase) -> None:
         """Drop r's goal; teammates stop excluding it, and robots the budget held may go."""

@@ -11,6 +11,7 @@ import asyncio
 import contextlib
 import logging
 import math
+import time
 from abc import ABC, abstractmethod
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
@@ -131,7 +132,13 @@ class SimulatedDriver(RobotDriver):
 
 
 class ClientError(Exception):
-    """The server refused the robot (bad token, unsupported protocol)."""
+    """The server refused the robot (bad token, unsupported protocol), or the robot gave up
+    on an unreachable server."""
+
+
+DEFAULT_GIVE_UP_AFTER_S = 300.0
+"""How long a robot keeps retrying a server it cannot reach (`vantage robot --give-up-after`):
+long enough for a server restart, short enough that a robot whose server is gone stops."""
 
 
 @dataclass
@@ -144,6 +151,8 @@ class RobotClient:
     api_key: str | None = None
     max_message_bytes: int = 64 * 1024 * 1024
     reconnect_delay_s: float = 0.2
+    give_up_after_s: float | None = DEFAULT_GIVE_UP_AFTER_S
+    """Raise ClientError after this long without a connection (None or 0: retry forever)."""
     name: str = "robot"
     next_index: int = 0
     acked: list[int] = field(default_factory=list)
@@ -154,10 +163,14 @@ class RobotClient:
     """Bytes sent, images excluded (messages, panorama headers and scans)."""
     control_bytes_received: int = 0
     """Bytes received: every server message, teammates' patches included."""
+    _connected_at: float = field(default=0.0, init=False, repr=False)
+    """time.monotonic() of the last welcome."""
 
     async def run(self) -> str:
-        """Serve until the server stops this robot; returns the stop reason."""
+        """Serve until the server stops this robot; returns the stop reason. Raises
+        ClientError when refused, or after give_up_after_s without a connection."""
         delay = self.reconnect_delay_s
+        self._connected_at = last_contact = time.monotonic()
         while True:
             try:
                 return await self._session()
@@ -165,12 +178,21 @@ class RobotClient:
                 code = exc.rcvd.code if exc.rcvd else 1006
                 if code == protocol.CLOSE_NORMAL:
                     return exc.rcvd.reason or "closed"
+                if code == protocol.CLOSE_REPLACED:  # another connection is this robot now
+                    return exc.rcvd.reason or "replaced by a newer connection"
                 if code in (protocol.CLOSE_BAD_TOKEN, protocol.CLOSE_BAD_VERSION):
                     raise ClientError(f"server refused the robot: {exc.rcvd.reason}") from None
                 log.info("%s: connection closed (%s), reconnecting", self.name, code)
             except (TimeoutError, OSError, InvalidStatus) as exc:
                 log.info("%s: cannot reach the server (%s), retrying", self.name, exc)
-            await asyncio.sleep(delay)
+            if self._connected_at > last_contact:  # this session was welcomed: start afresh
+                last_contact, delay = time.monotonic(), self.reconnect_delay_s
+            waited, limit = time.monotonic() - last_contact, self.give_up_after_s
+            if limit and waited >= limit:
+                raise ClientError(
+                    f"gave up: no connection to {self.url} for {waited:.0f} s (--give-up-after)"
+                )
+            await asyncio.sleep(min(delay, limit - waited) if limit else delay)
             delay = min(5.0, delay * 2)
 
     async def _session(self) -> str:
@@ -193,6 +215,7 @@ class RobotClient:
             if not isinstance(first, protocol.Welcome):
                 raise ClientError(f"expected welcome, got {first.type}")
             self.next_index = first.next_index
+            self._connected_at = time.monotonic()
             await self.driver.start(first.pose)
             beat = asyncio.create_task(self._heartbeat(ws, first.heartbeat_seconds))
             work: asyncio.Task | None = None
@@ -254,6 +277,10 @@ class RobotClient:
             pass
 
 
+SIM_GIVE_UP_AFTER_S = 60.0
+"""A server's own simulated robots give up sooner: a restarted server starts new ones."""
+
+
 async def run_simulated_robot(
     url, token, world, panorama_width, settings, name="sim", seed=0
 ) -> str:
@@ -267,6 +294,7 @@ async def run_simulated_robot(
         driver,
         api_key=settings.api_key,
         max_message_bytes=settings.max_ws_message_bytes,
+        give_up_after_s=SIM_GIVE_UP_AFTER_S,
         name=name,
     )
     try:
@@ -299,6 +327,8 @@ async def run_simulated_robot_process(
         str(settings.sim_time_scale),
         "--seed",
         str(seed),
+        "--give-up-after",
+        str(SIM_GIVE_UP_AFTER_S),
     ]
     # The token and key go through the environment, not the command line (ps shows argv).
     env = {**os.environ, "VANTAGE_ROBOT_TOKEN": token}

@@ -20,6 +20,16 @@ log = logging.getLogger("vantage.api")
 router = APIRouter(prefix="/api", tags=["sockets"])
 
 
+def _sim_robot(service, token: str):
+    """A simulated robot of a live mission, by the token the server gave it when it
+    started it (API tokens are in the database)."""
+    for runner in list(service.runners.values()):
+        robot_id = runner.sims.robot_for(token)
+        if robot_id is not None:
+            return robot_id, runner.id, runner.status.value
+    return None
+
+
 def _robot_row(sessions, token: str):
     with sessions() as session:
         robot = crud.robot_by_token(session, token=token)
@@ -52,7 +62,9 @@ async def robot_connect(websocket: WebSocket) -> None:
                 f"protocol {hello.protocol} unsupported (server speaks {supported})",
             )
             return
-        found = await asyncio.to_thread(_robot_row, app.state.sessions, hello.token)
+        found = _sim_robot(service, hello.token) or await asyncio.to_thread(
+            _robot_row, app.state.sessions, hello.token
+        )
         if found is None:
             await link.close(protocol.CLOSE_BAD_TOKEN, "unknown robot token")
             return
