@@ -3,13 +3,17 @@ of the served schema, the mission body's numbers, and map images by their declar
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import json
 import re
 import zlib
 from concurrent.futures import ThreadPoolExecutor
+from urllib.parse import quote
 
 import numpy as np
 import pytest
+import websockets
 from test_api_errors import GOOD, MAP_YAML, assert_message, room_pgm
 
 HUGE = 2**64
@@ -126,3 +130,36 @@ def test_same_map_name_uploaded_twice_at_once_is_one_201_and_one_409(client):
     with ThreadPoolExecutor(2) as pool:
         statuses = sorted(pool.map(upload, range(2)))
     assert statuses == [201, 409]
+
+
+@pytest.mark.parametrize("after", ["x", "-1", "1e3", "1.5", str(HUGE), "\u00b2", "9" * 40])
+def test_a_bad_after_closes_the_event_stream_with_the_reason(server, client, after):
+    mid = client.post("/api/missions", json={**GOOD, "name": f"after {after}"}).json()["id"]
+
+    async def attempt():
+        url = f"{server.ws_url}/api/missions/{mid}/events?after={quote(after)}"
+        async with websockets.connect(url) as ws:
+            with pytest.raises(websockets.ConnectionClosed) as closed:
+                await asyncio.wait_for(ws.recv(), 10)
+            return closed.value.rcvd
+
+    rcvd = asyncio.run(attempt())
+    assert rcvd.code == 4400
+    assert rcvd.reason == "?after= must be an event id: an integer from 0 to 2^63 - 1"
+
+
+def test_a_good_after_replays_the_events_after_it(server, client):
+    mid = client.post("/api/missions", json={**GOOD, "name": "after ok"}).json()["id"]
+
+    async def replay(after: str) -> list[int]:
+        url = f"{server.ws_url}/api/missions/{mid}/events?after={after}"
+        ids = []
+        async with websockets.connect(url) as ws:
+            with contextlib.suppress(TimeoutError):
+                while True:
+                    ids.append(json.loads(await asyncio.wait_for(ws.recv(), 1.5))["id"])
+        return ids
+
+    every = asyncio.run(replay(""))
+    assert every and asyncio.run(replay(str(every[0]))) == every[1:]
+    assert asyncio.run(replay(str(2**63 - 1))) == []

@@ -15,6 +15,7 @@ import time
 import zlib
 
 import numpy as np
+import pytest
 import websockets
 import websockets.sync.client
 from hypothesis import given, settings
@@ -22,6 +23,7 @@ from hypothesis import strategies as st
 from live_server import wait_status
 from PIL import Image
 
+from server.api.routes import sockets
 from server.robots import checks, protocol
 from server.robots.client import CaptureResult, SimulatedDriver
 from server.worlds.world import load_world
@@ -557,3 +559,41 @@ def _keep_alive(ws, done: threading.Event) -> None:
         if time.monotonic() - beat > 3:
             ws.send(protocol.encode_text(protocol.Heartbeat(seq=1)))
             beat = time.monotonic()
+
+
+def test_a_robot_that_keeps_sending_bad_messages_is_closed_and_its_mission_goes_on(server, client):
+    robots = [{"name": "broken", "kind": "remote"}, {"name": "steady", "kind": "remote"}]
+    created = client.post("/api/missions", json=team_mission("broken", robots, None)).json()
+    mid = created["id"]
+    tokens = {r["name"]: r["token"] for r in created["robots"]}
+    url = f"{server.ws_url}/api/robots/connect"
+    connect = websockets.sync.client.connect
+    with connect(url) as ws, connect(url) as steady:
+        for socket, name in ((steady, "steady"), (ws, "broken")):
+            socket.send(protocol.encode_text(protocol.Hello(protocol=1, token=tokens[name])))
+            assert isinstance(protocol.parse_server_text(socket.recv(timeout=30)), protocol.Welcome)
+        client.post(f"/api/missions/{mid}/start").raise_for_status()
+        off_map = pose_text(x=1e6, y=0.0, yaw=0.0)
+        errors = []
+        with pytest.raises(websockets.ConnectionClosed) as closed:
+            for _ in range(sockets.MAX_REFUSALS + 1):
+                ws.send(off_map)
+            while True:
+                reply = ws.recv(timeout=30)
+                if isinstance(reply, str):
+                    errors.append(protocol.parse_server_text(reply))
+        mission = client.get(f"/api/missions/{mid}").json()
+        assert mission["status"] == "running", mission["termination"]
+        steady.send(protocol.encode_text(protocol.Heartbeat(seq=7)))
+        replies = []
+        while not replies or not isinstance(replies[-1], protocol.Heartbeat):
+            raw = steady.recv(timeout=30)
+            replies += [protocol.parse_server_text(raw)] if isinstance(raw, str) else []
+        assert replies[-1].seq == 7  # its teammate is still served
+    refusals = [e for e in errors if isinstance(e, protocol.Error)]
+    assert len(refusals) == sockets.MAX_REFUSALS + 2  # each one, then the limit's
+    assert closed.value.rcvd.code == protocol.CLOSE_PROTOCOL_ERROR
+    reason = closed.value.rcvd.reason
+    assert reason.startswith(f"{sockets.MAX_REFUSALS + 1} refused messages in 60 s, last: ")
+    assert refusals[-1].message.startswith(reason)
+    client.post(f"/api/missions/{mid}/stop").raise_for_status()

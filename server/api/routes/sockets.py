@@ -6,6 +6,8 @@ import asyncio
 import contextlib
 import json
 import logging
+import time
+from collections import deque
 
 from fastapi import APIRouter, WebSocket
 from starlette.websockets import WebSocketDisconnect
@@ -18,6 +20,14 @@ from server.storage import crud
 
 log = logging.getLogger("vantage.api")
 router = APIRouter(prefix="/api", tags=["sockets"])
+CLOSE_BAD_QUERY = 4400
+"""An event stream's query is not one (the stream's 422)."""
+MAX_EVENT_ID = 2**63 - 1
+MAX_REFUSALS = 100
+REFUSAL_WINDOW_S = 60.0
+"""A robot with more than MAX_REFUSALS refused messages within REFUSAL_WINDOW_S is closed
+(4003, with the count and the last reason): it is broken, and every refusal costs the
+server a parse and a reply. Its mission goes on; it may connect again."""
 
 
 def _sim_robot(service, token: str):
@@ -79,6 +89,7 @@ async def robot_connect(websocket: WebSocket) -> None:
         if robot is None:
             return
         timeout = 3 * service.settings.heartbeat_seconds
+        refused: deque[float] = deque()
         while link.open:
             message = await asyncio.wait_for(websocket.receive(), timeout)
             if message["type"] == "websocket.disconnect":
@@ -87,6 +98,14 @@ async def robot_connect(websocket: WebSocket) -> None:
                 await _on_robot_message(runner, robot, link, message)
             except protocol.ProtocolError as exc:
                 await link.send(protocol.Error(message=str(exc)))
+                now = time.monotonic()
+                refused.append(now)
+                while refused[0] < now - REFUSAL_WINDOW_S:
+                    refused.popleft()
+                if len(refused) > MAX_REFUSALS:
+                    raise protocol.ProtocolError(
+                        f"{len(refused)} refused messages in {REFUSAL_WINDOW_S:g} s, last: {exc}"
+                    ) from None
     except protocol.ProtocolError as exc:
         await link.send(protocol.Error(message=str(exc)))
         # A close reason is at most 123 bytes of UTF-8; the robot's own text may be in it.
@@ -153,7 +172,11 @@ async def mission_events(websocket: WebSocket, mission_id: int) -> None:
     if service.bus.count() >= service.settings.max_event_streams:
         await websocket.close(1013, "too many event streams")
         return
-    after = int(websocket.query_params.get("after", "0") or 0)
+    after = _after_id(websocket.query_params.get("after", ""))
+    if after is None:
+        reason = "?after= must be an event id: an integer from 0 to 2^63 - 1"
+        await websocket.close(CLOSE_BAD_QUERY, reason)
+        return
     queue = service.bus.subscribe(mission_id)
     try:
         stored = await asyncio.to_thread(_stored_events, app.state.sessions, mission_id, after)
@@ -185,6 +208,15 @@ async def mission_events(websocket: WebSocket, mission_id: int) -> None:
         service.bus.unsubscribe(mission_id, queue)
         with contextlib.suppress(Exception):
             await websocket.close()
+
+
+def _after_id(text: str) -> int | None:
+    """The ?after= event id (empty: 0), or None when it is not one."""
+    text = text.strip() or "0"
+    if not (text.isascii() and text.isdigit()) or len(text) > 19:  # no sign, "1_000", "²"
+        return None
+    after = int(text)
+    return after if after <= MAX_EVENT_ID else None
 
 
 async def _until_disconnect(websocket: WebSocket) -> None:
