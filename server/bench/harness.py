@@ -62,10 +62,11 @@ def wait_healthy(url: str, timeout_s: float, alive=lambda: True) -> bool:
 
 
 class ServeProcess:
-    """`vantage serve` on a free port in a subprocess, logging to DATA_DIR/server.log."""
+    """`vantage serve` on a free port (or `port`, to restart one on its address) in a
+    subprocess, logging to DATA_DIR/server.log."""
 
-    def __init__(self, data_dir: Path, env: dict[str, str] | None = None):
-        self.port = free_port()
+    def __init__(self, data_dir: Path, env: dict[str, str] | None = None, port: int = 0):
+        self.port = port or free_port()
         self.url = f"http://127.0.0.1:{self.port}"
         self.ws_url = f"ws://127.0.0.1:{self.port}"
         cmd = [sys.executable, "-m", "server.cli", "serve", "--port", str(self.port)]

@@ -39,6 +39,7 @@ class SimRobots:
         self.tasks: dict[int, asyncio.Task] = {}
         self.restarts: dict[int, int] = {}
         self._token_sha256: dict[int, str] = {}
+        self._restarting: set[asyncio.Task] = set()
         self._closed = False
 
     def robot_for(self, token: str) -> int | None:
@@ -93,7 +94,9 @@ class SimRobots:
         """Start r again after a moment, if the mission still runs without it."""
         if self._closed or r.kind != "sim":
             return
-        asyncio.get_running_loop().create_task(self._restart(r, why))
+        task = asyncio.get_running_loop().create_task(self._restart(r, why))
+        self._restarting.add(task)
+        task.add_done_callback(self._restarting.discard)
 
     async def _restart(self, r, why: str) -> None:
         await asyncio.sleep(RESTART_DELAY_S)
@@ -125,6 +128,8 @@ class SimRobots:
 
     async def cancel(self) -> None:
         self._closed = True
+        for task in list(self._restarting):
+            task.cancel()
         tasks = list(self.tasks.values())
         self.tasks.clear()
         self._token_sha256.clear()
