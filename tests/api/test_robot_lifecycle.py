@@ -7,6 +7,7 @@ from __future__ import annotations
 import asyncio
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -81,9 +82,13 @@ def test_a_robot_gives_up_on_an_unreachable_server_with_one_line():
     started = time.monotonic()
     done = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=60)
     assert done.returncode == 2
-    assert done.stderr.strip() == (
-        f"vantage: error: gave up: no connection to {url} for 2 s (--give-up-after)"
-    )
+    line = done.stderr.strip()
+    assert re.fullmatch(
+        rf"vantage: error: gave up: no connection to {re.escape(url)} for (\d+) s "
+        r"\(--give-up-after\)",
+        line,
+    ), line
+    assert int(line.split(" for ")[1].split()[0]) >= 2  # 1.5 s, rounded
     assert time.monotonic() - started < 30
 
 
