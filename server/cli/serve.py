@@ -4,6 +4,7 @@ speaking the robot protocol to it."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import os
 import re
@@ -25,6 +26,25 @@ class RedactKeys(logging.Filter):
         return True
 
 
+M_MMAP_THRESHOLD = -3
+"""glibc's mallopt() parameter (malloc.h)."""
+
+
+def return_large_frees_to_the_os(threshold_bytes: int = 1 << 20) -> None:
+    """Keep every allocation over threshold_bytes mmapped, so freeing it returns its memory.
+
+    glibc raises its mmap threshold after a large block is freed; later map-sized arrays
+    then come from the heap, and freeing them leaves the memory with the process: the
+    server's resident set grew about 50 MB per 4 M-cell map upload and never came back
+    (docs/server.md, Memory). A fixed threshold turns that adjustment off.
+    """
+    import ctypes
+
+    # Not glibc (no mallopt): that allocator has its own policy.
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None).mallopt(M_MMAP_THRESHOLD, threshold_bytes)
+
+
 def _serve(args: argparse.Namespace) -> None:
     import uvicorn
     from pydantic import ValidationError
@@ -38,6 +58,7 @@ def _serve(args: argparse.Namespace) -> None:
     except ValidationError as exc:
         messages = (e["msg"].removeprefix("Value error, ") for e in exc.errors())
         raise CliError("; ".join(messages)) from None
+    return_large_frees_to_the_os()
     app = create_app(settings)
     config = uvicorn.Config(
         app,
