@@ -79,7 +79,7 @@ def _run_mission(client, name: str) -> None:
             pass
 
 
-def _upload(client, name: str, image: bytes) -> None:
+def upload_map(client, name: str, image: bytes) -> None:
     files = {
         "yaml": ("m.yaml", MAP_YAML.encode(), "application/x-yaml"),
         "image": ("m.pgm", io.BytesIO(image), "image/x-portable-graymap"),
@@ -108,7 +108,7 @@ def measure(args) -> dict:
         try:
             with httpx.Client(base_url=server.url, timeout=120) as client:
                 _run_mission(client, "warm-up")
-                _upload(client, "warm-up", map_pgm(args.rows, args.cols, 0))
+                upload_map(client, "warm-up", map_pgm(args.rows, args.cols, 0))
                 time.sleep(args.rest)
                 start = rss_mb(pid)
                 peak = [start]
@@ -118,7 +118,7 @@ def measure(args) -> dict:
                         _sample(pid, peak)
                     if k < args.uploads:
                         image = map_pgm(args.rows, args.cols, k + 1)
-                        _upload(client, f"u{k}", image)
+                        upload_map(client, f"u{k}", image)
                         _sample(pid, peak)
                 time.sleep(args.rest)
                 end = rss_mb(pid)
