@@ -4,6 +4,7 @@ speaking the robot protocol to it."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import os
 import re
@@ -25,6 +26,25 @@ class RedactKeys(logging.Filter):
         return True
 
 
+M_MMAP_THRESHOLD = -3
+"""glibc's mallopt() parameter (malloc.h)."""
+
+
+def return_large_frees_to_the_os(threshold_bytes: int = 1 << 20) -> None:
+    """Keep every allocation over threshold_bytes mmapped, so freeing it returns its memory.
+
+    glibc raises its mmap threshold after a large block is freed; later map-sized arrays
+    then come from the heap, and freeing them leaves the memory with the process: the
+    server's resident set grew about 50 MB per 4 M-cell map upload and never came back
+    (docs/server.md, Memory). A fixed threshold turns that adjustment off.
+    """
+    import ctypes
+
+    # Not glibc (no mallopt): that allocator has its own policy.
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None).mallopt(M_MMAP_THRESHOLD, threshold_bytes)
+
+
 def _serve(args: argparse.Namespace) -> None:
     import uvicorn
     from pydantic import ValidationError
@@ -39,6 +59,7 @@ def _serve(args: argparse.Namespace) -> None:
     except ValidationError as exc:
         messages = (e["msg"].removeprefix("Value error, ") for e in exc.errors())
         raise CliError("; ".join(messages)) from None
+    return_large_frees_to_the_os()
     try:
         app = create_app(settings)
     except DatabaseUnavailableError as exc:
@@ -61,7 +82,16 @@ def _serve(args: argparse.Namespace) -> None:
 def _robot(args: argparse.Namespace) -> None:
     import asyncio
 
-    from server.robots.client import ClientError, RobotClient, SimulatedDriver
+    from server.robots.client import (
+        DEFAULT_GIVE_UP_AFTER_S,
+        ClientError,
+        RobotClient,
+        SimulatedDriver,
+    )
+
+    give_up = DEFAULT_GIVE_UP_AFTER_S if args.give_up_after is None else args.give_up_after
+    if not give_up >= 0:
+        raise CliError(f"--give-up-after must be 0 (never) or more seconds, not {give_up:g}")
 
     if args.ros2:
         _ros2_robot(args)
@@ -76,7 +106,7 @@ def _robot(args: argparse.Namespace) -> None:
     if not token:
         raise CliError("give --token or set VANTAGE_ROBOT_TOKEN")
     api_key = args.api_key or os.environ.get("VANTAGE_ROBOT_API_KEY")
-    client = RobotClient(args.server, token, driver, api_key=api_key)
+    client = RobotClient(args.server, token, driver, api_key=api_key, give_up_after_s=give_up)
     try:
         print(f"stopped: {asyncio.run(client.run())}")
     except ClientError as exc:
@@ -137,4 +167,11 @@ def add_robot(commands) -> None:
     robot.add_argument("--time-scale", type=float, default=0.0, help="sim driving time factor")
     robot.add_argument("--seed", type=int, default=0, help="depth noise seed (simulated robots)")
     robot.add_argument("--api-key", help="the server's API key, if it has one")
+    robot.add_argument(
+        "--give-up-after",
+        type=float,
+        metavar="SECONDS",
+        help="stop retrying after this long without a connection to the server; 0 = never "
+        "(default 300, the client's DEFAULT_GIVE_UP_AFTER_S)",
+    )
     robot.set_defaults(run=_robot)
