@@ -81,7 +81,7 @@ def add_explore(commands) -> None:
         "--start",
         type=parse_point,
         action="append",
-        help="X,Y in metres, once per robot (default: the world's starts)",
+        help="X,Y in metres, once per robot (default: the world's starts, then beside the first)",
     )
     explore.add_argument("--seed", type=int, default=0)
     explore.add_argument(

@@ -20,7 +20,7 @@ from server.missions.core import ALL_IDLE, MissionCore
 from server.robots.camera import Camera
 from server.robots.sensing import Observation, SimulatedSensor
 from server.robots.stitch import Panorama
-from server.worlds.starts import check_starts
+from server.worlds.starts import check_starts, team_starts
 from server.worlds.world import World
 
 
@@ -127,13 +127,13 @@ class SimulatedMission:
     def __init__(self, world: World, options: SimOptions, sensor: SimulatedSensor | None = None):
         self.world = world
         self.options = options
+        radius_m = options.planner_options.robot_radius_m
+        # Given starts, else the world's defaults; robots beyond them are placed next to the
+        # first start (server.worlds.starts.team_starts).
         starts = list(options.starts or world.starts[: options.robots])
         if len(starts) < options.robots:
-            raise ValueError(
-                f"{options.robots} robots but only {len(starts)} starts "
-                f"(world '{world.name}' has {len(world.starts)} default starts; pass --start)"
-            )
-        check_starts(world, starts, options.planner_options.robot_radius_m)
+            starts = list(team_starts(world, starts, options.robots, robot_radius_m=radius_m))
+        check_starts(world, starts, radius_m)
         self.starts = [tuple(map(float, s)) for s in starts[: options.robots]]
         self.sensor = sensor or SimulatedSensor(
             world,

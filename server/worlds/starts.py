@@ -178,3 +178,52 @@ def check_starts(world: World, starts, robot_radius_m: float = DEFAULT_ROBOT_RAD
                 f"({starts[0][0]:.2f}, {starts[0][1]:.2f}) for a robot of radius "
                 f"{robot_radius_m:.2f} m"
             )
+
+
+def team_starts(
+    world: World,
+    starts,
+    count: int,
+    *,
+    robot_radius_m: float = DEFAULT_ROBOT_RADIUS_M,
+) -> tuple[tuple[float, float], ...]:
+    """`starts` ((x, y) metres, the first one the team's anchor) extended to `count` starts.
+
+    The added starts are cell centres that are traversable for the robot (clearance above
+    robot_radius_m), reachable from the first start, START_SEPARATION_M from every other
+    start, and nearest the first start by path length (ties by row, then column): the team
+    is set down together, as default_starts does. Cells with PREFERRED_CLEARANCE_M are taken
+    first; only when they run out do cells closer to a wall come in. Deterministic. The
+    given starts are returned first, unchanged; check_starts still judges them. Raises
+    WorldError when the anchor is unusable or fewer than `count` starts fit.
+    """
+    given = [tuple(float(v) for v in s) for s in starts]
+    if count <= len(given):
+        return tuple(given[:count])
+    if not given:
+        given = [tuple(map(float, s)) for s in world.starts[:1]]
+        if not given:
+            raise WorldError(f"world '{world.name}' has no default start to place a team by")
+    check_starts(world, given[:1], robot_radius_m)
+    geometry = world.geometry
+    res = geometry.resolution_m
+    traversable = traversable_of(world.solid, robot_radius_m, res)
+    anchor = geometry.cell_of_point(*given[0])
+    cost = path_costs(traversable, anchor, res)
+    clearance_m = distance_to_mask_cells(world.solid) * res
+    rows, cols = np.nonzero(np.isfinite(cost))
+    roomy = clearance_m[rows, cols] >= PREFERRED_CLEARANCE_M
+    order = np.lexsort((cols, rows, cost[rows, cols], ~roomy))
+    chosen = list(given)
+    for i in order:
+        if len(chosen) >= count:
+            break
+        x, y = geometry.world_from_cell(int(rows[i]), int(cols[i]))
+        if all(math.hypot(x - cx, y - cy) >= START_SEPARATION_M for cx, cy in chosen):
+            chosen.append((round(float(x), 6), round(float(y), 6)))
+    if len(chosen) < count:
+        raise WorldError(
+            f"world '{world.name}': only {len(chosen)} starts fit {START_SEPARATION_M:.1f} m "
+            f"apart in the region of start 0, not {count}"
+        )
+    return tuple(chosen)

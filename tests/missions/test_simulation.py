@@ -179,8 +179,8 @@ def test_bad_options_are_refused():
         SimOptions(robots=0)
     with pytest.raises(ValueError, match="max_panoramas"):
         SimOptions(max_panoramas=0)
-    with pytest.raises(ValueError, match="3 robots but only 2 starts"):
-        SimulatedMission(world, SimOptions(robots=3))
+    with pytest.raises(ValueError, match=r"only \d+ starts fit 1.0 m apart .* not 200"):
+        SimulatedMission(world, SimOptions(robots=200))
     with pytest.raises(ValueError, match="inside a wall"):
         SimulatedMission(world, SimOptions(starts=((0.6, -0.4),)))
 

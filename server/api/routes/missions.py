@@ -14,8 +14,7 @@ from server.missions.parameters import options_document
 from server.missions.states import ACTIONS
 from server.storage import crud
 from server.storage.models import Mission, Robot
-from server.worlds.errors import WorldError
-from server.worlds.starts import check_starts
+from server.worlds.starts import check_starts, team_starts
 
 router = APIRouter(prefix="/api/missions", tags=["missions"])
 
@@ -30,12 +29,15 @@ def _starts(body: MissionCreate, world, radius_m: float) -> list[tuple[float, fl
     starts = []
     for robot in body.robots:
         start = robot.start if robot.start is not None else next(defaults, None)
-        if start is None:
-            raise WorldError(
-                f"robot '{robot.name}' has no start and world '{world.name}' has only "
-                f"{len(world.starts)} default starts; give a start"
-            )
-        starts.append((float(start[0]), float(start[1])))
+        starts.append(None if start is None else (float(start[0]), float(start[1])))
+    if None in starts:
+        # Robots beyond the world's defaults are placed beside the first start.
+        placed = iter(
+            team_starts(
+                world, [s for s in starts if s is not None], len(starts), robot_radius_m=radius_m
+            )[len(starts) - starts.count(None) :]
+        )
+        starts = [s if s is not None else next(placed) for s in starts]
     check_starts(world, starts, radius_m)
     return starts
 
