@@ -13,6 +13,7 @@ one grid and one planner (one reward cache) for the team.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
@@ -27,6 +28,13 @@ from server.explore.reward import RewardSurface
 
 BUDGET_REACHED = "panorama budget reached"
 ALL_IDLE = "every robot has stopped"
+
+GREEDY = "greedy"
+"""Each robot takes its own best goal in turn, teammates' goals excluded (the paper's rule)."""
+AUCTION = "auction"
+"""Robots that need a goal at the same moment bid their best ratio; the highest bid wins, the
+others bid again without it (a sequential single-item auction)."""
+ASSIGNMENTS = (GREEDY, AUCTION)
 
 
 class Phase(StrEnum):
@@ -129,10 +137,16 @@ class MissionCore:
     max_panoramas: int | None = None
     surface: RewardSurface | None = None
     """A reward cache to plan with (the CSQMI planners build their own otherwise)."""
+    assignment: str = GREEDY
+    """How robots that need a goal together share them out: GREEDY or AUCTION."""
     captures: list[TeamCapture] = field(default_factory=list)
     decisions: list[Decision] = field(default_factory=list)
 
     def __post_init__(self) -> None:
+        if self.assignment not in ASSIGNMENTS:
+            raise ValueError(
+                f"unknown assignment '{self.assignment}': one of {', '.join(ASSIGNMENTS)}"
+            )
         spec = planner_spec(self.planner_name)
         self.spec = spec
         if self.options is None:
@@ -150,10 +164,11 @@ class MissionCore:
         options: PlannerOptions | None = None,
         max_panoramas: int | None = None,
         phase: Phase = Phase.IDLE,
+        assignment: str = GREEDY,
     ) -> MissionCore:
         """A core for robots (name, x, y, yaw), all in `phase`."""
         robots = [TeamRobot(i, n, x, y, yaw, phase) for i, (n, x, y, yaw) in enumerate(poses)]
-        return cls(geometry, planner, robots, options, max_panoramas)
+        return cls(geometry, planner, robots, options, max_panoramas, assignment=assignment)
 
     # -- what the robots report ---------------------------------------------------------
 
@@ -213,19 +228,68 @@ class MissionCore:
 
     def assign(self, robot: int) -> Assignment:
         """The robot's next goal, or why it holds."""
-        r = self.robots[robot]
+        return self.assign_team((robot,))[0]
+
+    def assign_team(self, robots: Sequence[int]) -> list[Assignment]:
+        """Next goals for robots that need one at the same moment, in the order given.
+
+        GREEDY plans them one after another, each excluding the goals given before it.
+        AUCTION plans each one, gives the best ratio its goal, and has only the robots whose
+        goal fell within the exclusion radius of the winner's plan again (the others' best
+        is unchanged), until every robot has a goal or has stopped. One robot: the same.
+        """
+        out: dict[int, Assignment] = {}
+        bidders = []
+        for i in robots:
+            r = self.robots[i]
+            if self._budget_full(r):
+                out[i] = self._hold(r, BUDGET_REACHED)
+            elif r.captures == 0:
+                # The first panorama is taken where the robot stands.
+                r.phase, r.goal = Phase.DRIVING, None
+                here = (r.x, r.y)
+                out[i] = Assignment(r.index, here, np.array([here], dtype=float))
+            elif self.assignment == GREEDY:
+                out[i] = self._commit(r, self._plan(r))
+            else:
+                bidders.append(r)
+        bids = {r.index: self._plan(r) for r in bidders}
+        while bids:
+            i = max(bids, key=lambda k: (bids[k].goal_xy is not None, bids[k].ratio, -k))
+            winner = self.robots[i]
+            out[i] = self._commit(winner, bids.pop(i))
+            if winner.goal is None:
+                for k in list(bids):  # every bid left has stopped too: nothing to win
+                    out[k] = self._commit(self.robots[k], bids.pop(k))
+                break
+            radius = self.options.exclusion_radius_m
+            for k, bid in bids.items():
+                r = self.robots[k]
+                if self._budget_full(r):
+                    bids[k] = None
+                elif bid.goal_xy is not None and math.dist(bid.goal_xy, winner.goal) <= radius:
+                    bids[k] = self._plan(r)
+            for k in [k for k, bid in bids.items() if bid is None]:
+                del bids[k]
+                out[k] = self._hold(self.robots[k], BUDGET_REACHED)
+        return [out[i] for i in robots]
+
+    def _budget_full(self, r: TeamRobot) -> bool:
+        """Whether the budget is spent by captures and teammates' goals in flight; if so the
+        robot holds (IDLE, no goal)."""
         in_flight = sum(o.phase is Phase.DRIVING for o in self.robots if o is not r)
-        if self.max_panoramas is not None and len(self.captures) + in_flight >= self.max_panoramas:
-            r.phase, r.goal = Phase.IDLE, None
-            return self._hold(r, BUDGET_REACHED)
-        if r.captures == 0:
-            # The first panorama is taken where the robot stands.
-            r.phase = Phase.DRIVING
-            here = (r.x, r.y)
-            return Assignment(r.index, here, np.array([here], dtype=float))
+        if self.max_panoramas is None or len(self.captures) + in_flight < self.max_panoramas:
+            return False
+        r.phase, r.goal = Phase.IDLE, None
+        return True
+
+    def _plan(self, r: TeamRobot) -> Decision:
         captures = tuple((c.x, c.y) for c in self.captures)
         request = PlanRequest(self.grid, (r.x, r.y), self.goals_except(r.index), captures, r.index)
-        decision = self.planner.plan(request)
+        return self.planner.plan(request)
+
+    def _commit(self, r: TeamRobot, decision: Decision) -> Assignment:
+        """Give the robot the decision's goal, or put it DONE with the planner's reason."""
         self.decisions.append(decision)
         if decision.goal_xy is None:
             r.phase, r.goal = Phase.DONE, None

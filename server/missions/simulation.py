@@ -16,7 +16,7 @@ from server.explore.grid import AngleGrid
 from server.explore.patches import deserialize_patch, serialize_patch
 from server.explore.planners import AugmentedFrontierPlanner, Decision, PlannerOptions
 from server.explore.registry import planner_spec
-from server.missions.core import ALL_IDLE, MissionCore
+from server.missions.core import ALL_IDLE, GREEDY, MissionCore
 from server.robots.camera import Camera
 from server.robots.sensing import Observation, SimulatedSensor
 from server.robots.stitch import Panorama
@@ -34,6 +34,8 @@ class SimOptions:
     seed: int = 0
     max_panoramas: int | None = None
     panorama_width: int | None = None
+    assignment: str = GREEDY
+    """How robots that need goals together share them (missions.core: greedy or auction)."""
     speed_mps: float = 0.5
     capture_seconds: float = 36.0
     camera: Camera = field(default_factory=Camera)
@@ -54,6 +56,9 @@ class SimOptions:
             raise ValueError("max_panoramas must be >= 1")
 
 
+YAW_LIMIT = 3.141592
+
+
 @dataclass(frozen=True)
 class Capture:
     """One panorama: which robot, its index on that robot, the pose and simulated time."""
@@ -71,7 +76,8 @@ class Capture:
             "index": self.index,
             "x": round(self.x, 4),
             "y": round(self.y, 4),
-            "yaw": round(self.yaw, 6),
+            # Rounded within [-pi, pi]: round(pi, 6) is 3.141593, just past pi.
+            "yaw": min(max(round(self.yaw, 6), -YAW_LIMIT), YAW_LIMIT),
             "t": round(self.t, 3),
         }
 
@@ -88,6 +94,8 @@ class RobotState:
     yaw: float = 0.0
     travelled_m: float = 0.0
     trajectory: list[tuple[float, float]] = field(default_factory=list)
+    busy_s: float = 0.0
+    """Simulated seconds spent driving or capturing; the rest of the mission it waits."""
 
 
 @dataclass
@@ -106,6 +114,8 @@ class MissionResult:
     bytes_shared: int
     messages: int
     wall_seconds: float
+    decision_seconds: list[tuple[float, int]] = field(default_factory=list)
+    """Wall seconds of each planning call of the core and how many robots it decided for."""
 
     @property
     def sim_seconds(self) -> float:
@@ -148,6 +158,7 @@ class SimulatedMission:
             [(str(i), x, y, 0.0) for i, (x, y) in enumerate(self.starts)],
             options.planner_options,
             options.max_panoramas,
+            assignment=options.assignment,
         )
         layers = self.core.grid.layers
         self.robots = [
@@ -158,6 +169,8 @@ class SimulatedMission:
         self.panoramas: list[Panorama | None] = []
         self.bytes_shared = 0
         self.messages = 0
+        self.decision_seconds: list[tuple[float, int]] = []
+        """Wall seconds of each call that planned, and how many goals it gave or refused."""
 
     def _broadcast(self, payload: bytes) -> None:
         self.bytes_shared += len(payload)
@@ -167,6 +180,7 @@ class SimulatedMission:
         z_max = self.options.planner_options.model.z_max_m
         obs: Observation = self.sensor.observe(*robot.xy, robot.yaw)
         robot.t += self.options.capture_seconds
+        robot.busy_s += self.options.capture_seconds
         outcome = self.core.record_capture(
             robot.index, (*robot.xy, robot.yaw), obs.angles_rad, obs.ranges_m, z_max
         )
@@ -184,11 +198,18 @@ class SimulatedMission:
                     other.grid.apply(received)
         return capture, outcome.replan
 
-    def _assign(self, robot: RobotState, events: list) -> None:
-        """Ask the core for the robot's next goal; drive there and queue the arrival."""
-        assignment = self.core.assign(robot.index)
-        if not assignment.go:
-            return
+    def _assign(self, indices: list[int], events: list) -> None:
+        """Ask the core for these robots' next goals together; drive there, queue arrivals."""
+        started = time.perf_counter()
+        assignments = self.core.assign_team(indices)
+        planned = sum(a.decision is not None for a in assignments)
+        if planned:
+            self.decision_seconds.append((time.perf_counter() - started, planned))
+        for assignment in assignments:
+            if assignment.go:
+                self._drive(self.robots[assignment.robot], assignment, events)
+
+    def _drive(self, robot: RobotState, assignment, events: list) -> None:
         if assignment.decision is not None and len(self.robots) > 1:
             goal = {"robot": robot.index, "goal": assignment.goal_xy}
             self._broadcast(json.dumps(goal).encode())
@@ -196,6 +217,7 @@ class SimulatedMission:
         robot.travelled_m = self.core.robots[robot.index].travelled_m  # the core counts it
         robot.trajectory.extend(map(tuple, path[1:].tolist()))
         robot.t += assignment.path_m / self.options.speed_mps
+        robot.busy_s += assignment.path_m / self.options.speed_mps
         if len(path) > 1:
             dx, dy = path[-1] - path[-2]
             robot.yaw = math.atan2(dy, dx)
@@ -205,19 +227,24 @@ class SimulatedMission:
     def run(self, progress: ProgressFn | None = None) -> MissionResult:
         started = time.perf_counter()
         events: list[tuple[float, int]] = []
-        for robot in self.robots:
-            self._assign(robot, events)
+        self._assign([r.index for r in self.robots], events)
         while events:
-            _, i = heapq.heappop(events)
-            robot = self.robots[i]
-            capture, replan = self._capture(robot)
-            if progress:
-                progress(capture)
-            self._assign(robot, events)
-            for j in replan:
+            # Robots arriving at the same instant capture first, then get goals together.
+            t, i = heapq.heappop(events)
+            batch = [i]
+            while events and events[0][0] == t:
+                batch.append(heapq.heappop(events)[1])
+            replan: set[int] = set()
+            for i in batch:
+                capture, again = self._capture(self.robots[i])
+                replan.update(again)
+                if progress:
+                    progress(capture)
+            waiting = sorted(replan.difference(batch))
+            for j in waiting:
                 other = self.robots[j]
-                other.t = max(other.t, robot.t)
-                self._assign(other, events)
+                other.t = max(other.t, t)
+            self._assign(batch + waiting, events)
         return MissionResult(
             self.world,
             self.options,
@@ -231,6 +258,7 @@ class SimulatedMission:
             self.bytes_shared,
             self.messages,
             time.perf_counter() - started,
+            self.decision_seconds,
         )
 
 

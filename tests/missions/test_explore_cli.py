@@ -259,7 +259,7 @@ def test_the_command_prints_a_one_line_summary(tmp_path):
         (("--world", "lab", "--start", "2.55,0"), ["start 0", "inside a wall"]),
         (("--world", "lab", "--robots", "2", "--start", "-2,0"), ["--start", "2 robots"]),
         (("--world", "lab", "--robots", "0"), ["at least one robot"]),
-        (("--world", "lab", "--robots", "3"), ["3 robots", "2 starts"]),
+        (("--world", "lab", "--robots", "200"), ["starts fit 1.0 m apart", "not 200"]),
         (("--world", "lab", "--max-panoramas", "0"), ["max_panoramas"]),
         (
             ("--world", "lab", "--planner", "augmented-frontier", "--match-panoramas", "0"),
@@ -274,7 +274,7 @@ def test_the_command_prints_a_one_line_summary(tmp_path):
         "start-in-wall",
         "start-count",
         "no-robots",
-        "too-few-starts",
+        "too-many-robots",
         "zero-budget",
         "zero-match",
     ],
