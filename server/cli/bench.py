@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
-from server.cli.common import emit, log, parse_point, resolve_map
+from server.cli.common import emit, log, parse_point, resolve_map, resolve_world
 
 DEFAULT_BENCH_MAP = "small_house"
 
@@ -14,10 +15,13 @@ def _bench(args: argparse.Namespace) -> None:
     from server.bench import engine
     from server.explore.planners import PlannerOptions
 
+    if args.what == "team":
+        _team(args)
+        return
     if args.what == "stitch":
         from server.bench.stitch import measure
 
-        emit(measure(args.world, repeats=args.repeats), args.json)
+        emit(measure(args.world or "hallway", repeats=args.repeats), args.json)
         return
     world = resolve_map(args.map)
     start = args.start
@@ -40,9 +44,47 @@ def _bench(args: argparse.Namespace) -> None:
     emit(result, args.json)
 
 
+def _sizes(text: str) -> tuple[int, ...]:
+    try:
+        sizes = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected team sizes like 1,2,5, got {text!r}") from None
+    if not sizes or min(sizes) < 1:
+        raise argparse.ArgumentTypeError(f"team sizes must be >= 1, got {text!r}")
+    return sizes
+
+
+def _assignments(text: str) -> tuple[str, ...]:
+    from server.missions.core import ASSIGNMENTS
+
+    names = tuple(text.split(","))
+    unknown = [n for n in names if n not in ASSIGNMENTS]
+    if unknown:
+        raise argparse.ArgumentTypeError(
+            f"unknown assignment {unknown[0]!r}: one of {', '.join(ASSIGNMENTS)}"
+        )
+    return names
+
+
+def _team(args: argparse.Namespace) -> None:
+    from server.bench.team import sweep, write_report
+    from server.cli.common import CliError
+
+    world = resolve_world(args.world or "willow")  # checks the name before the long runs
+    out = args.out or Path("out") / f"team-{world.name}"
+    if out.exists() and not out.is_dir():
+        raise CliError(f"--out {out} is a file, not a folder")
+    rows = sweep(world.name, args.sizes, args.assignments, out, workers=args.workers, log=log)
+    report = write_report(rows, out, world.name)
+    log(f"wrote {report}")
+    emit({"world": world.name, "runs": rows} if args.json else {"report": str(report)}, args.json)
+
+
 def add_bench(commands) -> None:
     bench = commands.add_parser("bench", help="engine benchmarks (see docs/benchmarks.md)")
-    bench.add_argument("what", choices=["reward", "kernel", "incremental", "planner", "stitch"])
+    bench.add_argument(
+        "what", choices=["reward", "kernel", "incremental", "planner", "stitch", "team"]
+    )
     bench.add_argument("--map", default=DEFAULT_BENCH_MAP, help="ROS map YAML or shipped map name")
     bench.add_argument("--start", type=parse_point, default=(0.33, -0.27), help="X,Y in metres")
     bench.add_argument("--known-radius", type=float, default=6.0, help="metres (reward, kernel)")
@@ -61,7 +103,16 @@ def add_bench(commands) -> None:
         help="panoramas explored before measuring (incremental, planner)",
     )
     bench.add_argument("--candidate-stride", type=int, default=4, help="planner candidate stride")
-    bench.add_argument("--world", default="hallway", help="world for the camera (stitch)")
+    bench.add_argument(
+        "--world", help="world for the camera (stitch; hallway) or the team runs (team; willow)"
+    )
     bench.add_argument("--repeats", type=int, default=5, help="timed repeats (stitch)")
+    team = bench.add_argument_group("team")
+    team.add_argument("--sizes", type=_sizes, default=(1, 2, 5, 10, 20), help="team sizes")
+    team.add_argument(
+        "--assignments", type=_assignments, default=("greedy",), help="greedy,auction"
+    )
+    team.add_argument("--workers", type=int, default=1, help="runs in parallel processes")
+    team.add_argument("--out", type=Path, help="report folder (default out/team-WORLD)")
     bench.add_argument("--json", action="store_true", help="print one JSON line last")
     bench.set_defaults(run=_bench)

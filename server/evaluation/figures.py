@@ -340,3 +340,53 @@ def curves_png(
         draw.text((x + 16, 28), label, fill=INK)
         x += 24 + 7 * len(label)
     return _png(image)
+
+
+def speedup_png(series, title: str = "", size=(560, 420)) -> bytes:
+    """Speed-up against team size, one line per series, and the ideal y = x dashed.
+
+    series: [(label, [(team size, speed-up), ...])], linear axes from 0.
+    """
+    width, height = size
+    left, right, top, bottom = 56, 20, 56, 46
+    image = Image.new("RGB", size, BACKGROUND)
+    draw = ImageDraw.Draw(image)
+    points = [p for _, pts in series for p in pts]
+    x_max = max([1.0, *(float(x) for x, _ in points)])
+    y_max = max([1.0, *(float(y) for _, y in points if y is not None)])
+    top_value = max(x_max, y_max)
+
+    def at(x: float, y: float) -> tuple[float, float]:
+        return (
+            left + (width - left - right) * x / x_max,
+            height - bottom - (height - top - bottom) * y / top_value,
+        )
+
+    tick = _nice_step(top_value)
+    for k in range(int(top_value / tick + 1e-9) + 1):
+        _, y = at(0.0, k * tick)
+        draw.line([left, y, width - right, y], fill=(235, 235, 235))
+        draw.text((8, y - 6), f"{k * tick:g}x", fill=INK)
+    tick_x = _nice_step(x_max)
+    for k in range(int(x_max / tick_x + 1e-9) + 1):
+        x, _ = at(k * tick_x, 0.0)
+        draw.line([x, height - bottom, x, height - bottom + 3], fill=INK)
+        draw.text((x - 6, height - bottom + 6), f"{k * tick_x:g}", fill=INK)
+    draw.line([left, height - bottom, width - right, height - bottom], fill=INK)
+    draw.line([left, top, left, height - bottom], fill=INK)
+    ideal = min(x_max, top_value)
+    for k in range(20):  # the ideal, dashed
+        a, b = ideal * k / 20, ideal * (k + 0.5) / 20
+        draw.line([at(a, a), at(b, b)], fill=UNSEEN, width=1)
+    for j, (label, pts) in enumerate(series):
+        color = _series_color(series, j)
+        xy = [at(float(x), float(y)) for x, y in sorted(pts) if y is not None]
+        if len(xy) >= 2:
+            draw.line(xy, fill=color, width=3)
+        for cx, cy in xy:
+            draw.ellipse([cx - 4, cy - 4, cx + 4, cy + 4], fill=color)
+        draw.rectangle([left + 130 * j, 28, left + 130 * j + 12, 40], fill=color)
+        draw.text((left + 130 * j + 16, 28), str(label), fill=INK)
+    draw.text((left, height - 18), "x: robots    y: speed-up (grey: ideal)", fill=INK)
+    draw.text((left, 6), title, fill=INK)
+    return _png(image)
