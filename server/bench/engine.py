@@ -16,9 +16,8 @@ from server.explore.csqmi import BeamModel, beam_csqmi, beam_csqmi_banded, beam_
 from server.explore.geometry import GridGeometry
 from server.explore.grid import AngleGrid
 from server.explore.planners import CsqmiPlanner, PlannerOptions, PlanRequest
-from server.explore.reward import RewardSurface, padded_occupancy, reward_at_cells, template_reach
-from server.explore.reward_kernels import beam_value as _beam_value
-from server.explore.reward_kernels import gather as _gather
+from server.explore.reward import PaddedFrame, RewardSurface, padded_occupancy, reward_at_cells
+from server.explore.reward_kernels import _pose_beam
 from server.robots.lidar import ground_truth_scan
 from server.worlds.rosmap import OccupancyMap
 
@@ -118,74 +117,29 @@ def realistic_beams(world, start_xy, radius_m, count, seed=0):
 
 
 @njit(cache=True, nogil=True)
-def _template_all(
-    flat,
-    plane,
-    cols,
-    samples,
-    pad,
-    layers,
-    t_elem,
-    t_flat,
-    t_near,
-    t_knear,
-    t_band_start,
-    t_band_width,
-    t_band,
-    kernel_tol,
-    stop_tol,
-    out,
-):
-    size = np.max(np.diff(t_elem))
+def _template_all(flat, plane, cols, samples, pad, layers, t, tols, out):
+    elem_start, cell_flat, n_near, k_end, k_near, band_start, band_width, band_k, size = t
     p = np.empty(size)
-    q = np.empty(size)
     r = np.empty(size)
     for k in range(samples.shape[0]):
         r0, c0, b = samples[k, 0] + pad, samples[k, 1] + pad, samples[k, 2]
-        lo = t_elem[b]
-        n_cells = t_elem[b + 1] - lo - 1
+        lo = elem_start[b]
+        n_cells = elem_start[b + 1] - lo - 1
         base = layers[b] * plane + r0 * cols + c0
-        n, rho, q_prod = _gather(flat, base, lo, n_cells, t_flat, stop_tol, p, q)
-        band = t_band[t_band_start[b] : t_band_start[b + 1]]
-        out[k] = _beam_value(
-            p,
-            q,
-            r,
-            n,
-            n_cells,
-            rho,
-            q_prod,
-            lo,
-            n_cells + 1,
-            t_near,
-            t_knear,
-            band,
-            t_band_width[b],
-            kernel_tol,
-        )[0]
+        band = band_k[band_start[b] : band_start[b + 1]]
+        out[k] = _pose_beam(
+            flat, base, lo, n_cells, cell_flat, n_near[b], k_end[b], k_near, band,
+            band_width[b], tols, p, r,
+        )[0]  # fmt: skip
 
 
 def _time_template(scene, samples, m) -> tuple[np.ndarray, float]:
     t = beam_templates(360, scene.geometry.resolution_m)
-    pad = template_reach(t) + 1
-    occ = padded_occupancy(scene.prob, pad)
-    _, rows, cols = occ.shape
-    flat = t.cell_dr.astype(np.int64) * cols + t.cell_dc
+    frame = PaddedFrame(scene.prob.shape, t)
+    occ = padded_occupancy(scene.prob, frame.pad)
     out = np.empty(len(samples))
-    args = (occ.ravel(), rows * cols, cols)
-    rest = (
-        pad,
-        t.layers_for(4),
-        t.elem_start,
-        flat,
-        t.near,
-        t.k_near,
-        t.band_start,
-        t.band_width,
-        t.band_k,
-        m.kernel_tol,
-        m.stop_tol,
-    )
+    args = (occ.ravel(), frame.plane, frame.cols)
+    rest = (frame.pad, t.layers_for(4), frame.template_arrays, np.array([m.stop_tol, m.kernel_tol]))
     _template_all(*args, samples[:2], *rest, out)
     _, seconds = _timed(_template_all, *args, samples, *rest, out)
     return out, seconds

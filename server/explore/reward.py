@@ -55,6 +55,22 @@ def template_reach(templates: BeamTemplates) -> int:
     return int(max(np.abs(t.cell_dr).max(initial=0), np.abs(t.cell_dc).max(initial=0)))
 
 
+def near_ranges(templates: BeamTemplates) -> tuple[np.ndarray, np.ndarray]:
+    """Per beam, int64 (K,) each: how many of its first elements are near (mean 0), and the
+    element past which its kernel to mean 0 is zero. The kernels sum over these ranges."""
+    t = templates
+    count = np.diff(t.elem_start)
+    beam = np.repeat(np.arange(t.beam_count), count)
+    element = np.arange(t.elem_start[-1]) - t.elem_start[beam]
+    near_count = np.bincount(beam, weights=t.near, minlength=t.beam_count).astype(np.int64)
+    if np.any((t.near > 0) != (element < near_count[beam])):
+        raise ValueError("beam templates whose near elements are not each beam's first ones")
+    k_end = np.zeros(t.beam_count, dtype=np.int64)
+    hit = t.k_near != 0
+    np.maximum.at(k_end, beam[hit], element[hit] + 1)
+    return near_count, k_end
+
+
 def padded_occupancy(prob: np.ndarray, pad: int) -> np.ndarray:
     """float32 (L, rows + 2 pad, cols + 2 pad): the grid with unknown cells around it, so no
     beam needs a bounds check (outside the grid a beam reads 0.5)."""
@@ -107,7 +123,7 @@ class PaddedFrame:
         self.template_arrays = (
             t.elem_start,
             cell_flat,
-            t.near,
+            *near_ranges(t),
             t.k_near,
             t.band_start,
             t.band_width,

@@ -10,34 +10,38 @@ from server.explore.csqmi import csqmi_from_sums, error_bound
 
 
 @njit(cache=True)
-def gather(flat, base, lo, n_cells, cell_flat, stop_tol, p, q_upto):
-    """Pass 1 for one pose-beam: first-hit masses p and running products of q.
+def gather(flat, base, lo, n_cells, cell_flat, stop_tol, p, r):
+    """Pass 1 for one pose-beam: first-hit masses p and tilted masses r = p^2 / q_upto.
 
     flat: the padded occupancy grid, raveled; base: the pose's flat index in its layer;
     cell_flat: the template's cell offsets in that flat array. Returns (n, rho, q_prod): n
     events kept (n_cells + 1 when the beam ran to its end; then its e_0 slot is filled).
+    The division is off the loop's chain of products, so it overlaps with it.
     """
     rho = 1.0
     q_prod = 1.0
     for i in range(n_cells):
         o = np.float64(flat[base + cell_flat[lo + i]])
-        p[i] = o * rho
+        mass = o * rho
         q_prod *= o * o + (1.0 - o) * (1.0 - o)
-        q_upto[i] = q_prod
+        p[i] = mass
+        r[i] = mass * mass / q_prod
         rho *= 1.0 - o
         if rho < stop_tol and rho * rho < stop_tol * q_prod:
             return i + 1, rho, q_prod
     p[n_cells] = rho
-    q_upto[n_cells] = q_prod
+    r[n_cells] = rho * rho / q_prod
     return n_cells + 1, rho, q_prod
 
 
 @njit(cache=True, fastmath={"reassoc", "contract"})
-def beam_value(
-    p, q_upto, r, n, n_cells, rho, q_prod, lo, n_elem, near, k_near, band, width, kernel_tol
-):
-    """Passes 2-3 for one pose-beam: tilted masses, the near group, the band of pairs.
+def beam_value(p, r, n, n_cells, rho, q_prod, lo, n_elem, n_near, k_end, k_near, band, width,
+               kernel_tol):  # fmt: skip
+    """Passes 2-3 for one pose-beam: the near group, the far events, the band of pairs.
 
+    The near elements (mean 0) are the beam's first n_near; the kernel to mean 0 is zero
+    past element k_end and within the near group, and so is the band. So every sum runs over
+    one contiguous range with no masks, which lets it vectorize.
     Returns (I, error bound). band: the beam's diagonals, (width, n_elem) flattened.
     """
     if n == n_cells + 1:
@@ -45,38 +49,38 @@ def beam_value(
         phi = 0.0
     else:
         phi = rho * rho / q_prod
-    for i in range(n):
-        r[i] = p[i] * p[i] / q_upto[i]
+    near = min(n, n_near)
     a = 0.0
-    s = 0.0
-    c = 0.0
     p_near = 0.0
     r_near = 0.0
+    for i in range(near):
+        p_near += p[i]
+        r_near += r[i]
+    a += r_near
+    s = 0.0
+    c = 0.0
+    for i in range(near, n):
+        a += r[i]
+        s += p[i] * p[i]
+        c += r[i] * p[i]
     p_k0 = 0.0
     r_k0 = 0.0
-    for i in range(n):
-        in_near = near[lo + i]
-        far = 1.0 - in_near
-        a += r[i]
-        p_near += in_near * p[i]
-        r_near += in_near * r[i]
-        s += far * p[i] * p[i]
-        c += far * r[i] * p[i]
+    for i in range(near, min(n, k_end)):
         p_k0 += k_near[lo + i] * p[i]
         r_k0 += k_near[lo + i] * r[i]
     # The near group as one event at mean 0, and its kernel to the other cells.
     s += p_near * p_near + 2.0 * p_near * p_k0
     c += r_near * p_near + r_near * p_k0 + p_near * r_k0
     for m in range(width):
-        count = n - m - 1
+        count = n - m - 1 - near
         if count <= 0:
             break
         # Contiguous slices let the diagonal's dot products vectorize.
-        k_m = band[m * n_elem : m * n_elem + count]
-        p_l = p[:count]
-        r_l = r[:count]
-        p_j = p[m + 1 : n]
-        r_j = r[m + 1 : n]
+        k_m = band[m * n_elem + near : m * n_elem + near + count]
+        p_l = p[near : near + count]
+        r_l = r[near : near + count]
+        p_j = p[near + m + 1 : n]
+        r_j = r[near + m + 1 : n]
         s2 = 0.0
         c2 = 0.0
         for l in range(count):
@@ -88,12 +92,14 @@ def beam_value(
 
 
 @njit(cache=True)
-def _pose_beam(flat, base, lo, n_cells, cell_flat, near, k_near, band, width, tols, p, q_upto, r):
+def _pose_beam(flat, base, lo, n_cells, cell_flat, n_near, k_end, k_near, band, width, tols,
+               p, r):  # fmt: skip
     """One pose-beam: (I, error bound, cells read). tols: (stop_tol, kernel_tol)."""
-    n, rho, q_prod = gather(flat, base, lo, n_cells, cell_flat, tols[0], p, q_upto)
+    n, rho, q_prod = gather(flat, base, lo, n_cells, cell_flat, tols[0], p, r)
     value, err = beam_value(
-        p, q_upto, r, n, n_cells, rho, q_prod, lo, n_cells + 1, near, k_near, band, width, tols[1]
-    )
+        p, r, n, n_cells, rho, q_prod, lo, n_cells + 1, n_near, k_end, k_near, band, width,
+        tols[1],
+    )  # fmt: skip
     return value, err, min(n, n_cells)
 
 
@@ -102,10 +108,10 @@ POSE_BLOCK = 64
 
 @njit(cache=True)
 def _pose_block(blk, n_poses, max_elements):
-    """Block blk of neighbouring poses: (first, last + 1, and the scratch p, q_upto, r)."""
+    """Block blk of neighbouring poses: (first, last + 1, and the scratch p, r)."""
     first = blk * POSE_BLOCK
     last = min(n_poses, first + POSE_BLOCK)
-    return first, last, np.empty(max_elements), np.empty(max_elements), np.empty(max_elements)
+    return first, last, np.empty(max_elements), np.empty(max_elements)
 
 
 @njit(parallel=True, cache=True)
@@ -113,13 +119,13 @@ def surface(flat, plane, cols, pose_rows, pose_cols, beam_layer, t, tols, reward
     """Rewards at poses (rows, cols of the padded grid). Within a block of neighbouring
     poses the beam loop is outermost, so one beam's shifted copies share cache lines.
 
-    t: the template arrays (elem_start, cell_flat, near, k_near, band_start, band_width,
-    band_k, max_elements) as packed by `PaddedFrame`.
+    t: the template arrays (elem_start, cell_flat, near_count, k_end, k_near, band_start,
+    band_width, band_k, max_elements) as packed by `PaddedFrame`.
     """
-    elem_start, cell_flat, near, k_near, band_start, band_width, band_k, max_elements = t
+    elem_start, cell_flat, n_near, k_end, k_near, band_start, band_width, band_k, max_el = t
     n_poses = pose_rows.shape[0]
     for blk in prange((n_poses + POSE_BLOCK - 1) // POSE_BLOCK):
-        first, last, p, q_upto, r = _pose_block(blk, n_poses, max_elements)
+        first, last, p, r = _pose_block(blk, n_poses, max_el)
         for i in range(first, last):
             rewards[i] = 0.0
             bounds[i] = 0.0
@@ -130,8 +136,8 @@ def surface(flat, plane, cols, pose_rows, pose_cols, beam_layer, t, tols, reward
             for i in range(first, last):
                 base = beam_layer[b] * plane + pose_rows[i] * cols + pose_cols[i]
                 value, err, _ = _pose_beam(
-                    flat, base, lo, n_cells, cell_flat, near, k_near, band, band_width[b],
-                    tols, p, q_upto, r,
+                    flat, base, lo, n_cells, cell_flat, n_near[b], k_end[b], k_near, band,
+                    band_width[b], tols, p, r,
                 )  # fmt: skip
                 rewards[i] += value
                 bounds[i] += err
@@ -142,10 +148,10 @@ def beam_table(flat, plane, cols, pose_rows, pose_cols, slots, beam_layer, t, to
                values, reads):  # fmt: skip
     """Per-beam values of poses into rows `slots` of (values, reads), only where todo is set
     (todo is cleared as it goes). reads: how many template cells each beam looked at."""
-    elem_start, cell_flat, near, k_near, band_start, band_width, band_k, max_elements = t
+    elem_start, cell_flat, n_near, k_end, k_near, band_start, band_width, band_k, max_el = t
     n_poses = pose_rows.shape[0]
     for blk in prange((n_poses + POSE_BLOCK - 1) // POSE_BLOCK):
-        first, last, p, q_upto, r = _pose_block(blk, n_poses, max_elements)
+        first, last, p, r = _pose_block(blk, n_poses, max_el)
         for b in range(beam_layer.shape[0]):
             lo = elem_start[b]
             n_cells = elem_start[b + 1] - lo - 1
@@ -156,8 +162,8 @@ def beam_table(flat, plane, cols, pose_rows, pose_cols, slots, beam_layer, t, to
                     continue
                 base = beam_layer[b] * plane + pose_rows[i] * cols + pose_cols[i]
                 value, _, n_read = _pose_beam(
-                    flat, base, lo, n_cells, cell_flat, near, k_near, band, band_width[b],
-                    tols, p, q_upto, r,
+                    flat, base, lo, n_cells, cell_flat, n_near[b], k_end[b], k_near, band,
+                    band_width[b], tols, p, r,
                 )  # fmt: skip
                 values[s, b] = value
                 reads[s, b] = n_read
