@@ -13,7 +13,7 @@ from server.explore.csqmi import BeamModel, beam_csqmi
 from server.explore.geometry import GridGeometry
 from server.explore.grid import AngleGrid, incidence_layer
 from server.explore.raycast import segment_cells
-from server.explore.reward import RewardSurface, pose_reward, reward_at_cells
+from server.explore.reward import RewardSurface, near_ranges, pose_reward, reward_at_cells
 
 RES = 0.05
 MODEL = BeamModel()
@@ -344,3 +344,22 @@ def test_the_beam_check_matches_a_brute_force_oracle():
 def test_the_surface_refuses_templates_of_another_resolution():
     with pytest.raises(ValueError):
         RewardSurface(GridGeometry(0.0, 0.0, 0.1, 10, 10), beam_templates(60, RES))
+
+
+@pytest.mark.parametrize(("beams", "res"), [(360, 0.05), (90, 0.04), (720, 0.1)])
+def test_near_ranges_are_each_beams_near_prefix_and_kernel_reach(beams, res):
+    """The kernels sum the near group over the first near_count elements and the kernel to
+    mean 0 up to k_end: checked element by element against the templates' own arrays."""
+    t = beam_templates(beams, res)
+    near_count, k_end = near_ranges(t)
+    for b in range(t.beam_count):
+        lo, hi = t.elem_start[b], t.elem_start[b + 1]
+        near = t.near[lo:hi] > 0
+        assert near[: near_count[b]].all() and not near[near_count[b] :].any()
+        nonzero = np.flatnonzero(t.k_near[lo:hi])
+        assert k_end[b] == (nonzero.max() + 1 if len(nonzero) else 0)
+        assert not len(nonzero) or nonzero.min() >= near_count[b]
+        # The band holds no pair with a near element, so it may start at near_count.
+        width = t.band_width[b]
+        band = t.band_k[t.band_start[b] : t.band_start[b + 1]].reshape(width, hi - lo)
+        assert not band[:, : near_count[b]].any()
