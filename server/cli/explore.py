@@ -9,6 +9,7 @@ from pathlib import Path
 
 from server.cli.common import CliError, log, parse_point, resolve_world
 from server.explore.registry import DEFAULT_PLANNER, PLANNER_NAMES
+from server.missions.core import ASSIGNMENTS, GREEDY
 
 
 def _explore(args: argparse.Namespace) -> None:
@@ -84,6 +85,12 @@ def add_explore(commands) -> None:
         help="X,Y in metres, once per robot (default: the world's starts, then beside the first)",
     )
     explore.add_argument("--seed", type=int, default=0)
+    explore.add_argument(
+        "--assignment",
+        default=GREEDY,
+        choices=ASSIGNMENTS,
+        help="how robots needing goals at once share them (default greedy; docs/benchmarks.md)",
+    )
     explore.add_argument(
         "--match-panoramas",
         type=int,

@@ -24,6 +24,7 @@ def _options(args: argparse.Namespace, planner: str) -> SimOptions:
         seed=args.seed,
         max_panoramas=args.max_panoramas,
         panorama_width=None if args.no_images else args.panorama_width,
+        assignment=args.assignment,
     )
 
 

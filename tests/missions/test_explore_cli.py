@@ -20,7 +20,7 @@ from server.missions.simulation import SimOptions, SimulatedMission
 from server.robots.stitch import decode_depth_png
 from server.worlds.rosmap import load_map
 from server.worlds.shipped import MAPS_DIR
-from server.worlds.world import load_world
+from server.worlds.world import check_starts, load_world
 
 VANTAGE = Path(sys.executable).with_name("vantage")
 SHARED_MAPS = MAPS_DIR
@@ -323,3 +323,15 @@ def test_a_shared_ros_map_is_a_world(tmp_path, world):
     source = load_map(SHARED_MAPS / f"{name}.yaml")
     assert load_map(tmp_path / "map.yaml").geometry == source.geometry
     assert read_json(tmp_path / "metrics.json")["area_covered_m2"] > 5
+
+
+def test_more_robots_than_default_starts_and_the_auction(tmp_path):
+    """The lab has 2 default starts: a third robot is placed beside the first."""
+    out = explore(
+        tmp_path, "--world", "lab", "--robots", "3", "--assignment", "auction",
+        "--max-panoramas", "5", "--no-images",
+    )  # fmt: skip
+    doc = read_json(out / "captures.json")
+    assert doc["start"][:2] == [[-2.0, 0.0], [-2.0, 1.5]] and len(doc["start"]) == 3
+    check_starts(load_world("lab"), [tuple(s) for s in doc["start"]])
+    assert len(doc["captures"]) == 5 and {c["robot"] for c in doc["captures"]} == {0, 1, 2}
