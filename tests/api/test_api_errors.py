@@ -104,3 +104,20 @@ def test_oversized_map_is_413(client):
     big = b"P5\n6000 6000\n255\n" + b"\xfe" * (6000 * 6000)
     files = {"yaml": ("x.yaml", MAP_YAML), "image": ("x.pgm", big)}
     assert_message(client.post("/api/maps", data={"name": "huge"}, files=files), 413, "limit")
+
+
+def test_robots_beyond_the_default_starts_are_placed_and_too_many_are_named(client):
+    """The lab has 2 default starts: 4 robots get them and 2 starts beside the first."""
+    robots = [{"name": f"r{i}", "kind": "remote"} for i in range(4)]
+    r = client.post("/api/missions", json={**GOOD, "robots": robots})
+    assert r.status_code == 201, r.text
+    starts = [
+        robot["start"] for robot in client.get(f"/api/missions/{r.json()['id']}").json()["robots"]
+    ]
+    assert starts[:2] == [[-2.0, 0.0], [-2.0, 1.5]] and len(starts) == 4
+    for i, a in enumerate(starts):
+        for b in starts[:i]:
+            assert np.hypot(a[0] - b[0], a[1] - b[1]) >= 1.0 - 1e-9
+    many = [{"name": f"r{i}", "kind": "remote"} for i in range(32)]
+    r = client.post("/api/missions", json={**GOOD, "robots": many})
+    assert_message(r, 422, "starts fit", "not 32")
