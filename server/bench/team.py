@@ -72,7 +72,7 @@ def sweep(
     workers: int = 1,
     log: Callable[[str], None] = print,
 ) -> list[dict]:
-    """Every (assignment, size) run, reusing OUT/runs/<key>.json; in `workers` processes."""
+    """Every (assignment, size) run, reusing OUT/runs/<key>.json; `workers` at a time."""
     runs = out / "runs"
     runs.mkdir(parents=True, exist_ok=True)
     todo, rows = [], {}
@@ -91,16 +91,13 @@ def sweep(
         log(f"{key}: {row['panoramas']} panoramas, {row['sim_seconds']} s simulated, "
             f"{row['wall_seconds']} s wall")  # fmt: skip
 
-    if workers > 1 and len(todo) > 1:
-        from concurrent.futures import ProcessPoolExecutor
+    # Each run in a fresh process, so its peak RSS is its own and not an earlier run's.
+    from concurrent.futures import ProcessPoolExecutor
 
-        with ProcessPoolExecutor(workers) as pool:
-            futures = {key: pool.submit(measure_run, *args) for key, args in todo}
-            for key, future in futures.items():
-                keep(key, future.result())
-    else:
-        for key, args in todo:
-            keep(key, measure_run(*args))
+    with ProcessPoolExecutor(max(1, workers), max_tasks_per_child=1) as pool:
+        futures = {key: pool.submit(measure_run, *args) for key, args in todo}
+        for key, future in futures.items():
+            keep(key, future.result())
     ordered = [rows[run_key(world, planner, a, n)] for a in assignments for n in sizes]
     return with_speedups(ordered)
 
