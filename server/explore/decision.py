@@ -74,6 +74,15 @@ class PlannerOptions:
     waits. A new room shows more unseen wall per panorama than a new view of a known wall, so
     a mission stopped early has imaged more of the building; the refinement that follows
     images the walls exploration saw only from afar or askew."""
+    refine_margin: float | None = None
+    """While exploring, a refining candidate still competes when its reward / cost is at
+    least this many times the best exploring candidate's; None: explore_first holds every
+    refining candidate back while any exploring candidate is eligible. A frontier-near pose
+    in a narrow corridor may be worth a fraction of a view a metre or two further on."""
+    tour_stops: int = 1
+    """Look this many stops ahead (at most 5): the goal is the first stop of the ordered
+    visit to up to tour_stops of the best eligible candidates (by reward / cost) with the
+    highest total reward per total mission time; 1: the single best ratio (eq. 8)."""
     explore_collapsed: bool = True
     """Exploring candidates are scored on the grid's collapsed view (p = max over layers), as
     a one-layer grid would score them; the angle layers score the refining candidates. Scored
@@ -103,6 +112,10 @@ class PlannerOptions:
             raise ValueError(f"cost must be one of {', '.join(COSTS)}, got {self.cost!r}")
         if self.speed_mps <= 0 or self.capture_s <= 0:
             raise ValueError("speed and capture time must be positive")
+        if self.refine_margin is not None and not self.refine_margin > 0:
+            raise ValueError(f"refine margin must be positive, got {self.refine_margin}")
+        if not 1 <= self.tour_stops <= 5:
+            raise ValueError(f"tour stops must be 1-5, got {self.tour_stops}")
 
     @property
     def cost_unit(self) -> str:

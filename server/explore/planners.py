@@ -9,6 +9,7 @@ module is where the mission layer finds them all.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from abc import ABC, abstractmethod
@@ -27,7 +28,7 @@ from server.explore.decision import (
 )
 from server.explore.grid import AngleGrid
 from server.explore.ground import excluded_mask, open_frontiers, path_xy, robot_ground
-from server.explore.planning import candidate_cells
+from server.explore.planning import candidate_cells, path_costs
 from server.explore.reward import RewardSurface
 
 __all__ = [
@@ -168,12 +169,17 @@ class CsqmiPlanner(Planner):
         excluded = excluded_mask(x, y, request, o)
         threshold = np.where(exploring, o.min_reward, o.refine_reward)
         eligible = ~excluded & (reward >= threshold)
-        if o.explore_first and (eligible & exploring).any():
-            eligible &= exploring
         ratio = reward / cost
+        if o.explore_first and (eligible & exploring).any():
+            held = eligible & ~exploring
+            eligible &= exploring
+            if o.refine_margin is not None:
+                eligible |= held & (ratio >= o.refine_margin * ratio[eligible].max())
         order = np.argsort(-ratio, kind="stable")
         top = order[: o.top_k]
         best = int(order[np.flatnonzero(eligible[order])[0]]) if eligible.any() else None
+        if best is not None and o.tour_stops > 1:
+            best = _tour_first_stop(ground, cells, reward, cost, order[eligible[order]], g, o)
         if best is not None and best not in top:
             top = np.append(top, best)
         records = tuple(
@@ -208,6 +214,50 @@ class CsqmiPlanner(Planner):
         for fx, fy in goals.reshape(-1, 2):
             near |= np.hypot(x - fx, y - fy) <= o.frontier_reach_m
         return near
+
+
+def _tour_stops(x: np.ndarray, y: np.ndarray, ranked: np.ndarray, o: PlannerOptions) -> list:
+    """Up to tour_stops of the ranked candidates, best first, each at least
+    capture_spacing_m from those before it (a panorama excludes its neighbours anyway)."""
+    stops: list[int] = []
+    for i in ranked:
+        if all(math.hypot(x[i] - x[j], y[i] - y[j]) >= o.capture_spacing_m for j in stops):
+            stops.append(int(i))
+            if len(stops) == o.tour_stops:
+                break
+    return stops
+
+
+def _best_tour(reward: np.ndarray, first: np.ndarray, leg: np.ndarray) -> tuple[int, ...]:
+    """The ordered visit (indices into the k stops, any non-empty subset) with the most total
+    reward per total cost; first[i]: cost from the robot to stop i, leg[i, j]: from i to j.
+    Brute force: at most 325 orders for 5 stops. Ties go to the earlier order."""
+    k = len(reward)
+    best, best_value = (0,), -np.inf
+    for size in range(1, k + 1):
+        for tour in itertools.permutations(range(k), size):
+            total = first[tour[0]] + sum(leg[a, b] for a, b in itertools.pairwise(tour))
+            value = sum(reward[i] for i in tour) / total
+            if value > best_value:
+                best, best_value = tour, value
+    return best
+
+
+def _tour_first_stop(ground, cells, reward, cost, ranked, g, o: PlannerOptions) -> int:
+    """The candidate to go to first on the best short tour through the best candidates."""
+    x, y = g.world_from_cell(cells[:, 0], cells[:, 1])
+    stops = _tour_stops(x, y, ranked, o)
+    if len(stops) == 1:
+        return stops[0]
+    leg = np.zeros((len(stops), len(stops)))
+    for a, i in enumerate(stops):
+        from_i = path_costs(
+            ground.traversable, (int(cells[i, 0]), int(cells[i, 1])), g.resolution_m
+        )
+        for b, j in enumerate(stops):
+            leg[a, b] = o.candidate_cost(np.array([from_i[cells[j, 0], cells[j, 1]]]))[0]
+    tour = _best_tour(reward[stops], cost[stops], leg)
+    return stops[tour[0]]
 
 
 def _floor1(value: float) -> str:

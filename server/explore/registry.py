@@ -32,6 +32,8 @@ _CSQMI_OPTIONS = (
     "refine_while_exploring",
     "explore_reward",
     "explore_first",
+    "refine_margin",
+    "tour_stops",
     "explore_collapsed",
     "frontier_reach_m",
     "beams",

@@ -230,3 +230,72 @@ def test_exclusion_matches_a_distance_oracle():
         expected |= np.hypot(x - cx, y - cy) < options.capture_spacing_m
     np.testing.assert_array_equal(_excluded(x, y, request, options), expected)
     assert 0 < expected.sum() < len(x)
+
+
+def test_a_refining_view_competes_while_exploring_when_it_beats_the_margin():
+    """refine_margin: while a frontier is open, a refining candidate is still chosen when its
+    reward / cost is at least the margin times the best exploring candidate's."""
+    solid = _room_solid()
+    grid = AngleGrid(ROOM, 4)
+    start = (1.5, 1.5)
+    _observe(grid, solid, start)
+    request = PlanRequest(grid, start, captures=(start,))
+    base = dict(candidate_stride=2, frontier_reach_m=0.3, refine_reward=10.0)
+    held = CsqmiPlanner(PlannerOptions(**base)).plan(request)
+    free = CsqmiPlanner(PlannerOptions(**base, explore_first=False)).plan(request)
+    # In this room the best refining view beats the best exploring one, by a factor of 1.2-1.5.
+    assert held.phase == "explore" and free.phase == "refine"
+    assert 1.2 < free.ratio / held.ratio < 1.5
+    low = CsqmiPlanner(PlannerOptions(**base, refine_margin=1.2)).plan(request)
+    assert (low.goal_xy, low.phase) == (free.goal_xy, "refine")
+    high = CsqmiPlanner(PlannerOptions(**base, refine_margin=1.5)).plan(request)
+    assert (high.goal_xy, high.phase) == (held.goal_xy, "explore")
+    with pytest.raises(ValueError, match="refine margin"):
+        PlannerOptions(refine_margin=0.0)
+
+
+def test_the_best_short_tour_may_start_at_a_lesser_view_on_the_way():
+    """_best_tour against hand-computed tours: a far view worth 10 (cost 10) and a nearer
+    one worth 4 (cost 5) on the way, 6 apart: alone 1.0 and 0.8 per unit, 0 then 1 is
+    14 / 16, 1 then 0 is 14 / 11, the best, so the tour starts at the lesser view."""
+    from server.explore.planners import _best_tour
+
+    first = np.array([10.0, 5.0])
+    leg = np.array([[0.0, 6.0], [6.0, 0.0]])
+    assert _best_tour(np.array([10.0, 4.0]), first, leg) == (1, 0)
+    # Far apart (a leg of 20), the single best view wins: 10 / 10 against 14 / 25.
+    assert _best_tour(np.array([10.0, 4.0]), first, np.array([[0, 20.0], [20.0, 0]])) == (0,)
+    # Against every order of every subset, taken one by one, on random instances.
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        k = int(rng.integers(1, 5))
+        reward, first = rng.uniform(1, 10, k), rng.uniform(1, 10, k)
+        leg = rng.uniform(1, 10, (k, k))
+        tour = _best_tour(reward, first, leg)
+        value = reward[list(tour)].sum() / (
+            first[tour[0]] + sum(leg[tour[n], tour[n + 1]] for n in range(len(tour) - 1))
+        )
+        for i in range(k):
+            assert value >= reward[i] / first[i] - 1e-12
+            for j in range(k):
+                if i != j:
+                    assert value >= (reward[i] + reward[j]) / (first[i] + leg[i, j]) - 1e-12
+
+
+def test_a_tour_planner_goes_to_one_of_the_best_candidates():
+    """tour_stops: the goal is one of the tour's stops, the best eligible candidates."""
+    solid = _room_solid()
+    grid = AngleGrid(ROOM, 4)
+    start = (1.5, 1.5)
+    _observe(grid, solid, start)
+    request = PlanRequest(grid, start, captures=(start,))
+    single = CsqmiPlanner(PlannerOptions(candidate_stride=2)).plan(request)
+    tour = CsqmiPlanner(PlannerOptions(candidate_stride=2, tour_stops=3)).plan(request)
+    assert tour.goal_xy is not None and tour.phase == single.phase
+    assert tour.ratio <= single.ratio + 1e-12
+    ranked = [(c.x_m, c.y_m) for c in single.candidates if not c.excluded]
+    assert (round(tour.goal_xy[0], 4), round(tour.goal_xy[1], 4)) in [
+        (round(x, 4), round(y, 4)) for x, y in ranked
+    ]
+    with pytest.raises(ValueError, match="tour stops"):
+        PlannerOptions(tour_stops=6)
