@@ -83,6 +83,9 @@ class PlannerOptions:
     """Look this many stops ahead (at most 5): the goal is the first stop of the ordered
     visit to up to tour_stops of the best eligible candidates (by reward / cost) with the
     highest total reward per total mission time; 1: the single best ratio (eq. 8)."""
+    tour_while_exploring: bool = True
+    """Whether tour_stops applies while exploring too; False: only once the best candidate
+    refines, so exploration goes as with one stop."""
     explore_collapsed: bool = True
     """Exploring candidates are scored on the grid's collapsed view (p = max over layers), as
     a one-layer grid would score them; the angle layers score the refining candidates. Scored

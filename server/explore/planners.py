@@ -178,7 +178,8 @@ class CsqmiPlanner(Planner):
         order = np.argsort(-ratio, kind="stable")
         top = order[: o.top_k]
         best = int(order[np.flatnonzero(eligible[order])[0]]) if eligible.any() else None
-        if best is not None and o.tour_stops > 1:
+        touring = o.tour_while_exploring or (best is not None and not exploring[best])
+        if best is not None and o.tour_stops > 1 and touring:
             best = _tour_first_stop(ground, cells, reward, cost, order[eligible[order]], g, o)
         if best is not None and best not in top:
             top = np.append(top, best)

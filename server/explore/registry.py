@@ -34,6 +34,7 @@ _CSQMI_OPTIONS = (
     "explore_first",
     "refine_margin",
     "tour_stops",
+    "tour_while_exploring",
     "explore_collapsed",
     "frontier_reach_m",
     "beams",

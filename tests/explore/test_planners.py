@@ -297,5 +297,9 @@ def test_a_tour_planner_goes_to_one_of_the_best_candidates():
     assert (round(tour.goal_xy[0], 4), round(tour.goal_xy[1], 4)) in [
         (round(x, 4), round(y, 4)) for x, y in ranked
     ]
+    # While exploring, a tour for refining only leaves the single best goal as it is.
+    refine_only = PlannerOptions(candidate_stride=2, tour_stops=3, tour_while_exploring=False)
+    assert single.phase == "explore"
+    assert CsqmiPlanner(refine_only).plan(request).goal_xy == single.goal_xy
     with pytest.raises(ValueError, match="tour stops"):
         PlannerOptions(tour_stops=6)
