@@ -20,6 +20,8 @@ One JSON line per variant:
         --variant spacing-1.5:capture_spacing_m=1.5 --variant refine-75:refine_reward=75
     python examples/03_compare_settings.py --world office --robots 5 \\
         --variant independent:beam_subset=independent
+    python examples/03_compare_settings.py --world hallway --seed 1 \\
+        --variant margin-2:refine_margin=2 --variant tour-3:tour_stops=3
 
 `--variant NAME:OPTION=VALUE,OPTION=VALUE` sets planner options (server/explore/decision.py,
 PlannerOptions) for the angle planner only; the variant "default" (no options) is always

@@ -166,6 +166,10 @@ def test_a_missions_parameters_keep_the_explore_threshold_on_or_off():
     on = options_document(planner_spec("angle").options(explore_reward=120.0))
     assert planner_options({"planner_options": on}, "angle").explore_reward == 120.0
     assert planner_options({"planner_options": off}, "angle").explore_reward is None
+    assert off["refine_margin"] is None and off["tour_stops"] == 1
+    tour = options_document(planner_spec("angle").options(refine_margin=2.0, tour_stops=3))
+    kept = planner_options({"planner_options": tour}, "angle")
+    assert (kept.refine_margin, kept.tour_stops, kept.tour_while_exploring) == (2.0, 3, True)
 
 
 def test_a_robot_walled_in_is_reported_blocked():
