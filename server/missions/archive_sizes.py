@@ -1,52 +1,53 @@
 """How big a mission's archive is, before the operator downloads it.
 
 A finished mission's archive no longer changes, so its exact size is counted once by
-streaming it (cached by panorama count); a live mission gets an estimate: the stored PNGs
-exactly, zip framing per member, and the derived files (map, layers, point cloud) from
-their last build when there is one, from typical ratios otherwise. The optional MCAP and E57
-members count their cached file when it is built, typical ratios otherwise.
+streaming it (cached by panorama count). A live mission's is counted member by member from
+state kept one panorama at a time (server/missions/live_archive.py): the stored PNGs, the
+point cloud's occupied voxels, the replayed map and layers and the JSON documents, deflated
+as the zip deflates them; within 1 % of the streamed archive at any panorama count and width
+(docs/console.md). The optional MCAP and E57 members count their cached file when it is
+built, and are modelled from the same per-panorama voxel counts otherwise.
 """
 
 from __future__ import annotations
 
 import threading
-from pathlib import Path
 
-from server.missions.export import (
-    FIXED_MEMBERS,
-    MEMBERS_PER_PANORAMA,
-    derived_dir,
-    exports_dir,
-    mission_archive,
-)
+from sqlalchemy import select
+
+from server.missions import live_archive
+from server.missions.export import exports_dir, mission_archive
 from server.missions.formats.files import EXTRA_FILES
+from server.missions.replay import stored_panoramas
 from server.storage import crud
+from server.storage.models import Panorama
 
-MEMBER_FRAMING_BYTES = 180
-"""Local header, zip64 extras, data descriptor and central directory entry, per member."""
-PANORAMA_JSON_BYTES = 650
-"""<index>.json deflated, with its camera model and T_map_panorama (about 550 bytes)."""
-CAPTURE_JSON_BYTES = 70
-FIXED_BYTES = 6144
-"""README.md (about 1.7 kB deflated), metrics.json, manifest.json (before its checksums)
-and the zip's end records."""
-MANIFEST_BYTES_PER_MEMBER = 140
-PLY_BYTES_PER_PANORAMA = 15 * 20_000
-"""A panorama adds about 20,000 new 5 cm voxels of 15 bytes (office runs: 15-25 k)."""
 MAX_EXACT_BYTES = 512 * 1024 * 1024
 """Counting streams every byte (about 0.4 GB/s); larger archives are estimated."""
+# The extras' ratios, fitted on the lab at W = 128 and 512 (1-7 panoramas; docs/console.md):
+# the PNGs are in them as they are, the points are each panorama's own voxel cloud.
+MCAP_BYTES_PER_POINT = 11.3
+"""A PointCloud2 point (x y z float32, packed rgb: 16 B) after the chunks' zstd."""
+MCAP_BYTES_PER_PANORAMA = 760
+"""Its /tf, /scan and the messages' and chunks' framing."""
 MCAP_BYTES_PER_CELL = 0.02
 """A /map message per panorama, zstd-compressed: mostly unknown or free runs."""
-CLOUD_BYTES_PER_PANORAMA = 16 * 20_000
-"""A panorama's points in the MCAP (16 B each) and the E57 (float32 x y z + rgb, about the
-same), about 20,000 after the voxel filter."""
+MCAP_FIXED_BYTES = 3500
+"""Header, schemas, metadata, summary and the start /tf."""
+E57_BYTES_PER_POINT = 15.1
+"""float32 x y z, three colour bytes and the invalid-state byte, with the page CRCs."""
+E57_BYTES_PER_PANORAMA = 4500
+"""A scan's and its image's XML and the padding of their binary sections."""
+E57_FIXED_BYTES = 1300
 
 
 class ArchiveSizes:
     def __init__(self, service):
         self.service = service
-        self._exact: dict[tuple[int, int, int], int] = {}
+        self._exact: dict[tuple[int, int, int, tuple[str, ...]], int] = {}
+        self._live: dict[int, live_archive.LiveCloud] = {}
         self._lock = threading.Lock()
+        self._live_lock = threading.Lock()
 
     def size(
         self, mission_id: int, include: tuple[str, ...] = (), estimate_only: bool = False
@@ -61,46 +62,59 @@ class ArchiveSizes:
                 raise LookupError(f"no mission {mission_id}")
             n, last, png_bytes = crud.panorama_totals(session, mission_id=mission_id)
             final = self.service.is_final(mission.status)
-            geometry = self.service.catalog.info(mission.world).geometry
         key = (mission_id, n, last, include)
-        estimate = self._estimate(mission_id, n, last, png_bytes, geometry)
-        estimate += sum(self._extra(mission_id, n, last, png_bytes, geometry, k) for k in include)
-        if estimate_only or not final or estimate > MAX_EXACT_BYTES:
-            return {"bytes": estimate, "exact": False}
-        with self._lock:
-            if key not in self._exact:
-                stream = mission_archive(self.service, mission_id, include=include)
-                self._exact[key] = sum(len(c) for c in stream)
-            return {"bytes": self._exact[key], "exact": True}
+        if final and not estimate_only and png_bytes <= MAX_EXACT_BYTES:
+            with self._lock:
+                if key not in self._exact:
+                    stream = mission_archive(self.service, mission_id, include=include)
+                    self._exact[key] = sum(len(c) for c in stream)
+                with self._live_lock:
+                    self._live.pop(mission_id, None)  # it will not change again
+                return {"bytes": self._exact[key], "exact": True}
+        return {"bytes": self._estimate(mission_id, include), "exact": False}
 
-    def _extra(self, mission_id: int, n: int, last: int, png_bytes: int, geometry, kind) -> int:
-        """An extra member's bytes: its cached file, or typical ratios."""
-        name = f"mission-{mission_id}-{n}-{last}"
-        folder = exports_dir(self.service, mission_id, []).parent / name
-        path = folder / EXTRA_FILES[kind]
-        framing = MEMBER_FRAMING_BYTES + MANIFEST_BYTES_PER_MEMBER
+    def _estimate(self, mission_id: int, include: tuple[str, ...]) -> int:
+        with self.service.sessions() as session:
+            mission = crud.get_mission(session, mission_id=mission_id)
+            if mission is None:
+                raise LookupError(f"no mission {mission_id}")
+            robots = {r.id: r for r in mission.robots}
+            panoramas = stored_panoramas(session, mission_id)
+            rows = session.execute(
+                select(
+                    Panorama.color_sha256,
+                    Panorama.color_bytes,
+                    Panorama.depth_sha256,
+                    Panorama.depth_bytes,
+                ).where(Panorama.mission_id == mission_id)
+            ).all()
+            decisions = len(crud.list_decisions(session, mission_id=mission_id))
+            session.expunge_all()
+        png_sizes = {d: b for c, cb, dd, db in rows for d, b in ((c, cb), (dd, db))}
+        with self._live_lock:  # one update at a time; a panorama is taken in once
+            live = self._live.get(mission_id)
+            if live is None:
+                live = self._live[mission_id] = live_archive.new_cloud(self.service, mission)
+            live.add(self.service.blobs, panoramas, live_archive.export.VOXEL_M)
+            extras = {
+                kind: self._extra(mission_id, panoramas, kind, png_sizes, live) for kind in include
+            }
+            return live_archive.archive_bytes(
+                self.service, live, mission, robots, panoramas, png_sizes, decisions, extras
+            )
+
+    def _extra(self, mission_id: int, panoramas, kind: str, png_sizes: dict, live) -> int:
+        """An extra file's bytes: its cached file, or per-point and per-image ratios."""
+        path = exports_dir(self.service, mission_id, panoramas) / EXTRA_FILES[kind]
         if path.is_file():
-            return path.stat().st_size + framing
-        images = png_bytes if kind == "mcap" else png_bytes // 2  # E57: colour only
-        maps = int(n * geometry.rows * geometry.cols * MCAP_BYTES_PER_CELL) if kind == "mcap" else 0
-        return images + maps + n * CLOUD_BYTES_PER_PANORAMA + framing
-
-    def _estimate(self, mission_id: int, n: int, last: int, png_bytes: int, geometry) -> int:
-        members = MEMBERS_PER_PANORAMA * n + len(FIXED_MEMBERS)
-        total = png_bytes + FIXED_BYTES + n * (PANORAMA_JSON_BYTES + CAPTURE_JSON_BYTES)
-        total += members * (MEMBER_FRAMING_BYTES + MANIFEST_BYTES_PER_MEMBER)
-        derived = self._latest_derived(mission_id)
-        cells = geometry.rows * geometry.cols
-        if derived is not None and derived.name.endswith(f"-{n}-{last}"):
-            # The cloud is stored as is; the grids are deflated in the zip (below).
-            ply = derived / "pointcloud.ply"
-            return total + ply.stat().st_size + cells * 16 // 10 + cells // 50
-        # layers.npy deflates to about a tenth (mostly zeros), map.pgm to about a fiftieth.
-        return total + n * PLY_BYTES_PER_PANORAMA + cells * 16 // 10 + cells // 50
-
-    def _latest_derived(self, mission_id: int) -> Path | None:
-        parent = derived_dir(self.service, mission_id, []).parent
-        if not parent.is_dir():
-            return None
-        builds = [p for p in parent.glob(f"mission-{mission_id}-*") if p.is_dir()]
-        return max(builds, key=lambda p: int(p.name.split("-")[2]), default=None)
+            return path.stat().st_size
+        n, points = len(panoramas), sum(live.points.values())
+        color = sum(png_sizes.get(p.color_sha256, 0) for p in panoramas)
+        if kind == "mcap":
+            depth = sum(png_sizes.get(p.depth_sha256, 0) for p in panoramas)
+            cells = live.grid.geometry.rows * live.grid.geometry.cols
+            per_panorama = MCAP_BYTES_PER_PANORAMA + cells * MCAP_BYTES_PER_CELL
+            modelled = points * MCAP_BYTES_PER_POINT + n * per_panorama + MCAP_FIXED_BYTES
+            return color + depth + int(modelled)
+        modelled = points * E57_BYTES_PER_POINT + n * E57_BYTES_PER_PANORAMA + E57_FIXED_BYTES
+        return color + int(modelled)

@@ -9,9 +9,9 @@ from __future__ import annotations
 import asyncio
 import threading
 import weakref
-from typing import Literal
+from typing import Annotated, Literal
 
-from fastapi import APIRouter, HTTPException
+from fastapi import APIRouter, HTTPException, Query
 from fastapi.responses import Response
 from pydantic import BaseModel
 
@@ -19,6 +19,7 @@ from server.api.deps import MissionId, ServiceDep
 from server.api.errors import error_responses
 from server.api.schemas import ArchiveSize, binary_response
 from server.missions import images
+from server.missions.formats.files import parse_include
 from server.missions.quality_map import quality_pixels
 from server.worlds.errors import WorldError
 
@@ -146,9 +147,20 @@ async def reward_png(
     response_model=ArchiveSize,
     responses=error_responses(404, 422),
 )
-async def archive_size(mission_id: MissionId, service: ServiceDep) -> dict:
-    """Exact once the mission is over, an estimate before."""
-    return await asyncio.to_thread(service.archive_size, mission_id)
+async def archive_size(
+    mission_id: MissionId,
+    service: ServiceDep,
+    include: Annotated[
+        str | None,
+        Query(description="Extras, as for the archive: `mcap`, `e57`, comma-separated"),
+    ] = None,
+) -> dict:
+    """Exact once the mission is over; before, an estimate within 5 % (docs/console.md)."""
+    try:
+        extras = parse_include(include)
+    except ValueError as exc:
+        raise HTTPException(422, str(exc)) from None
+    return await asyncio.to_thread(service.archive_sizes.size, mission_id, extras)
 
 
 QUALITY_HEADERS = {
