@@ -26,14 +26,6 @@ MAX_EXACT_BYTES = 512 * 1024 * 1024
 """Counting streams every byte (about 0.4 GB/s); larger archives are estimated."""
 # The extras' ratios, fitted on the lab at W = 128 and 512 (1-7 panoramas; docs/console.md):
 # the PNGs are in them as they are, the points are each panorama's own voxel cloud.
-MCAP_BYTES_PER_POINT = 11.3
-"""A PointCloud2 point (x y z float32, packed rgb: 16 B) after the chunks' zstd."""
-MCAP_BYTES_PER_PANORAMA = 760
-"""Its /tf, /scan and the messages' and chunks' framing."""
-MCAP_BYTES_PER_CELL = 0.02
-"""A /map message per panorama, zstd-compressed: mostly unknown or free runs."""
-MCAP_FIXED_BYTES = 3500
-"""Header, schemas, metadata, summary and the start /tf."""
 E57_BYTES_PER_POINT = 15.1
 """float32 x y z, three colour bytes and the invalid-state byte, with the page CRCs."""
 E57_BYTES_PER_PANORAMA = 4500
@@ -88,19 +80,24 @@ class ArchiveSizes:
                     Panorama.depth_bytes,
                 ).where(Panorama.mission_id == mission_id)
             ).all()
-            decisions = len(crud.list_decisions(session, mission_id=mission_id))
+            by_robot: dict[str, list] = {}
+            decisions = crud.list_decisions(session, mission_id=mission_id)
+            for d in decisions:
+                by_robot.setdefault(robots[d.robot_id].name, []).append(d.record)
             session.expunge_all()
         png_sizes = {d: b for c, cb, dd, db in rows for d, b in ((c, cb), (dd, db))}
         with self._live_lock:  # one update at a time; a panorama is taken in once
             live = self._live.get(mission_id)
             if live is None:
                 live = self._live[mission_id] = live_archive.new_cloud(self.service, mission)
-            live.add(self.service.blobs, panoramas, live_archive.export.VOXEL_M)
+            live.add(self.service.blobs, robots, panoramas, live_archive.export.VOXEL_M)
+            if "mcap" in include:
+                live.add_decisions(by_robot)
             extras = {
                 kind: self._extra(mission_id, panoramas, kind, png_sizes, live) for kind in include
             }
             return live_archive.archive_bytes(
-                self.service, live, mission, robots, panoramas, png_sizes, decisions, extras
+                self.service, live, mission, robots, panoramas, png_sizes, len(decisions), extras
             )
 
     def _extra(self, mission_id: int, panoramas, kind: str, png_sizes: dict, live) -> int:
@@ -111,10 +108,6 @@ class ArchiveSizes:
         n, points = len(panoramas), sum(live.points.values())
         color = sum(png_sizes.get(p.color_sha256, 0) for p in panoramas)
         if kind == "mcap":
-            depth = sum(png_sizes.get(p.depth_sha256, 0) for p in panoramas)
-            cells = live.grid.geometry.rows * live.grid.geometry.cols
-            per_panorama = MCAP_BYTES_PER_PANORAMA + cells * MCAP_BYTES_PER_CELL
-            modelled = points * MCAP_BYTES_PER_POINT + n * per_panorama + MCAP_FIXED_BYTES
-            return color + depth + int(modelled)
+            return len(live.mcap)
         modelled = points * E57_BYTES_PER_POINT + n * E57_BYTES_PER_PANORAMA + E57_FIXED_BYTES
         return color + int(modelled)

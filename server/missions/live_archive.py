@@ -21,19 +21,31 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import zstandard
 
 from server.explore.geometry import FREE
 from server.explore.grid import AngleGrid
 from server.explore.registry import grid_layers
 from server.missions import export
+from server.missions.formats import mcap_export, ros2, source
 from server.missions.formats.files import EXTRA_FILES
 from server.missions.formats.readme import archive_readme
+from server.missions.formats.source import PanoramaRecord
 from server.missions.parameters import options_document, planner_options
 from server.missions.replay import StoredPanorama, replay
 from server.storage.archive import map_files, npy_bytes
 from server.storage.pointcloud import PLY_VERTEX, VoxelCloud
 from server.worlds.rosmap import write_map
 
+MCAP_CHUNK_BYTES = 4 << 20
+"""mcap_export's chunk size: a chunk is closed once its records pass it."""
+MCAP_RECORD_BYTES = 31
+"""A message record's opcode, length, channel, sequence and two times."""
+MCAP_CHANNEL_BYTES = 97
+MCAP_INDEX_BYTES = 16
+"""A message's entry in its chunk's message index."""
+MCAP_FILE_BYTES = 1040
+"""Magic, header, metadata, chunk index, statistics, summary offsets and footer."""
 ZIP_END_BYTES = 22
 """The end of central directory record."""
 MEMBER_BYTES = 120
@@ -51,6 +63,49 @@ def member_framing(name: str) -> int:
     return MEMBER_BYTES + 2 * len(name.encode())
 
 
+class McapChunks:
+    """mission.mcap's size, written as mcap_export writes it: its messages come through the
+    `_Bag.write` interface from mcap_export's own functions (a panorama's /tf, images,
+    points and /scan, the map after it, the goals and candidates). A chunk is one zstd frame
+    (mcap's writer, level 3) of its records, closed once they pass 4 MB; the open one is
+    compressed when asked. Outside the chunks: each schema, each channel, a message index
+    entry per message, and the header, statistics and footer."""
+
+    def __init__(self):
+        self.closed = 0
+        """Compressed bytes of the finished chunks."""
+        self._records: list[bytes] = []
+        self._fed = 0
+        self._open: int | None = 0
+        self.outside = MCAP_FILE_BYTES
+        self._topics: set[str] = set()
+        self._types: set[str] = set()
+
+    def write(self, topic: str, type_name: str, stamp_ns: int, data: bytes) -> None:
+        records = [bytes(MCAP_RECORD_BYTES), data]
+        if type_name not in self._types:  # a schema record, in the chunk and in the summary
+            self._types.add(type_name)
+            schema = (ros2.schema_name(type_name) + ros2.message_definition(type_name)).encode()
+            records.append(schema)
+            self.outside += len(schema)
+        if topic not in self._topics:
+            self._topics.add(topic)
+            records.append(topic.encode())
+            self.outside += MCAP_CHANNEL_BYTES
+        self.outside += MCAP_INDEX_BYTES
+        self._records += records
+        self._fed += sum(map(len, records))
+        self._open = None
+        if self._fed > MCAP_CHUNK_BYTES:
+            self.closed += len(zstandard.compress(b"".join(self._records)))
+            self._records, self._fed, self._open = [], 0, 0
+
+    def __len__(self) -> int:
+        if self._open is None:
+            self._open = len(zstandard.compress(b"".join(self._records)))
+        return self.closed + self._open + self.outside
+
+
 @dataclass
 class LiveCloud:
     """What a mission's stored panoramas have added so far, in capture order."""
@@ -62,24 +117,60 @@ class LiveCloud:
     points: dict[int, int] = field(default_factory=dict)
     """Panorama id -> its own voxel count (what the MCAP and E57 hold of it)."""
     problems: list[dict] = field(default_factory=list)
+    mcap: McapChunks = field(default_factory=McapChunks)
+    records: list[PanoramaRecord] = field(default_factory=list)
+    goals: int = 0
+    """Goals (decisions) written to `mcap` so far."""
     derived: tuple[int, dict[str, int], float] | None = None
     """(panorama count, deflated sizes of map/*, area covered m2) of the last count asked."""
 
-    def add(self, blobs, panoramas: list[StoredPanorama], voxel_m: float) -> None:
+    def add(self, blobs, robots: dict, panoramas: list[StoredPanorama], voxel_m: float) -> None:
         """Take in the panoramas not seen yet (a list that is not this one's continuation,
         which a mission's stored panoramas never are, starts over)."""
         if self.ids != [p.id for p in panoramas[: len(self.ids)]]:
             fresh = LiveCloud(AngleGrid(self.grid.geometry, self.grid.layers))
             self.__dict__.update(fresh.__dict__)
-        new = panoramas[len(self.ids) :]
-        for _ in replay(self.grid, new):
-            pass
-        for p in new:
+        for p in panoramas[len(self.ids) :]:
+            for _ in replay(self.grid, [p]):
+                pass
             cloud, problems = export.build_cloud(blobs, [p], voxel_m)
             self.keys = np.union1d(self.keys, cloud.keys)
             self.points[p.id] = len(cloud)
             self.problems += problems
             self.ids.append(p.id)
+            self._add_to_mcap(blobs, p, robots[p.robot_id], voxel_m)
+
+    def _add_to_mcap(self, blobs, p: StoredPanorama, robot, voxel_m: float) -> None:
+        """The panorama's messages and the map after it, as write_mcap writes them."""
+        record = PanoramaRecord(
+            robot.name,
+            robot.index,
+            p.index,
+            p.x,
+            p.y,
+            p.yaw,
+            p.t,
+            p.width,
+            p.height,
+            *export._camera(p),
+            p.z_max_m,
+            p.angles,
+            p.ranges,
+            lambda: blobs.get(p.color_sha256),
+            lambda: blobs.get(p.depth_sha256),
+        )
+        self.records.append(record)
+        mcap_export._write_panorama(self.mcap, record, voxel_m)
+        stamp = mcap_export._ns(p.t)
+        grid = ros2.occupancy_grid(stamp, self.grid.collapsed(), self.grid.geometry)
+        self.mcap.write("/map", mcap_export.TYPES["map"], stamp, grid)
+
+    def add_decisions(self, by_robot: dict[str, list]) -> None:
+        """The goals and candidates of the decisions not written yet ({robot: [record]})."""
+        goals = source._goals(by_robot, self.records)
+        for goal in goals[self.goals :]:
+            mcap_export._write_goal(self.mcap, goal)
+        self.goals = max(self.goals, len(goals))
 
     def ply_bytes(self) -> int:
         """pointcloud.ply's exact size: its header for this many vertices, 15 B each."""
