@@ -63,9 +63,11 @@ def _compare(client: httpx.Client, mid: int) -> dict:
     url = f"/api/missions/{mid}/archive"
     estimates = {}
     for include in ("", "mcap,e57"):
+        start = time.perf_counter()
         size = client.get(f"{url}/size", params={"include": include})
         assert size.status_code == 200, size.text
         estimates[include] = size.json()
+        print(f"  size?include={include}: {time.perf_counter() - start:.3f} s")
     streamed = {
         include: len(client.get(url, params={"include": include}).content) for include in estimates
     }
@@ -86,7 +88,7 @@ def test_the_live_estimate_is_within_5_percent_at_every_count(start_server, widt
         assert client.post(f"/api/missions/{mid}/start").status_code == 200
         seen = []
         for target in COUNTS:
-            n = len(_paused_at(client, mid, target))
+            n = len(_paused_at(client, mid, max(target, *[k + 1 for k in seen])))
             for include, (estimate, real) in _compare(client, mid).items():
                 error = estimate / real - 1
                 print(f"W={width} n={n} include={include or '-'}: {estimate} vs {real} "
