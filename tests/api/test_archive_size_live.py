@@ -88,7 +88,7 @@ def test_the_live_estimate_is_within_5_percent_at_every_count(start_server, widt
         assert client.post(f"/api/missions/{mid}/start").status_code == 200
         seen = []
         for target in COUNTS:
-            n = len(_paused_at(client, mid, max(target, *[k + 1 for k in seen])))
+            n = len(_paused_at(client, mid, max([target, *(k + 1 for k in seen)])))
             for include, (estimate, real) in _compare(client, mid).items():
                 error = estimate / real - 1
                 print(f"W={width} n={n} include={include or '-'}: {estimate} vs {real} "
