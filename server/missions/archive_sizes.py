@@ -90,9 +90,10 @@ class ArchiveSizes:
             live = self._live.get(mission_id)
             if live is None:
                 live = self._live[mission_id] = live_archive.new_cloud(self.service, mission)
-            live.add(self.service.blobs, robots, panoramas, live_archive.export.VOXEL_M)
+            voxel_m = live_archive.export.VOXEL_M
+            live.add(self.service.blobs, panoramas, voxel_m)
             if "mcap" in include:
-                live.add_decisions(by_robot)
+                live.add_to_mcap(self.service.blobs, robots, panoramas, by_robot, voxel_m)
             extras = {
                 kind: self._extra(mission_id, panoramas, kind, png_sizes, live) for kind in include
             }

@@ -106,6 +106,54 @@ class McapChunks:
         return self.closed + self._open + self.outside
 
 
+class LiveMcap:
+    """mission.mcap so far: its own replay of the grid (the map after each panorama), the
+    panoramas' records and the goals written, kept only once the extras are asked for."""
+
+    def __init__(self, geometry, layers: int):
+        self.grid = AngleGrid(geometry, layers)
+        self.chunks = McapChunks()
+        self.records: list[PanoramaRecord] = []
+        self.goals = 0
+
+    def add(self, blobs, robots: dict, panoramas, by_robot: dict[str, list], voxel_m: float):
+        """The panoramas and decisions ({robot: [record]}) not written yet, as write_mcap
+        writes them: each panorama's messages, then the map after it."""
+        for p in panoramas[len(self.records) :]:
+            for _ in replay(self.grid, [p]):
+                pass
+            robot = robots[p.robot_id]
+            record = PanoramaRecord(
+                robot.name,
+                robot.index,
+                p.index,
+                p.x,
+                p.y,
+                p.yaw,
+                p.t,
+                p.width,
+                p.height,
+                *export._camera(p),
+                p.z_max_m,
+                p.angles,
+                p.ranges,
+                lambda p=p: blobs.get(p.color_sha256),
+                lambda p=p: blobs.get(p.depth_sha256),
+            )
+            self.records.append(record)
+            mcap_export._write_panorama(self.chunks, record, voxel_m)
+            stamp = mcap_export._ns(p.t)
+            grid = ros2.occupancy_grid(stamp, self.grid.collapsed(), self.grid.geometry)
+            self.chunks.write("/map", mcap_export.TYPES["map"], stamp, grid)
+        goals = source._goals(by_robot, self.records)
+        for goal in goals[self.goals :]:
+            mcap_export._write_goal(self.chunks, goal)
+        self.goals = max(self.goals, len(goals))
+
+    def __len__(self) -> int:
+        return len(self.chunks)
+
+
 @dataclass
 class LiveCloud:
     """What a mission's stored panoramas have added so far, in capture order."""
@@ -115,16 +163,13 @@ class LiveCloud:
     keys: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     """Sorted occupied voxel keys of pointcloud.ply."""
     points: dict[int, int] = field(default_factory=dict)
-    """Panorama id -> its own voxel count (what the MCAP and E57 hold of it)."""
+    """Panorama id -> its own voxel count (what the E57 holds of it)."""
     problems: list[dict] = field(default_factory=list)
-    mcap: McapChunks = field(default_factory=McapChunks)
-    records: list[PanoramaRecord] = field(default_factory=list)
-    goals: int = 0
-    """Goals (decisions) written to `mcap` so far."""
+    mcap: LiveMcap | None = None
     derived: tuple[int, dict[str, int], float] | None = None
     """(panorama count, deflated sizes of map/*, area covered m2) of the last count asked."""
 
-    def add(self, blobs, robots: dict, panoramas: list[StoredPanorama], voxel_m: float) -> None:
+    def add(self, blobs, panoramas: list[StoredPanorama], voxel_m: float) -> None:
         """Take in the panoramas not seen yet (a list that is not this one's continuation,
         which a mission's stored panoramas never are, starts over)."""
         if self.ids != [p.id for p in panoramas[: len(self.ids)]]:
@@ -134,43 +179,15 @@ class LiveCloud:
             for _ in replay(self.grid, [p]):
                 pass
             cloud, problems = export.build_cloud(blobs, [p], voxel_m)
-            self.keys = np.union1d(self.keys, cloud.keys)
+            self.keys = merged(self.keys, cloud.keys)
             self.points[p.id] = len(cloud)
             self.problems += problems
             self.ids.append(p.id)
-            self._add_to_mcap(blobs, p, robots[p.robot_id], voxel_m)
 
-    def _add_to_mcap(self, blobs, p: StoredPanorama, robot, voxel_m: float) -> None:
-        """The panorama's messages and the map after it, as write_mcap writes them."""
-        record = PanoramaRecord(
-            robot.name,
-            robot.index,
-            p.index,
-            p.x,
-            p.y,
-            p.yaw,
-            p.t,
-            p.width,
-            p.height,
-            *export._camera(p),
-            p.z_max_m,
-            p.angles,
-            p.ranges,
-            lambda: blobs.get(p.color_sha256),
-            lambda: blobs.get(p.depth_sha256),
-        )
-        self.records.append(record)
-        mcap_export._write_panorama(self.mcap, record, voxel_m)
-        stamp = mcap_export._ns(p.t)
-        grid = ros2.occupancy_grid(stamp, self.grid.collapsed(), self.grid.geometry)
-        self.mcap.write("/map", mcap_export.TYPES["map"], stamp, grid)
-
-    def add_decisions(self, by_robot: dict[str, list]) -> None:
-        """The goals and candidates of the decisions not written yet ({robot: [record]})."""
-        goals = source._goals(by_robot, self.records)
-        for goal in goals[self.goals :]:
-            mcap_export._write_goal(self.mcap, goal)
-        self.goals = max(self.goals, len(goals))
+    def add_to_mcap(self, blobs, robots: dict, panoramas, by_robot: dict, voxel_m: float):
+        if self.mcap is None:
+            self.mcap = LiveMcap(self.grid.geometry, self.grid.layers)
+        self.mcap.add(blobs, robots, panoramas, by_robot, voxel_m)
 
     def ply_bytes(self) -> int:
         """pointcloud.ply's exact size: its header for this many vertices, 15 B each."""
@@ -189,6 +206,16 @@ class LiveCloud:
             area = float((states == FREE).sum()) * self.grid.geometry.resolution_m**2
             self.derived = (len(self.ids), sizes, round(area, 2))
         return self.derived[1], self.derived[2]
+
+
+def merged(keys: np.ndarray, new: np.ndarray) -> np.ndarray:
+    """The sorted union of two sorted arrays of distinct keys, in O(len(keys) + len(new))
+    besides the search (np.union1d sorts everything again: 0.2 s a panorama at W = 2048)."""
+    if not len(keys):
+        return new
+    at = np.searchsorted(keys, new)
+    fresh = new[keys[np.minimum(at, len(keys) - 1)] != new]
+    return np.insert(keys, np.searchsorted(keys, fresh), fresh)
 
 
 def new_cloud(service, mission) -> LiveCloud:

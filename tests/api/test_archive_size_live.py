@@ -13,6 +13,7 @@ from __future__ import annotations
 import time
 
 import httpx
+import numpy as np
 import pytest
 from live_server import wait_status
 
@@ -125,3 +126,12 @@ def test_the_estimate_survives_a_restart_and_the_end_is_exact(start_server):
                          "exact": True}  # fmt: skip
         bad = client.get(f"/api/missions/{mid}/archive/size", params={"include": "mcap,pdf"})
         assert bad.status_code == 422 and "'pdf'" in bad.json()["detail"], bad.text
+
+
+def test_merged_voxel_keys_are_the_sorted_union():
+    from server.missions.live_archive import merged
+
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        a, b = (np.unique(rng.integers(-40, 40, rng.integers(0, 40))) for _ in range(2))
+        assert np.array_equal(merged(a, b), np.union1d(a, b)), (a, b)
