@@ -137,8 +137,7 @@ class LiveMcap:
                 p.z_max_m,
                 p.angles,
                 p.ranges,
-                lambda p=p: blobs.get(p.color_sha256),
-                lambda p=p: blobs.get(p.depth_sha256),
+                *_readers(blobs, p),
             )
             self.records.append(record)
             mcap_export._write_panorama(self.chunks, record, voxel_m)
@@ -206,6 +205,14 @@ class LiveCloud:
             area = float((states == FREE).sum()) * self.grid.geometry.resolution_m**2
             self.derived = (len(self.ids), sizes, round(area, 2))
         return self.derived[1], self.derived[2]
+
+
+def _readers(blobs, p: StoredPanorama):
+    """The panorama's image readers for its record; none when an image is missing (the
+    MCAP is counted without its images: an estimate must not fail on a missing file)."""
+    if not (blobs.exists(p.color_sha256) and blobs.exists(p.depth_sha256)):
+        return None, None
+    return (lambda: blobs.get(p.color_sha256)), (lambda: blobs.get(p.depth_sha256))
 
 
 def merged(keys: np.ndarray, new: np.ndarray) -> np.ndarray:

@@ -1,5 +1,5 @@
 """The console's live archive size (`GET /api/missions/{id}/archive/size`) against the
-archive itself: a real server, two simulated robots on the lab, paused at several panorama
+archive itself: a real server, two simulated robots on the office, paused at several panorama
 counts so that the estimate and the streamed zip are of the same panoramas.
 
 The issue's target is an estimate within 5 % at every count and any width; the archive is
@@ -18,20 +18,20 @@ import pytest
 from live_server import wait_status
 
 TARGET = 0.05
-COUNTS = (1, 2, 4)
-"""Panorama counts to pause at (at least). The lab takes two robots about 6 or 7: kept
-below that, because a pause while the last panorama ends the mission can fail it
-("mission is paused: cannot go to completed" in server/missions/live.py)."""
+COUNTS = (1, 3, 5)
+"""Panorama counts to pause at (at least), well before the office's end (two robots take
+20 or more): a pause while the last panorama ends a mission can fail it ("mission is
+paused: cannot go to completed", server/missions/live.py), as it did on the lab."""
 
 
 def _mission(client: httpx.Client, width: int) -> int:
     body = {
         "name": f"archive size W={width}",
-        "world": "lab",
+        "world": "office",
         "planner": "angle",
         "robots": [{"name": "a", "kind": "sim"}, {"name": "b", "kind": "sim"}],
         "panorama_width": width,
-        "max_panoramas": 12,
+        "max_panoramas": 30,
         "seed": 0,
     }
     created = client.post("/api/missions", json=body)
