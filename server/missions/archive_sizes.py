@@ -4,9 +4,10 @@ A finished mission's archive no longer changes, so its exact size is counted onc
 streaming it (cached by panorama count). A live mission's is counted member by member from
 state kept one panorama at a time (server/missions/live_archive.py): the stored PNGs, the
 point cloud's occupied voxels, the replayed map and layers and the JSON documents, deflated
-as the zip deflates them; within 1 % of the streamed archive at any panorama count and width
-(docs/console.md). The optional MCAP and E57 members count their cached file when it is
-built, and are modelled from the same per-panorama voxel counts otherwise.
+as the zip deflates them: within a few bytes of the streamed archive at any panorama count
+and width (docs/console.md). The optional members count their cached file when it is built;
+otherwise the MCAP is written message by message into zstd chunks as they come, and the E57
+is modelled from each panorama's own voxel count (within 1 %).
 """
 
 from __future__ import annotations
@@ -24,8 +25,8 @@ from server.storage.models import Panorama
 
 MAX_EXACT_BYTES = 512 * 1024 * 1024
 """Counting streams every byte (about 0.4 GB/s); larger archives are estimated."""
-# The extras' ratios, fitted on the lab at W = 128 and 512 (1-7 panoramas; docs/console.md):
-# the PNGs are in them as they are, the points are each panorama's own voxel cloud.
+# The E57's ratios, fitted on the lab at W = 128 and 512 (1-7 panoramas) and checked on the
+# office at W = 256 (within 1 %): its colour PNGs as they are, each panorama's own voxels.
 E57_BYTES_PER_POINT = 15.1
 """float32 x y z, three colour bytes and the invalid-state byte, with the page CRCs."""
 E57_BYTES_PER_PANORAMA = 4500
