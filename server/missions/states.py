@@ -20,7 +20,8 @@ S = MissionStatus
 TRANSITIONS: dict[MissionStatus, frozenset[MissionStatus]] = {
     S.CREATED: frozenset({S.RUNNING, S.STOPPED, S.FAILED}),
     S.RUNNING: frozenset({S.PAUSED, S.STOPPING, S.COMPLETED, S.FAILED}),
-    S.PAUSED: frozenset({S.RUNNING, S.STOPPING, S.FAILED}),
+    # A panorama in flight when the operator paused may still fill the budget.
+    S.PAUSED: frozenset({S.RUNNING, S.STOPPING, S.COMPLETED, S.FAILED}),
     S.STOPPING: frozenset({S.STOPPED, S.FAILED}),
     S.STOPPED: frozenset(),
     S.COMPLETED: frozenset(),

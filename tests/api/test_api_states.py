@@ -39,6 +39,7 @@ def test_final_states_are_final_and_transitions_are_checked():
     for state in FINAL:
         assert not TRANSITIONS[state]
     assert check_transition("running", S.COMPLETED) is S.COMPLETED
+    assert check_transition("paused", S.COMPLETED) is S.COMPLETED  # a panorama in flight
     with pytest.raises(IllegalTransitionError, match="completed: cannot go to running"):
         check_transition("completed", S.RUNNING)
     with pytest.raises(IllegalTransitionError, match="unknown action"):

@@ -113,7 +113,8 @@ def test_quality_map_and_its_live_figure(page, server, client, finished_mission)
 
 
 def test_small_console_faults_are_fixed(page, server, client, finished_mission):
-    """Newest panoramas first, the note column within 1280 px, the download's extras."""
+    """Newest panoramas first, the note column within 1280 px, the download's extras and
+    their size."""
     mission_id = finished_mission["id"]
     page.goto(f"{server.url}/#/missions/{mission_id}")
     panoramas = client.get(f"/api/missions/{mission_id}/panoramas").json()
@@ -126,6 +127,13 @@ def test_small_console_faults_are_fixed(page, server, client, finished_mission):
     expect(link).to_have_attribute("href", f"/api/missions/{mission_id}/archive?include=mcap")
     page.check("#archive-include-e57")
     expect(link).to_have_attribute("href", f"/api/missions/{mission_id}/archive?include=mcap,e57")
+    # The size shown follows the ticked extras (the server counts them exactly once built).
+    plain = client.get(f"/api/missions/{mission_id}/archive/size").json()
+    with_extras = client.get(
+        f"/api/missions/{mission_id}/archive/size", params={"include": "mcap,e57"}
+    ).json()
+    assert with_extras["bytes"] > plain["bytes"]
+    expect(link).to_have_attribute("data-bytes", str(with_extras["bytes"]), timeout=20_000)
     page.click("#tab-decisions")
     expect(page.locator("#decision-log tbody tr").first).to_be_visible()
     fits = page.eval_on_selector(

@@ -127,7 +127,13 @@ export const api = {
   act: (id, action) => getJson(`/api/missions/${id}/${action}`, { method: "POST" }),
   panoramas: (id) => getJson(`/api/missions/${id}/panoramas`),
   decisions: (id) => getJson(`/api/missions/${id}/decisions`),
-  archiveSize: (id) => getJson(`/api/missions/${id}/archive/size`),
+  /** The archive's size with the extras in include ("mcap", "e57"). */
+  archiveSize: (id, include = []) =>
+    getJson(
+      include.length
+        ? `/api/missions/${id}/archive/size?include=${include.map(encodeURIComponent).join(",")}`
+        : `/api/missions/${id}/archive/size`,
+    ),
   quality: (id) => getJson(`/api/missions/${id}/quality`),
   uploadMap(name, yamlFile, imageFile) {
     const form = new FormData();

@@ -33,7 +33,10 @@ export class ArchiveLink {
           type: "checkbox",
           id: `archive-include-${value}`,
           value,
-          onchange: () => this.clicked(),
+          onchange: () => {
+            this.clicked();
+            this.refresh();
+          },
         }),
         ` ${label}`,
       ),
@@ -47,11 +50,12 @@ export class ArchiveLink {
     );
   }
 
-  /** The size as the server counts it now; the page calls this after each panorama.
-   * Resolves to whether the size is exact. */
+  /** The size, with the extras ticked, as the server counts it now; the page calls this
+   * after each panorama. Resolves to whether the size is exact. */
   async refresh() {
     try {
-      const { bytes, exact } = await api.archiveSize(this.missionId);
+      const include = this.included().map((box) => box.value);
+      const { bytes, exact } = await api.archiveSize(this.missionId, include);
       this.size.textContent = `(${exact ? "" : "about "}${formatBytes(bytes)})`;
       this.link.dataset.bytes = bytes;
       this.link.dataset.exact = String(exact);
