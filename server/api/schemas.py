@@ -18,6 +18,8 @@ from server.storage.models import Decision, Panorama
 from server.worlds.model import World
 
 NAME_PATTERN = r"^[A-Za-z0-9_.-]{1,64}$"
+LABEL_PATTERN = r"^[^\x00-\x1f\x7f]+$"
+"""Text for people: no control characters (PostgreSQL cannot store NUL in text)."""
 XY = tuple[float, float]
 """(x, y) in metres, map frame (REP-103: x forward, y left)."""
 ID_MAX = 2**63 - 1
@@ -49,10 +51,10 @@ class RobotCreate(Body):
 
 
 class MissionCreate(Body):
-    name: str = Field(min_length=1, max_length=200)
-    """A label for people."""
-    world: str = Field(min_length=1, max_length=100)
-    """A world's `name` from GET /api/worlds."""
+    name: str = Field(min_length=1, max_length=200, pattern=LABEL_PATTERN)
+    """A label for people, without control characters."""
+    world: str = Field(pattern=NAME_PATTERN)
+    """A world's `name` from GET /api/worlds (1-64 letters, digits, '_', '-' or '.')."""
     planner: str
     """A live planner's `name` from GET /api/planners."""
     robots: list[RobotCreate] = Field(min_length=1, max_length=32)

@@ -138,3 +138,12 @@ def test_robots_beyond_the_default_starts_are_placed_and_too_many_are_named(clie
     many = [{"name": f"r{i}", "kind": "remote"} for i in range(32)]
     r = client.post("/api/missions", json={**GOOD, "robots": many})
     assert_message(r, 422, "starts fit", "not 32")
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "words"),
+    [("world", "\x00", ("world", "pattern")), ("name", "a\x00b", ("name", "pattern"))],
+)
+def test_control_characters_in_a_mission_are_a_422(client, field, value, words):
+    """Schemathesis found a NUL world name to be a 500 on PostgreSQL (text cannot hold NUL)."""
+    assert_message(client.post("/api/missions", json={**GOOD, field: value}), 422, *words)
