@@ -22,7 +22,7 @@ import time
 from dataclasses import fields
 
 from server.evaluation.metric import quality_curve, wall_segments
-from server.evaluation.visibility import reachable_free
+from server.evaluation.visibility import reachable_from_any
 from server.explore.decision import PlannerOptions
 from server.explore.registry import PLANNER_NAMES, planner_spec
 from server.missions.simulation import SimOptions, SimulatedMission
@@ -51,9 +51,7 @@ def run(world_name: str, planner: str, robots: int, settings: dict) -> dict:
     )
     started = time.perf_counter()
     result = SimulatedMission(world, options).run()
-    reachable = reachable_free(world.solid, world.geometry, result.starts[0])
-    for start in result.starts[1:]:
-        reachable |= reachable_free(world.solid, world.geometry, start)
+    reachable = reachable_from_any(world.solid, world.geometry, result.starts)
     segments = wall_segments(world.solid, world.geometry, reachable)
     captures = sorted(result.captures, key=lambda c: c.t)
     curve = quality_curve(world.solid, world.geometry, segments, [(c.x, c.y) for c in captures])

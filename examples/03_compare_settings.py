@@ -41,7 +41,7 @@ import numpy as np
 
 from server.evaluation.metric import quality_curve, wall_segments
 from server.evaluation.runs import seeded_starts
-from server.evaluation.visibility import reachable_free
+from server.evaluation.visibility import reachable_from_any
 from server.explore.registry import planner_spec
 from server.missions.simulation import SimOptions, SimulatedMission
 from server.worlds.world import load_world
@@ -79,9 +79,7 @@ def run(world, planner: str, robots: int, seed: int, settings: dict) -> dict:
     )
     started = time.perf_counter()
     result = SimulatedMission(world, options).run()
-    reachable = reachable_free(world.solid, world.geometry, result.starts[0])
-    for start in result.starts[1:]:
-        reachable |= reachable_free(world.solid, world.geometry, start)
+    reachable = reachable_from_any(world.solid, world.geometry, result.starts)
     segments = wall_segments(world.solid, world.geometry, reachable)
     captures = sorted(result.captures, key=lambda c: c.t)
     curve = quality_curve(world.solid, world.geometry, segments, [(c.x, c.y) for c in captures])

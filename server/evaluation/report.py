@@ -15,7 +15,7 @@ from server.evaluation.metric import (
     segment_pixels,
     wall_segments,
 )
-from server.evaluation.visibility import covered_cells, reachable_free
+from server.evaluation.visibility import covered_cells, reachable_from_any
 
 COVERAGE_REACH_M = 4.5
 """Line-of-sight reach for the area covered; the same as `vantage explore`'s metrics.json."""
@@ -89,9 +89,7 @@ def score_captures(
     """(segments, pixels (n,), capture xy (k, 2), reachable (rows, cols)); ValueError if bad."""
     xy = capture_points(captures_doc)
     _check_inside(world, xy)
-    reachable = np.zeros(world.geometry.shape, dtype=bool)
-    for start in _starts(world, captures_doc):
-        reachable |= reachable_free(world.solid, world.geometry, start)
+    reachable = reachable_from_any(world.solid, world.geometry, _starts(world, captures_doc))
     segments = wall_segments(world.solid, world.geometry, reachable)
     pixels = segment_pixels(world.solid, world.geometry, segments, xy, width_px, max_range_m)
     return segments, pixels, xy, reachable

@@ -57,6 +57,17 @@ def reachable_free(solid: np.ndarray, geometry: GridGeometry, start_xy) -> np.nd
     return np.isfinite(path_costs(~solid, (row, col), geometry.resolution_m))
 
 
+def reachable_from_any(solid: np.ndarray, geometry: GridGeometry, points_xy) -> np.ndarray:
+    """bool (rows, cols): free cells connected (8-way) to any of the points (a team's starts,
+    or its captures); a point in a component already found adds nothing and costs nothing."""
+    reachable = np.zeros(geometry.shape, dtype=bool)
+    for x, y in np.asarray(points_xy, dtype=float).reshape(-1, 2):
+        row, col = geometry.cell_of_point(x, y)
+        if geometry.contains(row, col) and not reachable[row, col] and not solid[row, col]:
+            reachable |= reachable_free(solid, geometry, (x, y))
+    return reachable
+
+
 def covered_cells(
     solid, geometry: GridGeometry, captures_xy, reach_m: float, targets
 ) -> np.ndarray:

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from server import __version__
-from server.evaluation.visibility import covered_cells, reachable_free
+from server.evaluation.visibility import covered_cells, reachable_from_any
 from server.explore.geometry import FREE
 from server.missions.simulation import MissionResult
 from server.robots.stitch import encode_color_png, encode_depth_png
@@ -32,9 +32,7 @@ def run_metrics(result: MissionResult) -> dict:
     """Run statistics: area, coverage, paths, bytes shared, times."""
     world = result.world
     res2 = world.geometry.resolution_m**2
-    reachable = reachable_free(world.solid, world.geometry, result.starts[0])
-    for start in result.starts[1:]:
-        reachable |= reachable_free(world.solid, world.geometry, start)
+    reachable = reachable_from_any(world.solid, world.geometry, result.starts)
     seen = covered_cells(
         world.solid,
         world.geometry,

@@ -31,7 +31,7 @@ from server.evaluation.metric import (
     segment_pixels,
     wall_segments,
 )
-from server.evaluation.visibility import reachable_free
+from server.evaluation.visibility import reachable_from_any
 from server.explore.geometry import FREE, OCCUPIED, GridGeometry
 from server.explore.grid import AngleGrid
 from server.missions import images
@@ -92,13 +92,7 @@ def seen_sides(grid: AngleGrid) -> np.ndarray:
 
 def reachable_known_free(states: np.ndarray, geometry: GridGeometry, captures_xy) -> np.ndarray:
     """bool (rows, cols): the known free cells connected (8-way) to a capture point."""
-    reachable = np.zeros(states.shape, dtype=bool)
-    blocked = states != FREE
-    for x, y in np.asarray(captures_xy, dtype=float).reshape(-1, 2):
-        row, col = geometry.cell_of_point(x, y)
-        if geometry.contains(row, col) and not reachable[row, col] and not blocked[row, col]:
-            reachable |= reachable_free(blocked, geometry, (x, y))
-    return reachable
+    return reachable_from_any(states != FREE, geometry, captures_xy)
 
 
 def known_wall_segments(grid: AngleGrid, reachable: np.ndarray) -> WallSegments:

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from server.evaluation.metric import quality_summary, segment_pixels, wall_segments
-from server.evaluation.visibility import reachable_free
+from server.evaluation.visibility import reachable_free, reachable_from_any
 from server.explore.geometry import GridGeometry
 
 W = 8229
@@ -195,3 +195,19 @@ def test_the_quality_curve_equals_scoring_every_prefix_of_the_captures():
         assert curve["all"][k] == pytest.approx(summary["share_all_unseen_or_under"], abs=5e-5)
         assert curve["seen"][k] == pytest.approx(summary["share_seen_under_threshold"], abs=5e-5)
     assert np.all(np.diff(curve["all"]) <= 0), "more captures never leave more blind spots"
+
+
+def test_reachable_from_any_is_the_union_over_its_points():
+    """Two rooms split by a wall: each point adds its own room; a wall, an outside point or a
+    second point in a room add nothing."""
+    solid = np.zeros((10, 20), dtype=bool)
+    solid[[0, -1], :] = solid[:, [0, -1]] = True
+    solid[:, 10] = True
+    g = GridGeometry(0.0, 0.0, 0.1, 10, 20)
+    points = [(0.25, 0.25), (0.35, 0.45), (1.55, 0.55), (1.05, 0.5), (-3.0, 0.0)]
+    union = np.zeros(g.shape, dtype=bool)
+    for p in points:
+        union |= reachable_free(solid, g, p)
+    assert np.array_equal(reachable_from_any(solid, g, points), union)
+    assert union[2, 2] and union[5, 15] and not union[5, 10]
+    assert not reachable_from_any(solid, g, []).any()
