@@ -12,7 +12,6 @@ import json
 import struct
 import threading
 import time
-import zlib
 
 import numpy as np
 import pytest
@@ -22,6 +21,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from live_server import wait_status
 from PIL import Image
+from pngs import png_of, raw_png
 
 from server.api.routes import sockets
 from server.robots import checks, protocol
@@ -51,25 +51,6 @@ def team_mission(name: str, robots: list[dict], max_panoramas: int | None) -> di
 
 
 # Messages, well formed or not ----------------------------------------------------------------
-
-
-def png_of(pixels: np.ndarray) -> bytes:
-    buffer = io.BytesIO()
-    Image.fromarray(pixels).save(buffer, format="PNG")
-    return buffer.getvalue()
-
-
-def raw_png(width: int, height: int, bit_depth: int, colour_type: int, rows: bytes = b"") -> bytes:
-    """A PNG with any IHDR (Pillow writes no 16-bit RGB and no 60000 x 60000 image)."""
-
-    def chunk(kind: bytes, data: bytes) -> bytes:
-        return (
-            struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
-        )
-
-    ihdr = struct.pack(">IIBBBBB", width, height, bit_depth, colour_type, 0, 0, 0)
-    idat = chunk(b"IDAT", zlib.compress(rows)) if rows else b""
-    return checks.PNG_MAGIC + chunk(b"IHDR", ihdr) + idat + chunk(b"IEND", b"")
 
 
 def head_of(c: CaptureResult, **changes) -> dict:
