@@ -146,11 +146,7 @@ class SimulatedMission:
         check_starts(world, starts, radius_m)
         self.starts = [tuple(map(float, s)) for s in starts[: options.robots]]
         self.sensor = sensor or SimulatedSensor(
-            world,
-            options.camera,
-            options.panorama_width,
-            options.planner_options.beams,
-            seed=options.seed,
+            world, options.camera, options.panorama_width, seed=options.seed
         )
         self.core = MissionCore.for_team(
             world.geometry,

@@ -154,7 +154,17 @@ def capture_frames(
     return render_frames(world, x, y, yaws, camera, rng)
 
 
-def planning_scan(frames, beams: int = 360, z_min: float = 0.5, z_max: float = 4.5) -> np.ndarray:
+SCAN_BEAMS = 1440
+"""Beams of a planning scan: one every 0.25 degrees. A 5 cm cell spans 0.25 degrees at 11.5 m,
+past the camera's 4.5 m range, so a scan leaves no cell between its beams unseen; at one
+beam a degree the gaps began at 2.9 m, and those unknown specks kept the robot's clearance
+(and so its goals) about a metre short of what it had seen. The camera's central rows
+hold 11 columns a degree."""
+
+
+def planning_scan(
+    frames, beams: int = SCAN_BEAMS, z_min: float = 0.5, z_max: float = 4.5
+) -> np.ndarray:
     """The planning ranges from the frames' central rows, as the paper's robots spoofed a laser.
 
     Returns float64 (beams,): beam j points at 2 pi j / beams in the map frame

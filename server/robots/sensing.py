@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from server.robots.camera import Camera, capture_frames, planning_scan
+from server.robots.camera import SCAN_BEAMS, Camera, capture_frames, planning_scan
 from server.robots.lidar import ground_truth_scan
 from server.robots.stitch import Panorama, stitch
 from server.worlds.world import World
@@ -41,7 +41,7 @@ class SimulatedSensor:
         world: World,
         camera: Camera,
         panorama_width: int | None,
-        beams: int = 360,
+        beams: int = SCAN_BEAMS,
         frames: int = 36,
         seed: int = 0,
     ):

@@ -17,6 +17,7 @@ from PIL import Image
 from rosbags.highlevel import AnyReader
 
 from server.missions.formats.mcap_export import topic_of
+from server.robots.camera import SCAN_BEAMS
 
 TYPES = {
     "/map": "nav_msgs/msg/OccupancyGrid",
@@ -173,8 +174,8 @@ def test_clouds_and_scans_decode(mission, bag, rosbags_bag):
     assert bytes(rosbags_bag[topic_of("points", robot)][0][2].data) == bytes(cloud.data)
     _, _, scan = bag[topic_of("scan", robot)][0]
     assert scan.header.frame_id == f"{robot}/base_link"
-    assert len(scan.ranges) == 360
-    assert scan.angle_increment == pytest.approx(2 * math.pi / 360)
+    assert len(scan.ranges) == SCAN_BEAMS
+    assert scan.angle_increment == pytest.approx(2 * math.pi / SCAN_BEAMS)
     assert scan.range_max == pytest.approx(4.5)
     assert 0 < np.median(scan.ranges) <= 4.5
     np.testing.assert_array_equal(

@@ -14,6 +14,7 @@ from server.explore.patches import deserialize_patch
 from server.missions.core import BUDGET_REACHED
 from server.missions.outputs import run_metrics
 from server.missions.simulation import SimOptions, SimulatedMission
+from server.robots.camera import SCAN_BEAMS
 from server.robots.sensing import SimulatedSensor
 from server.worlds.starts import traversable_of
 from server.worlds.world import load_world
@@ -205,14 +206,15 @@ def _cell_centre(world, x_m: float, y_m: float) -> tuple[float, float]:
     ],
     ids=["start-on-a-corner-wall-at-z_max", "diagonal-beam-to-a-corner"],
 )
-def test_exact_scans_never_free_a_wall_cell(pose, beam_deg, wall_xy):
+@pytest.mark.parametrize("beams", [360, SCAN_BEAMS])
+def test_exact_scans_never_free_a_wall_cell(pose, beam_deg, wall_xy, beams):
     world = load_world("lab")
     if isinstance(pose, str):
         pose = _cell_centre(world, 0.375, -1.425)
     row, col = world.geometry.cell_of_point(*wall_xy)
     assert world.solid[row, col]
-    obs = SimulatedSensor(world, SimOptions().camera, None).observe(*pose, 0.0)
-    measured = obs.ranges_m[beam_deg]
+    obs = SimulatedSensor(world, SimOptions().camera, None, beams=beams).observe(*pose, 0.0)
+    measured = obs.ranges_m[beam_deg * beams // 360]
     assert measured == math.inf or measured == pytest.approx(math.dist(pose, wall_xy), abs=0.04)
     grid = AngleGrid(world.geometry, 4)
     grid.apply(grid.panorama_update(*pose, 0.0, obs.angles_rad, obs.ranges_m, 4.5))

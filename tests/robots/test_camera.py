@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from server.robots.camera import Camera, capture_frames, planning_scan, render_frames
+from server.robots.camera import SCAN_BEAMS, Camera, capture_frames, planning_scan, render_frames
 from server.worlds.posters import FACE_WEST, Poster
 
 CAM = Camera()
@@ -128,8 +128,9 @@ def true_box_range(x, y, angle, half_x, half_y):
 def test_planning_scan_equals_the_distances_to_the_walls(box_room, x, y, yaw0):
     world = box_room()
     scan = planning_scan(capture_frames(world, x, y, yaw0))
-    assert scan.shape == (360,)
-    expected = np.array([true_box_range(x, y, 2 * math.pi * j / 360, 2.0, 2.0) for j in range(360)])
+    assert scan.shape == (SCAN_BEAMS,)
+    angles = 2 * math.pi * np.arange(SCAN_BEAMS) / SCAN_BEAMS
+    expected = np.array([true_box_range(x, y, a, 2.0, 2.0) for a in angles])
     assert np.isfinite(scan).all()
     assert np.abs(scan - expected).max() < 0.001  # measured 0.07 mm
 
@@ -139,7 +140,7 @@ def test_planning_scan_marks_far_as_inf_and_near_as_nan(box_room):
     wall 11.7 m (inf: free to z_max); the side walls 0.8 m away are ranged."""
     world = box_room(half_x_m=6.0, half_y_m=0.8)
     frames = capture_frames(world, 5.7, 0.0, 0.0)
-    scan = planning_scan(frames)
+    scan = planning_scan(frames, beams=360)  # beam j at j degrees
     assert np.isnan(scan[0])
     assert scan[180] == math.inf
     assert scan[90] == pytest.approx(0.8, abs=0.005)
@@ -153,7 +154,7 @@ def test_planning_scan_from_real_frames_cannot_tell_far_from_near(box_room):
         dataclasses.replace(f, scan_row=None, scan_row_depth_m=None)
         for f in capture_frames(world, 5.7, 0.0, 0.0)
     ]
-    scan = planning_scan(frames)
+    scan = planning_scan(frames, beams=360)
     assert np.isnan(scan[0]) and np.isnan(scan[180])
     assert scan[90] == pytest.approx(0.8, abs=0.005)
 

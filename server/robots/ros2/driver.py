@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from server.robots.camera import Frame, planning_scan
+from server.robots.camera import SCAN_BEAMS, Frame, planning_scan
 from server.robots.client import CaptureResult, GoalFailedError, RobotDriver
 from server.robots.ros2 import interfaces as ri
 from server.robots.ros2.config import Ros2Config
@@ -36,7 +36,7 @@ from server.robots.ros2.sensors import (
 from server.robots.sensing import as_reported
 
 log = logging.getLogger("vantage.ros2")
-BEAMS = 360
+BEAMS = SCAN_BEAMS
 CANCEL_WAIT_S = 0.8
 """A cancel is sent at once and waited for this long: a console stop must reach Nav2 in 1 s."""
 

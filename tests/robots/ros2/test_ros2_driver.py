@@ -11,7 +11,7 @@ import time
 import numpy as np
 import pytest
 
-from server.robots.camera import wrap_angle
+from server.robots.camera import SCAN_BEAMS, wrap_angle
 from server.robots.client import GoalFailedError
 from server.robots.ros2.config import Ros2Config
 from server.robots.ros2.driver import Nav2Driver
@@ -126,10 +126,11 @@ def test_360_camera_pair_is_resampled_not_stitched(standin, lab):
     ref[(ref < 0.5) | (ref > 4.5)] = 0  # the adapter gates the sensor's range, min/max_depth_m
     assert np.allclose(decode_depth_png(c.depth_png), ref, atol=0.0006)
     # Beam j reads the central row at the column whose centre azimuth is nearest to it
-    # (beams on a multiple of 45 degrees fall between two columns at yaw 0: not asked).
+    # (beams on a multiple of 11.25 degrees fall between two columns at yaw 0: not asked).
     azimuths = column_azimuths(128, c.yaw)
-    for j in (j for j in range(0, 360, 7) if j % 45):
-        u = np.argmin(np.abs(wrap_angle(azimuths - 2 * math.pi * j / 360)))
+    assert len(c.ranges_m) == SCAN_BEAMS
+    for j in (j for j in range(0, SCAN_BEAMS, 7) if j % 45):
+        u = np.argmin(np.abs(wrap_angle(azimuths - 2 * math.pi * j / SCAN_BEAMS)))
         expected = ref[17 // 2, u] if ref[17 // 2, u] > 0 else np.nan
         assert c.ranges_m[j] == pytest.approx(expected, rel=1e-6, nan_ok=True)
 
