@@ -308,6 +308,8 @@ class LiveMission:
             )
         self._check_on_map(header.x, header.y)
         angles, ranges = checks.check_panorama_parts(header, payloads)
+        if header.scan_encoding != "f32":  # stored in one layout, whatever the robot sent
+            payloads = {**payloads, "scan": protocol.encode_scan(angles, ranges)}
         if header.index < r.team.captures:
 
             def stored_id() -> int:

@@ -86,7 +86,7 @@ def check_panorama_parts(
         )
     for part in _PNG_KIND:
         _check_png_header(part, payloads[part], header)
-    return decode_scan(payloads["scan"], z_max_m=header.z_max_m)
+    return decode_scan(payloads["scan"], z_max_m=header.z_max_m, encoding=header.scan_encoding)
 
 
 def check_panorama_images(header: PanoramaUpload, payloads: dict[str, bytes]) -> None:

@@ -118,13 +118,23 @@ class Part(_Message):
     bytes: int = Field(ge=0, le=2**31 - 1)
 
 
+ScanEncoding = Literal["f32", "u16mm"]
+"""A scan part's layout. "f32": float32 LE (2, K), the beam angles (map frame, rad) then the
+ranges (m), 8 bytes a beam. "u16mm": float32 LE first angle and angle step (rad), then K
+uint16 LE ranges in millimetres, 2 bytes a beam (a 1440-beam scan in 2.9 KB): evenly
+spaced beams, as a laser or a camera row gives them."""
+NO_READING_MM = 0
+"""u16mm: no usable reading (NaN)."""
+NO_RETURN_MM = 65535
+"""u16mm: nothing within z_max_m (+inf)."""
+
+
 class PanoramaUpload(_Message):
     """Binary frame: a stitched panorama (colour PNG, depth PNG) and its planning scan.
 
-    Parts, in order: `color` (8-bit RGB PNG), `depth` (16-bit PNG, mm), `scan` (float32 LE
-    (2, K): beam angles in the map frame, rad, then ranges, m, NaN = no reading, +inf =
-    nothing within z_max_m). check_panorama_parts and check_panorama_images hold the parts
-    to this header.
+    Parts, in order: `color` (8-bit RGB PNG), `depth` (16-bit PNG, mm), `scan` (the planning
+    scan, its layout named by scan_encoding: encode_scan). check_panorama_parts and
+    check_panorama_images hold the parts to this header.
     """
 
     type: Literal["panorama"] = "panorama"
@@ -138,6 +148,7 @@ class PanoramaUpload(_Message):
     vertical_fov_deg: float = Field(45.0, gt=0, le=180)
     camera_height_m: float = Field(0.5, ge=0, le=10)
     z_max_m: float = Field(4.5, gt=0, le=MAX_Z_M)
+    scan_encoding: ScanEncoding = "f32"
     parts: tuple[Part, ...] = Field(max_length=8)
 
     @model_validator(mode="after")
@@ -323,9 +334,10 @@ def panorama_frame(
     vertical_fov_deg: float = 45.0,
     camera_height_m: float = 0.5,
     z_max_m: float = 4.5,
+    scan_encoding: ScanEncoding = "u16mm",
 ) -> bytes:
     """A complete panorama upload frame."""
-    scan = encode_scan(angles_rad, ranges_m)
+    scan = encode_scan(angles_rad, ranges_m, scan_encoding)
     payloads = {"color": color_png, "depth": depth_png, "scan": scan}
     header = PanoramaUpload(
         index=index,
@@ -337,42 +349,107 @@ def panorama_frame(
         vertical_fov_deg=vertical_fov_deg,
         camera_height_m=camera_height_m,
         z_max_m=z_max_m,
+        scan_encoding=scan_encoding,
         parts=tuple(Part(name=k, bytes=len(v)) for k, v in payloads.items()),
     )
     return encode_binary(header, payloads)
 
 
-def encode_scan(angles_rad: np.ndarray, ranges_m: np.ndarray) -> bytes:
-    a = np.asarray(angles_rad, dtype="<f4").ravel()
-    r = np.asarray(ranges_m, dtype="<f4").ravel()
+def encode_scan(angles_rad: np.ndarray, ranges_m: np.ndarray, encoding: str = "f32") -> bytes:
+    """A scan part in `encoding` (ScanEncoding). u16mm needs evenly spaced angles and rounds
+    ranges to the millimetre (NaN: NO_READING_MM, +inf: NO_RETURN_MM)."""
+    a = np.asarray(angles_rad, dtype=np.float64).ravel()
+    r = np.asarray(ranges_m, dtype=np.float64).ravel()
     if a.shape != r.shape:
         raise ProtocolError("scan angles and ranges differ in length")
-    return np.stack([a, r]).tobytes()
+    if encoding == "f32":
+        return np.stack([a, r]).astype("<f4").tobytes()
+    if encoding != "u16mm":
+        raise ProtocolError(f"unknown scan encoding {encoding!r}")
+    first, step = _even_spacing(a)
+    mm = np.full(len(r), NO_READING_MM, dtype="<u2")
+    finite = np.isfinite(r)
+    mm[finite] = np.clip(np.rint(r[finite] * 1000.0), NO_READING_MM + 1, NO_RETURN_MM - 1)
+    mm[np.isposinf(r)] = NO_RETURN_MM
+    return np.array([first, step], dtype="<f4").tobytes() + mm.tobytes()
+
+
+def _even_spacing(angles: np.ndarray) -> tuple[float, float]:
+    """(first angle, step) of evenly spaced angles; ProtocolError if they are not."""
+    if len(angles) == 0:
+        raise ProtocolError("a scan needs at least one beam")
+    step = float(angles[-1] - angles[0]) / (len(angles) - 1) if len(angles) > 1 else 0.0
+    off = np.abs(u16_angles(float(angles[0]), step, len(angles)) - angles).max()
+    if not off <= 1e-5:
+        raise ProtocolError(f"u16mm needs evenly spaced beam angles (one is {off:.2g} rad off)")
+    return float(angles[0]), step
+
+
+def u16_angles(first: float, step: float, count: int) -> np.ndarray:
+    """The beam angles a u16mm scan's first angle and step (as float32, sent) stand for."""
+    return float(np.float32(first)) + np.arange(count) * float(np.float32(step))
 
 
 def decode_scan(
-    data: bytes, max_beams: int = MAX_BEAMS, z_max_m: float | None = None
+    data: bytes, max_beams: int = MAX_BEAMS, z_max_m: float | None = None, encoding: str = "f32"
 ) -> tuple[np.ndarray, np.ndarray]:
     """(angles_rad, ranges_m) float64 (K,) from a scan part; raises ProtocolError if invalid.
 
     Angles are finite, within MAX_ANGLE_RAD. Ranges are NaN (no reading), +inf (nothing
     within z_max_m: free up to it, the simulated sensor's convention) or 0..z_max_m, compared
-    in float32 as sent, so a range of exactly z_max_m survives the rounding.
+    as sent (float32, or whole millimetres), so a range of exactly z_max_m survives the
+    rounding. Either layout decodes to float32 values, the layout the server stores.
     """
-    if len(data) % 8 or not 0 < len(data) // 8 <= max_beams:
-        raise ProtocolError(f"scan part of {len(data)} bytes is not 1..{max_beams} beams")
-    scan = np.frombuffer(data, dtype="<f4").reshape(2, -1).astype(np.float64)
-    angles, ranges = scan[0], scan[1]
+    if encoding == "u16mm":
+        angles, ranges = _decode_u16(data, max_beams, z_max_m)
+    elif encoding == "f32":
+        if len(data) % 8 or not 0 < len(data) // 8 <= max_beams:
+            raise ProtocolError(f"scan part of {len(data)} bytes is not 1..{max_beams} beams")
+        scan = np.frombuffer(data, dtype="<f4").reshape(2, -1).astype(np.float64)
+        angles, ranges = scan[0], scan[1]
+        _check_ranges(ranges, None if z_max_m is None else float(np.float32(z_max_m)), z_max_m)
+    else:
+        raise ProtocolError(f"unknown scan encoding {encoding!r}")
     if not np.all(np.isfinite(angles)):
         raise ProtocolError("scan angles must be finite")
     if np.any(np.abs(angles) > MAX_ANGLE_RAD):
         raise ProtocolError(f"scan angles must lie within +-{MAX_ANGLE_RAD:.3f} rad")
-    if np.any(ranges < 0):
-        raise ProtocolError("scan ranges must be >= 0 (NaN: no reading, +inf: no return)")
-    if z_max_m is not None:
-        beyond = np.isfinite(ranges) & (ranges > float(np.float32(z_max_m)))
-        if np.any(beyond):
-            raise ProtocolError(
-                f"scan range {ranges[beyond].max():.3f} m is beyond z_max_m = {z_max_m:g} m"
-            )
     return angles, ranges
+
+
+def _check_ranges(sent: np.ndarray, limit, z_max_m: float | None) -> None:
+    """Ranges as sent (m, or mm against a limit in mm) are >= 0 and within the limit."""
+    if np.any(sent < 0):
+        raise ProtocolError("scan ranges must be >= 0 (NaN: no reading, +inf: no return)")
+    if limit is not None:
+        beyond = np.isfinite(sent) & (sent > limit)
+        if np.any(beyond):
+            scale = 1000.0 if sent.dtype.kind == "u" else 1.0
+            raise ProtocolError(
+                f"scan range {sent[beyond].max() / scale:.3f} m is beyond z_max_m = {z_max_m:g} m"
+            )
+
+
+def _decode_u16(data: bytes, max_beams: int, z_max_m: float | None):
+    count = (len(data) - 8) // 2
+    if len(data) < 10 or len(data) % 2 or count > max_beams:
+        raise ProtocolError(
+            f"u16mm scan part of {len(data)} bytes is not 8 bytes and 1..{max_beams} beams"
+        )
+    first, step = np.frombuffer(data[:8], dtype="<f4").astype(np.float64)
+    if not (np.isfinite(first) and np.isfinite(step)):
+        raise ProtocolError("scan angles must be finite")
+    mm = np.frombuffer(data[8:], dtype="<u2")
+    measured = mm[(mm != NO_READING_MM) & (mm != NO_RETURN_MM)]
+    _check_ranges(measured, None if z_max_m is None else round(z_max_m * 1000.0), z_max_m)
+    ranges = (mm / 1000.0).astype(np.float32).astype(np.float64)
+    ranges[mm == NO_READING_MM] = np.nan
+    ranges[mm == NO_RETURN_MM] = np.inf
+    angles = u16_angles(first, step, count).astype(np.float32).astype(np.float64)
+    return angles, ranges
+
+
+def as_sent(angles_rad: np.ndarray, ranges_m: np.ndarray, encoding: str = "u16mm"):
+    """A scan as the server stores it once sent in `encoding`, so a simulated mission
+    inserts exactly what a live one stores."""
+    return decode_scan(encode_scan(angles_rad, ranges_m, encoding), encoding=encoding)

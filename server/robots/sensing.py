@@ -9,14 +9,15 @@ import numpy as np
 
 from server.robots.camera import SCAN_BEAMS, Camera, capture_frames, planning_scan
 from server.robots.lidar import ground_truth_scan
+from server.robots.protocol import as_sent
 from server.robots.stitch import Panorama, stitch
 from server.worlds.world import World
 
 
-def as_reported(values: np.ndarray) -> np.ndarray:
-    """Values as a robot reports them: float32, like sensor_msgs/LaserScan and the protocol's
-    scan part, so a simulated mission inserts exactly the scans the server stores."""
-    return np.asarray(values, dtype=np.float32).astype(np.float64)
+def as_reported(angles_rad: np.ndarray, ranges_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A scan as a robot reports it, in the protocol's u16mm scan part (float32 angles, whole
+    millimetres), so a simulated mission inserts exactly the scans the server stores."""
+    return as_sent(angles_rad, ranges_m, "u16mm")
 
 
 @dataclass(frozen=True)
@@ -51,7 +52,7 @@ class SimulatedSensor:
         self.beams = beams
         self.frames = frames
         self.rng = np.random.default_rng(seed)
-        self.angles = as_reported(2.0 * math.pi * np.arange(beams) / beams)
+        self.angles = 2.0 * math.pi * np.arange(beams) / beams
 
     def observe(self, x_m: float, y_m: float, yaw_rad: float) -> Observation:
         cam = self.camera
@@ -60,8 +61,8 @@ class SimulatedSensor:
                 self.world.solid, self.world.geometry, x_m, y_m, self.angles, cam.max_depth_m
             )
             ranges[ranges < cam.min_depth_m] = np.nan
-            return Observation(self.angles, as_reported(ranges), None)
+            return Observation(*as_reported(self.angles, ranges), None)
         frames = capture_frames(self.world, x_m, y_m, yaw_rad, cam, self.frames, self.rng)
         ranges = planning_scan(frames, self.beams, cam.min_depth_m, cam.max_depth_m)
         panorama = stitch(frames, self.panorama_width, yaw_rad)
-        return Observation(self.angles, as_reported(ranges), panorama)
+        return Observation(*as_reported(self.angles, ranges), panorama)

@@ -43,21 +43,68 @@ def test_malformed_text_is_a_protocol_error(text):
         p.parse_robot_text(text)
 
 
-def test_panorama_frame_round_trip_and_scan():
-    angles = np.linspace(0, 2 * np.pi, 360, endpoint=False)
-    ranges = np.where(np.arange(360) % 7 == 0, np.nan, 2.5)
+@pytest.mark.parametrize("encoding", ["f32", "u16mm"])
+def test_panorama_frame_round_trip_and_scan(encoding):
+    angles = np.linspace(0, 2 * np.pi, 1440, endpoint=False)
+    ranges = np.where(np.arange(1440) % 7 == 0, np.nan, 2.5 + np.arange(1440) * 1e-3)
+    ranges[5] = np.inf
     frame = p.panorama_frame(
-        4, 1.0, 2.0, 0.5, b"\x89PNGcolor", b"\x89PNGdepth", angles, ranges, width=256, height=34
-    )
+        4, 1.0, 2.0, 0.5, b"\x89PNGcolor", b"\x89PNGdepth", angles, ranges, width=256,
+        height=34, scan_encoding=encoding,
+    )  # fmt: skip
     header, payloads = p.decode_binary(frame)
     assert isinstance(header, p.PanoramaUpload)
-    assert (header.index, header.x, header.width) == (4, 1.0, 256)
+    assert (header.index, header.x, header.width, header.scan_encoding) == (4, 1.0, 256, encoding)
     assert payloads["color"] == b"\x89PNGcolor" and payloads["depth"] == b"\x89PNGdepth"
-    a, r = p.decode_scan(payloads["scan"])
+    a, r = p.decode_scan(payloads["scan"], encoding=encoding)
     np.testing.assert_allclose(a, angles, atol=1e-6)
     np.testing.assert_array_equal(np.isnan(r), np.isnan(ranges))
-    # Protocol overhead, images aside: the typed header and a float32 scan.
-    assert len(frame) - len(payloads["color"]) - len(payloads["depth"]) < 5 * 1024
+    assert r[5] == np.inf
+    finite = np.isfinite(ranges)
+    np.testing.assert_allclose(
+        r[finite], ranges[finite], atol=0.0005 if encoding == "u16mm" else 1e-6
+    )
+    # Both decode to float32 values, the layout the server stores.
+    np.testing.assert_array_equal(r[finite], r[finite].astype(np.float32))
+    # Protocol overhead, images aside: the typed header and the scan. A 1440-beam scan in
+    # whole millimetres is 2.9 KB; as float32 pairs it is 11.5 KB.
+    overhead = len(frame) - len(payloads["color"]) - len(payloads["depth"])
+    assert overhead < 5 * 1024 if encoding == "u16mm" else overhead > 11 * 1024
+
+
+def test_u16mm_scans_follow_their_conventions():
+    angles = -np.pi + np.arange(4) * 0.5
+    data = p.encode_scan(angles, [np.nan, np.inf, 0.0004, 65.6], "u16mm")
+    assert len(data) == 8 + 4 * 2
+    mm = np.frombuffer(data[8:], dtype="<u2")
+    # NaN: no reading (0); +inf: no return (65535); a reading is at least 1 mm, at most 65534.
+    assert mm.tolist() == [p.NO_READING_MM, p.NO_RETURN_MM, 1, 65534]
+    a, r = p.decode_scan(data, encoding="u16mm")
+    np.testing.assert_allclose(a, angles, atol=1e-6)
+    assert np.isnan(r[0]) and r[1] == np.inf and r[2] == pytest.approx(0.001)
+    # An exact z_max survives; a millimetre more does not.
+    at_limit = p.encode_scan([0.0, 0.1], [4.5, 1.0], "u16mm")
+    assert p.decode_scan(at_limit, z_max_m=4.5, encoding="u16mm")[1][0] == pytest.approx(4.5)
+    with pytest.raises(p.ProtocolError, match=r"4\.501 m is beyond z_max_m = 4\.5 m"):
+        p.decode_scan(p.encode_scan([0.0, 0.1], [4.501, 1.0], "u16mm"), 4096, 4.5, "u16mm")
+
+
+def test_bad_u16mm_scans_are_refused():
+    with pytest.raises(p.ProtocolError, match="evenly spaced"):
+        p.encode_scan([0.0, 0.1, 0.3], [1.0, 1.0, 1.0], "u16mm")
+    for data in (b"", b"\0" * 8, b"\0" * 11):
+        with pytest.raises(p.ProtocolError, match="u16mm scan part of"):
+            p.decode_scan(data, encoding="u16mm")
+    with pytest.raises(p.ProtocolError, match=r"1\.\.2 beams"):
+        p.decode_scan(p.encode_scan([0.0, 0.1, 0.2], [1.0] * 3, "u16mm"), 2, None, "u16mm")
+    nan_step = np.array([0.0, np.nan], dtype="<f4").tobytes() + b"\1\0"
+    with pytest.raises(p.ProtocolError, match="finite"):
+        p.decode_scan(nan_step, encoding="u16mm")
+    too_far = np.array([0.0, 1.0], dtype="<f4").tobytes() + b"\1\0" * 20
+    with pytest.raises(p.ProtocolError, match="within"):
+        p.decode_scan(too_far, encoding="u16mm")
+    with pytest.raises(p.ProtocolError, match="unknown scan encoding"):
+        p.decode_scan(b"\0" * 16, encoding="f16")
 
 
 def test_malformed_binary_frames_are_refused():

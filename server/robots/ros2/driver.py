@@ -276,7 +276,7 @@ class Nav2Driver(RobotDriver):
         return self._result_of(p, encode_color_png(p), encode_depth_png(p), ranges)
 
     def _result_of(self, p, color_png, depth_png, ranges) -> CaptureResult:
-        angles = as_reported(2 * math.pi * np.arange(BEAMS) / BEAMS)
+        angles, ranges = as_reported(2 * math.pi * np.arange(BEAMS) / BEAMS, ranges)
         cam = self.config.camera
         return CaptureResult(
             p.x,
@@ -285,7 +285,7 @@ class Nav2Driver(RobotDriver):
             color_png,
             depth_png,
             angles,
-            as_reported(ranges),
+            ranges,
             p.width,
             p.height,
             p.vertical_fov_deg,

@@ -132,7 +132,7 @@ def test_360_camera_pair_is_resampled_not_stitched(standin, lab):
     for j in (j for j in range(0, SCAN_BEAMS, 7) if j % 45):
         u = np.argmin(np.abs(wrap_angle(azimuths - 2 * math.pi * j / SCAN_BEAMS)))
         expected = ref[17 // 2, u] if ref[17 // 2, u] > 0 else np.nan
-        assert c.ranges_m[j] == pytest.approx(expected, rel=1e-6, nan_ok=True)
+        assert c.ranges_m[j] == pytest.approx(expected, abs=0.0005, nan_ok=True)  # whole mm
 
 
 def test_cancelled_drive_cancels_the_nav2_goal_within_a_second(standin):
