@@ -153,7 +153,9 @@ class CsqmiPlanner(Planner):
         ground = robot_ground(grid, request.robot_xy, o)
         if ground.start is None:
             return _stop(self.name, request, ROBOT_BLOCKED)
+        frontiers = open_frontiers(grid, ground, request, o)
         cells = candidate_cells(ground.traversable, o.candidate_stride)
+        cells = _with_frontier_goals(cells, frontiers, o.candidate_stride)
         path_m = ground.costs[cells[:, 0], cells[:, 1]] if len(cells) else np.zeros(0)
         reachable = np.isfinite(path_m)
         cells, cost = cells[reachable], o.candidate_cost(path_m[reachable])
@@ -161,7 +163,7 @@ class CsqmiPlanner(Planner):
         if len(cells) == 0:
             return _stop(self.name, request, NO_REACHABLE_CANDIDATE, seconds={"ground": t1 - t0})
         x, y = g.world_from_cell(cells[:, 0], cells[:, 1])
-        exploring = self._exploring(x, y, open_frontiers(grid, ground, request, o))
+        exploring = self._exploring(x, y, frontiers)
         if o.explore_reward is not None and o.refine_while_exploring:
             exploring |= self._collapsed_rewards(grid, cells) >= o.explore_reward
         reward = self._rewards(grid, cells, exploring)
@@ -215,6 +217,18 @@ class CsqmiPlanner(Planner):
         for fx, fy in goals.reshape(-1, 2):
             near |= np.hypot(x - fx, y - fy) <= o.frontier_reach_m
         return near
+
+
+def _with_frontier_goals(cells: np.ndarray, frontiers, stride: int) -> np.ndarray:
+    """The sampled candidates (every stride-th traversable cell) and every open frontier's
+    goal cell off that lattice. A frontier seen down a gap narrower than the stride would
+    otherwise have no candidate near its goal, and the mission would end with it unexplored."""
+    goals = np.array([goal.goal_cell for goal, *_, taken in frontiers if not taken], np.int64)
+    goals = goals.reshape(-1, 2)
+    off_lattice = goals[(goals[:, 0] % stride != 0) | (goals[:, 1] % stride != 0)]
+    if len(off_lattice) == 0:
+        return cells
+    return np.concatenate([cells, np.unique(off_lattice, axis=0)])
 
 
 def _tour_stops(x: np.ndarray, y: np.ndarray, ranked: np.ndarray, o: PlannerOptions) -> list:

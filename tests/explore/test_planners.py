@@ -307,3 +307,19 @@ def test_a_tour_planner_goes_to_one_of_the_best_candidates():
     assert CsqmiPlanner(refine_only).plan(request).goal_xy == single.goal_xy
     with pytest.raises(ValueError, match="tour stops"):
         PlannerOptions(tour_stops=6)
+
+
+def test_a_frontier_off_the_candidate_lattice_is_still_explored():
+    """With candidates 2 m apart none lies within 1 m of the frontier seen through the door;
+    the frontier's own goal is a candidate, so the robot explores instead of refining or
+    stopping with the next room unseen."""
+    solid = _room_solid()
+    grid = AngleGrid(ROOM, 4)
+    start = (1.5, 1.5)
+    planner = CsqmiPlanner(PlannerOptions(candidate_stride=40))
+    planner.observe(_observe(grid, solid, start))
+    decision = planner.plan(PlanRequest(grid, start, captures=(start,)))
+    assert decision.phase == "explore" and decision.threshold == planner.options.min_reward
+    assert decision.goal_xy[0] > 3.1  # beyond the dividing wall, in the unseen room
+    row, col = ROOM.cell_of_point(*decision.goal_xy)
+    assert row % 40 or col % 40  # off the lattice
