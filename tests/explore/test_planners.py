@@ -121,7 +121,16 @@ def test_the_papers_planner_divides_by_path_length_plus_the_offset():
     assert planner.options.refine_reward == 150 and not planner.options.refine_while_exploring
 
 
-def test_refining_needs_the_refine_threshold_while_frontiers_remain():
+@pytest.fixture
+def lattice_only(monkeypatch):
+    """Candidates on the stride lattice only, none at a frontier's goal: with
+    frontier_reach_m 0 no candidate is then near a frontier."""
+    import server.explore.planners as planners
+
+    monkeypatch.setattr(planners, "_with_frontier_goals", lambda cells, *_: cells)
+
+
+def test_refining_needs_the_refine_threshold_while_frontiers_remain(lattice_only):
     """With a frontier open, a candidate far from it needs refine_reward; the paper code's
     rule lets it through at min_reward."""
     solid = _room_solid()
@@ -136,7 +145,9 @@ def test_refining_needs_the_refine_threshold_while_frontiers_remain():
     assert going.goal_xy is not None and going.phase == "explore"
 
 
-def test_a_candidate_that_maps_enough_unknown_space_explores_away_from_frontier_goals():
+def test_a_candidate_that_maps_enough_unknown_space_explores_away_from_frontier_goals(
+    lattice_only,
+):
     """explore_reward: a candidate whose collapsed-view reward reaches it explores (needs
     only min_reward, scored on the collapsed view) even far from every frontier's goal."""
     solid = _room_solid()
