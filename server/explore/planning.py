@@ -7,7 +7,6 @@ import math
 import numpy as np
 from numba import njit
 
-from server.explore.distance import squared_distance_to_mask
 from server.explore.geometry import FREE
 
 # The move model of every search here: 8-connected, octile step costs of 1 and
@@ -34,11 +33,58 @@ def traversable_mask(collapsed: np.ndarray, radius_cells: float) -> np.ndarray:
         raise ValueError(f"collapsed grid must be 2-D, got shape {collapsed.shape}")
     if not radius_cells >= 0:
         raise ValueError(f"radius_cells must be >= 0, got {radius_cells}")
-    blocked = np.ones((collapsed.shape[0] + 2, collapsed.shape[1] + 2), dtype=np.bool_)
-    blocked[1:-1, 1:-1] = collapsed != FREE
-    # Squared distances are exact integers, so the strict comparison is exact too.
-    clearance_sq = squared_distance_to_mask(blocked)[1:-1, 1:-1]
-    return clearance_sq > radius_cells * radius_cells
+    free = np.ascontiguousarray(collapsed == FREE)
+    # Squared distances are exact integers: d^2 > radius^2 exactly when d^2 > floor(radius^2).
+    limit_sq = math.floor(radius_cells * radius_cells)
+    return _clear_of_blocked(free, math.floor(radius_cells), limit_sq)
+
+
+@njit(cache=True, nogil=True)
+def _clear_of_blocked(free, reach, limit_sq):
+    """free cells whose squared distance to every non-free cell (outside included) is
+    above limit_sq, an integer.
+
+    Only blocked cells within `reach` = floor(radius) rows and columns can be that near, so
+    the rows to the nearest blocked cell up or down each column (capped past reach), then a
+    scan over the 2 reach + 1 neighbouring columns, give the exact squared clearance that
+    matters: a full distance transform's answer for a fraction of its work. Every loop runs
+    along a row, so it vectorizes.
+    """
+    rows, cols = free.shape
+    far = reach + 1
+    width = cols + 2 * reach
+    # vertical[r, reach + c]: rows from (r, c) to the nearest blocked cell in its column,
+    # the rows and columns outside the grid being blocked.
+    vertical = np.zeros((rows, width), dtype=np.int32)
+    above = np.zeros(width, dtype=np.int32)
+    for r in range(rows):
+        line = vertical[r]
+        for c in range(cols):
+            line[reach + c] = min(above[reach + c] + 1, far) * np.int32(free[r, c])
+        above = line
+    bottom = vertical[rows - 1]
+    for c in range(reach, reach + cols):
+        bottom[c] = min(bottom[c], 1)
+    for r in range(rows - 2, -1, -1):
+        line = vertical[r]
+        below = vertical[r + 1]
+        for c in range(reach, reach + cols):
+            line[c] = min(line[c], below[c] + 1)
+    out = np.empty((rows, cols), dtype=np.uint8)
+    squared = np.empty(width, dtype=np.int32)
+    for r in range(rows):
+        line = vertical[r]
+        for c in range(width):
+            squared[c] = line[c] * line[c]
+        row_out = out[r]
+        for c in range(cols):
+            row_out[c] = free[r, c]
+        for dc in range(-reach, reach + 1):
+            room = limit_sq - dc * dc
+            shifted = squared[reach + dc : reach + dc + cols]
+            for c in range(cols):
+                row_out[c] &= np.uint8(shifted[c] > room)
+    return out.view(np.bool_)
 
 
 # --- kernels on a flat state array padded with one blocked ring, so neighbour

@@ -16,6 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from server.explore.distance import squared_distance_to_mask
 from server.explore.geometry import FREE, OCCUPIED, UNKNOWN
 from server.explore.planning import (
     astar_path,
@@ -352,6 +353,22 @@ def test_traversable_mask_equals_brute_force(collapsed, radius_cells):
     expected = np.zeros(collapsed.shape, dtype=bool)
     for r, c in np.argwhere(collapsed == FREE):
         expected[r, c] = all(math.hypot(r - br, c - bc) > radius_cells for br, bc in blocked)
+    np.testing.assert_array_equal(traversable_mask(collapsed, radius_cells), expected)
+
+
+@settings(deadline=None, max_examples=100)
+@given(
+    st.tuples(st.integers(1, 40), st.integers(1, 40)).flatmap(
+        lambda shape: arrays(np.int8, shape, elements=st.sampled_from([-1, 0, 0, 0, 0, 0, 0, 1]))
+    ),
+    st.sampled_from([3.0, 3.5, 4.0, 4.5, 6.3, 9.0]),
+)
+def test_traversable_mask_equals_the_distance_transform_at_robot_radii(collapsed, radius_cells):
+    """Radii of a real robot (0.2 m is 4 cells) on grids too big for the brute force: the
+    exact distance transform of the non-free cells and the ring outside is the oracle."""
+    blocked = np.ones((collapsed.shape[0] + 2, collapsed.shape[1] + 2), dtype=bool)
+    blocked[1:-1, 1:-1] = collapsed != FREE
+    expected = squared_distance_to_mask(blocked)[1:-1, 1:-1] > radius_cells**2
     np.testing.assert_array_equal(traversable_mask(collapsed, radius_cells), expected)
 
 
