@@ -9,7 +9,7 @@ import numpy as np
 from numba import njit
 
 from server.explore.geometry import FREE, UNKNOWN
-from server.explore.planning import nearest_traversable
+from server.explore.planning import nearest_reachable_each
 
 # Groups smaller than this (cells) are dropped as noise: at 0.05 m, 5 cells is
 # a 0.25 m gap, narrower than the robot, and single unknown specks between scan
@@ -64,41 +64,59 @@ def frontier_cells(collapsed: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, nogil=True)
-def _label_8_connected(mask):
-    """Labels of the 8-connected components of mask, numbered in row-major order
-    of their first cell. mask: (rows, cols) bool. Returns ((rows, cols) int64
-    with -1 off the mask, number of components)."""
+def _grouped_8_connected(mask):
+    """The 8-connected components of mask, numbered in row-major order of their first cell.
+
+    mask: (rows, cols) bool. Returns (cells, sizes): cells (n, 2) int64 of (row, col), the
+    components one after another in label order, each in row-major order; sizes (count,)
+    int64. A flood fill labels them, then a counting sort by label groups them, so no
+    full-grid index arrays are built.
+    """
     rows, cols = mask.shape
-    labels = np.full((rows, cols), -1, dtype=np.int64)
-    queue_r = np.empty(rows * cols, dtype=np.int64)
-    queue_c = np.empty(rows * cols, dtype=np.int64)
+    n = 0
+    for r in range(rows):
+        for c in range(cols):
+            if mask[r, c]:
+                n += 1
+    labels = np.full((rows, cols), -1, dtype=np.int32)
+    queue = np.empty((n, 2), dtype=np.int32)
+    sizes = np.zeros(n, dtype=np.int64)
     count = 0
     for r0 in range(rows):
         for c0 in range(cols):
             if not mask[r0, c0] or labels[r0, c0] >= 0:
                 continue
             labels[r0, c0] = count
-            queue_r[0] = r0
-            queue_c[0] = c0
+            queue[0, 0] = r0
+            queue[0, 1] = c0
             head = 0
             tail = 1
             while head < tail:
-                r = queue_r[head]
-                c = queue_c[head]
+                r = queue[head, 0]
+                c = queue[head, 1]
                 head += 1
-                for dr in range(-1, 2):
-                    for dc in range(-1, 2):
-                        nr = r + dr
-                        nc = c + dc
-                        if nr < 0 or nr >= rows or nc < 0 or nc >= cols:
-                            continue
+                for nr in range(max(r - 1, 0), min(r + 2, rows)):
+                    for nc in range(max(c - 1, 0), min(c + 2, cols)):
                         if mask[nr, nc] and labels[nr, nc] < 0:
                             labels[nr, nc] = count
-                            queue_r[tail] = nr
-                            queue_c[tail] = nc
+                            queue[tail, 0] = nr
+                            queue[tail, 1] = nc
                             tail += 1
+            sizes[count] = tail
             count += 1
-    return labels, count
+    sizes = sizes[:count]
+    slot = np.zeros(count, dtype=np.int64)
+    for k in range(1, count):
+        slot[k] = slot[k - 1] + sizes[k - 1]
+    cells = np.empty((n, 2), dtype=np.int64)
+    for r in range(rows):
+        for c in range(cols):
+            k = labels[r, c]
+            if k >= 0:
+                cells[slot[k], 0] = r
+                cells[slot[k], 1] = c
+                slot[k] += 1
+    return cells, sizes
 
 
 def frontier_groups(
@@ -112,21 +130,13 @@ def frontier_groups(
     if min_size < 1:
         raise ValueError(f"min_size must be >= 1, got {min_size}")
     mask = np.ascontiguousarray(frontier_cells(collapsed))
-    labels, count = _label_8_connected(mask)
-    if count == 0:
-        return []
-    rows, cols = np.nonzero(mask)
-    labels_of_cells = labels[rows, cols]
-    # Stable sort on labels keeps every group's cells in row-major order.
-    order = np.argsort(labels_of_cells, kind="stable")
-    cells = np.stack([rows, cols], axis=1).astype(np.int64)[order]
-    sizes = np.bincount(labels_of_cells, minlength=count)
-    per_label = np.split(cells, np.cumsum(sizes)[:-1])
+    cells, sizes = _grouped_8_connected(mask)
+    start = np.concatenate([[0], np.cumsum(sizes)])
     # Labels already follow first-cell order; a stable sort by size keeps it as tie-break.
     kept = [k for k in np.argsort(-sizes, kind="stable") if sizes[k] >= min_size]
     groups = []
     for k in kept:
-        group_cells = per_label[k]
+        group_cells = cells[start[k] : start[k + 1]]
         group_cells.setflags(write=False)
         centroid = group_cells.mean(axis=0)
         groups.append(FrontierGroup(group_cells, (float(centroid[0]), float(centroid[1]))))
@@ -151,11 +161,12 @@ def choose_frontier_goal(
     costs = np.asarray(costs, dtype=np.float64)
     if traversable.shape != costs.shape:
         raise ValueError(f"traversable {traversable.shape} and costs {costs.shape} differ")
-    reachable = traversable & np.isfinite(costs)
-    goals = []
-    for index, group in enumerate(groups):
-        cell = nearest_traversable(reachable, group.centroid_rc, snap_radius_cells)
-        if cell is not None:
-            goals.append(FrontierGoal(index, cell, float(costs[cell])))
+    centres = np.array([group.centroid_rc for group in groups], dtype=np.float64)
+    found = nearest_reachable_each(traversable, costs, centres, snap_radius_cells)
+    goals = [
+        FrontierGoal(index, (int(r), int(c)), float(costs[r, c]))
+        for index, (r, c) in enumerate(found)
+        if r >= 0
+    ]
     goals.sort(key=lambda goal: (goal.cost_m, goal.group_index))
     return goals

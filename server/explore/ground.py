@@ -49,13 +49,14 @@ def open_frontiers(grid: AngleGrid, ground: Ground, request: PlanRequest, o: Pla
     groups = frontier_groups(ground.collapsed, o.frontier_min_size)
     radius = o.snap_radius_m / grid.geometry.resolution_m
     goals = choose_frontier_goal(groups, ground.traversable, ground.costs, radius)
-    out = []
-    for goal in goals:
-        x, y = grid.geometry.world_from_cell(*goal.goal_cell)
-        # A frontier still there after a panorama at its goal cannot be seen from there.
-        taken = bool(excluded_mask(np.array([x]), np.array([y]), request, o)[0])
-        out.append((goal, float(x), float(y), groups[goal.group_index].size, taken))
-    return out
+    cells = np.array([goal.goal_cell for goal in goals], dtype=np.int64).reshape(-1, 2)
+    x, y = grid.geometry.world_from_cell(cells[:, 0], cells[:, 1])
+    # A frontier still there after a panorama at its goal cannot be seen from there.
+    taken = excluded_mask(x, y, request, o)
+    return [
+        (goal, float(x[i]), float(y[i]), groups[goal.group_index].size, bool(taken[i]))
+        for i, goal in enumerate(goals)
+    ]
 
 
 def excluded_mask(
@@ -82,6 +83,42 @@ def _mark_near(x, y, points, radius, inclusive, out):
             if d2 < r2 or (inclusive and d2 == r2):
                 out[i] = True
                 break
+
+
+def near_any(x: np.ndarray, y: np.ndarray, points: np.ndarray, radius: float) -> np.ndarray:
+    """bool (n,): np.hypot(x - px, y - py) <= radius for some point (k, 2), exactly as
+    that test reads, but evaluated only on the pairs a box around each point lets through."""
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    near = np.zeros(len(x), dtype=bool)
+    if len(points) == 0 or len(x) == 0:
+        return near
+    # hypot is at least the larger leg, so the box (with a margin for rounding) loses none.
+    i, k = _pairs_in_box(x, y, points, radius * (1.0 + 1e-9))
+    hit = np.hypot(x[i] - points[k, 0], y[i] - points[k, 1]) <= radius
+    near[i[hit]] = True
+    return near
+
+
+@njit(cache=True, nogil=True)
+def _pairs_in_box(x, y, points, half):
+    """(i, k) of every x[i], y[i] within half of points[k] in both x and y."""
+    count = 0
+    for i in range(x.shape[0]):
+        for k in range(points.shape[0]):
+            if abs(x[i] - points[k, 0]) <= half and abs(y[i] - points[k, 1]) <= half:
+                count += 1
+    pi = np.empty(count, dtype=np.int64)
+    pk = np.empty(count, dtype=np.int64)
+    j = 0
+    for i in range(x.shape[0]):
+        for k in range(points.shape[0]):
+            if abs(x[i] - points[k, 0]) <= half and abs(y[i] - points[k, 1]) <= half:
+                pi[j] = i
+                pk[j] = k
+                j += 1
+    return pi, pk
 
 
 def path_xy(grid: AngleGrid, ground: Ground, goal: tuple[int, int]) -> np.ndarray:

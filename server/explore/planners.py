@@ -27,7 +27,7 @@ from server.explore.decision import (
     ScoredCandidate,
 )
 from server.explore.grid import AngleGrid
-from server.explore.ground import excluded_mask, open_frontiers, path_xy, robot_ground
+from server.explore.ground import excluded_mask, near_any, open_frontiers, path_xy, robot_ground
 from server.explore.planning import candidate_cells, path_costs
 from server.explore.reward import RewardSurface
 
@@ -211,10 +211,7 @@ class CsqmiPlanner(Planner):
         goals = np.array([(fx, fy) for _, fx, fy, _, taken in frontiers if not taken])
         if not o.refine_while_exploring:  # the paper code's rule: all or nothing
             return np.full(len(x), len(goals) > 0)
-        near = np.zeros(len(x), dtype=bool)
-        for fx, fy in goals.reshape(-1, 2):
-            near |= np.hypot(x - fx, y - fy) <= o.frontier_reach_m
-        return near
+        return near_any(x, y, goals, o.frontier_reach_m)
 
 
 def _tour_stops(x: np.ndarray, y: np.ndarray, ranked: np.ndarray, o: PlannerOptions) -> list:

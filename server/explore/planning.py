@@ -396,27 +396,57 @@ def nearest_traversable(
     traversable = _as_traversable(traversable)
     if not max_radius_cells >= 0:
         raise ValueError(f"max_radius_cells must be >= 0, got {max_radius_cells}")
+    centre = np.array([[float(cell[0]), float(cell[1])]])
+    found = np.empty((1, 2), dtype=np.int64)
+    _nearest_each(traversable, np.zeros((1, 1)), False, centre, float(max_radius_cells), found)
+    return None if found[0, 0] < 0 else (int(found[0, 0]), int(found[0, 1]))
+
+
+@njit(cache=True, nogil=True)
+def _nearest_each(traversable, costs, reachable_only, centres, max_radius_cells, out):
+    """Per centre (k, 2) of (row, col): the traversable cell (of finite cost, if
+    reachable_only) nearest to it within the radius (inclusive), ties to the smallest
+    (row, col); out (k, 2), -1 if none.
+
+    The window has one cell of slack around the disc: the distance test has the last word.
+    """
     rows, cols = traversable.shape
-    cr, cc = float(cell[0]), float(cell[1])
-    # One cell of slack around the window: the distance test below has the last word.
-    r0 = max(0, math.ceil(cr - max_radius_cells) - 1)
-    r1 = min(rows, math.floor(cr + max_radius_cells) + 2)
-    c0 = max(0, math.ceil(cc - max_radius_cells) - 1)
-    c1 = min(cols, math.floor(cc + max_radius_cells) + 2)
-    if r0 >= r1 or c0 >= c1:
-        return None
-    rr, cc_idx = np.nonzero(traversable[r0:r1, c0:c1])
-    if len(rr) == 0:
-        return None
-    rr = rr + r0
-    cc_idx = cc_idx + c0
-    d_sq = (rr - cr) ** 2 + (cc_idx - cc) ** 2
-    inside = d_sq <= max_radius_cells * max_radius_cells
-    if not inside.any():
-        return None
-    # nonzero is row-major, so argmin's first minimum is the smallest (row, col).
-    best = int(np.argmin(np.where(inside, d_sq, np.inf)))
-    return int(rr[best]), int(cc_idx[best])
+    radius_sq = max_radius_cells * max_radius_cells
+    for k in range(centres.shape[0]):
+        cr, cc = centres[k, 0], centres[k, 1]
+        out[k, 0] = -1
+        out[k, 1] = -1
+        best = np.inf
+        r0 = max(0, math.ceil(cr - max_radius_cells) - 1)
+        r1 = min(rows, math.floor(cr + max_radius_cells) + 2)
+        c0 = max(0, math.ceil(cc - max_radius_cells) - 1)
+        c1 = min(cols, math.floor(cc + max_radius_cells) + 2)
+        for r in range(r0, r1):
+            dr = r - cr
+            for c in range(c0, c1):
+                if not traversable[r, c] or (reachable_only and not costs[r, c] < np.inf):
+                    continue
+                dc = c - cc
+                d_sq = dr * dr + dc * dc
+                # Row-major order and a strict test: the first of equals is the smallest.
+                if d_sq <= radius_sq and d_sq < best:
+                    best = d_sq
+                    out[k, 0] = r
+                    out[k, 1] = c
+
+
+def nearest_reachable_each(
+    traversable: np.ndarray, costs: np.ndarray, centres: np.ndarray, max_radius_cells: float
+) -> np.ndarray:
+    """nearest_traversable for many centres (k, 2) at once, among the cells that are also
+    reachable (finite costs, (rows, cols) float64). Returns (k, 2) int64, -1 where none."""
+    traversable = _as_traversable(traversable)
+    if not max_radius_cells >= 0:
+        raise ValueError(f"max_radius_cells must be >= 0, got {max_radius_cells}")
+    centres = np.asarray(centres, dtype=np.float64).reshape(-1, 2)
+    found = np.empty((len(centres), 2), dtype=np.int64)
+    _nearest_each(traversable, costs, True, centres, float(max_radius_cells), found)
+    return found
 
 
 def candidate_cells(traversable: np.ndarray, stride: int) -> np.ndarray:

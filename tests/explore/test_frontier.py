@@ -7,6 +7,8 @@ expected on the frontier, 'S' the robot (FREE).
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -226,3 +228,10 @@ def test_groups_partition_the_frontier_into_8_connected_components(collapsed):
         assert reached == members
     sizes = [g.size for g in groups]
     assert sizes == sorted(sizes, reverse=True)
+    for group in groups:
+        keys = [tuple(cell) for cell in group.cells]
+        assert keys == sorted(keys)  # row-major within a group
+        assert group.centroid_rc == pytest.approx(tuple(group.cells.mean(axis=0)))
+    for a, b in itertools.pairwise(groups):
+        if a.size == b.size:
+            assert tuple(a.cells[0]) < tuple(b.cells[0])

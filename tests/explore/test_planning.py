@@ -21,6 +21,7 @@ from server.explore.geometry import FREE, OCCUPIED, UNKNOWN
 from server.explore.planning import (
     astar_path,
     candidate_cells,
+    nearest_reachable_each,
     nearest_traversable,
     path_costs,
     path_length_m,
@@ -417,6 +418,30 @@ def test_nearest_traversable_equals_brute_force(traversable, cell, radius):
     ]
     expected = min(options)[1:] if options else None
     assert nearest_traversable(traversable, cell, radius) == expected
+
+
+@settings(deadline=None, max_examples=200)
+@given(
+    arrays(np.bool_, (6, 7)),
+    arrays(np.bool_, (6, 7)),
+    st.lists(
+        st.tuples(st.floats(-2, 8, allow_nan=False), st.floats(-2, 9, allow_nan=False)),
+        max_size=5,
+    ),
+    st.floats(0, 6),
+)
+def test_nearest_reachable_each_equals_brute_force(traversable, unreached, centres, radius):
+    costs = np.where(unreached, np.inf, 1.0)
+    found = nearest_reachable_each(traversable, costs, np.array(centres), radius)
+    assert found.shape == (len(centres), 2)
+    for (cr, cc), got in zip(centres, found, strict=True):
+        options = [
+            ((r - cr) ** 2 + (c - cc) ** 2, int(r), int(c))
+            for r, c in np.argwhere(traversable & ~unreached)
+            if (r - cr) ** 2 + (c - cc) ** 2 <= radius * radius
+        ]
+        expected = min(options)[1:] if options else (-1, -1)
+        assert tuple(got) == expected
 
 
 def test_candidate_cells_on_a_stride():
