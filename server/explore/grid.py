@@ -218,6 +218,23 @@ def _apply_counts(log_odds, free_count, occupied_count, r0, c0, occupied, free, 
                     changed[r0 + i, c0 + j] = True
 
 
+@njit(cache=True, nogil=True)
+def _collapse(log_odds, occupied, free, out):
+    """out[r, c]: OCCUPIED above `occupied`, FREE below `free`, else UNKNOWN, for the
+    largest log-odds over the layers; one pass instead of a max and two masks."""
+    layers, rows, cols = log_odds.shape
+    top = np.empty(cols, dtype=log_odds.dtype)
+    for r in range(rows):
+        # Row by row and layer by layer, so each loop runs along memory and vectorizes.
+        top[:] = log_odds[0, r]
+        for k in range(1, layers):
+            line = log_odds[k, r]
+            for c in range(cols):
+                top[c] = max(top[c], line[c])
+        for c in range(cols):
+            out[r, c] = OCCUPIED if top[c] > occupied else (FREE if top[c] < free else UNKNOWN)
+
+
 class AngleGrid:
     """An occupancy grid with `layers` log-odds values per cell (4: angle grid, 1: classic).
 
@@ -250,11 +267,13 @@ class AngleGrid:
 
         p = max over layers, thresholded; compared in log-odds (the logistic is monotone).
         """
-        top = self.log_odds.max(axis=0)
         m = self.model
-        out = np.full(top.shape, UNKNOWN, dtype=np.int8)
-        out[top > math.log(m.p_occupied / (1.0 - m.p_occupied))] = OCCUPIED
-        out[top < math.log(m.p_free / (1.0 - m.p_free))] = FREE
+        # In the grid's dtype, as numpy compares an array with a Python float.
+        dtype = self.log_odds.dtype.type
+        occupied = dtype(math.log(m.p_occupied / (1.0 - m.p_occupied)))
+        free = dtype(math.log(m.p_free / (1.0 - m.p_free)))
+        out = np.empty(self.geometry.shape, dtype=np.int8)
+        _collapse(self.log_odds, occupied, free, out)
         return out
 
     def scan_update(

@@ -276,6 +276,28 @@ def test_collapsed_view_takes_the_max_over_layers_and_thresholds_it():
     assert grid.known_free_area_m2() == 2.0
 
 
+def collapsed_oracle(log_odds: np.ndarray) -> np.ndarray:
+    """The collapsed view as SPEC 1.1 states it, in numpy: max over layers, two masks."""
+    top = log_odds.max(axis=0)
+    out = np.full(top.shape, UNKNOWN, dtype=np.int8)
+    out[top > logit(0.65)] = OCCUPIED
+    out[top < logit(0.35)] = FREE
+    return out
+
+
+@settings(deadline=None, max_examples=100)
+@given(st.integers(1, 4), st.integers(1, 9), st.integers(1, 9), st.integers(0, 2**32 - 1))
+def test_collapsed_view_equals_the_numpy_oracle_even_at_the_thresholds(layers, rows, cols, seed):
+    rng = np.random.default_rng(seed)
+    at = [np.float32(logit(p)) for p in (0.65, 0.35)]
+    # The thresholds in float32 and their neighbours, where a float64 comparison would differ.
+    edges = [np.nextafter(t, d) for t in at for d in (-np.inf, np.inf)] + at
+    values = np.concatenate([edges, rng.uniform(-5, 5, 8).astype(np.float32), [0.0, 5.0]])
+    grid = AngleGrid(GridGeometry(0.0, 0.0, 1.0, rows=rows, cols=cols), layers)
+    grid.log_odds[:] = rng.choice(values.astype(np.float32), size=grid.log_odds.shape)
+    np.testing.assert_array_equal(grid.collapsed(), collapsed_oracle(grid.log_odds))
+
+
 def test_collapsed_view_of_a_scanned_box():
     grid = AngleGrid(UNIT)
     grid.insert_scan(*ROBOT, CROSS_ANGLES, CROSS_RANGES, z_max_m=10.0)
