@@ -159,6 +159,8 @@ def _dijkstra(traversable, start_r, start_c, resolution_m):
     # cost = straight + diagonal * SQRT2; straight is recovered by rounding.
     diagonal = np.zeros(n, dtype=np.int32)
     bucket = np.empty((4, n_open + 1), dtype=np.int32)
+    settled = np.empty(n_open, dtype=np.int32)
+    n_settled = 0
     count = np.zeros(4, dtype=np.int64)
     start = (start_r + 1) * width + start_c + 1
     cost[start] = 0.0
@@ -175,6 +177,8 @@ def _dijkstra(traversable, start_r, start_c, resolution_m):
             if state[u] == _SETTLED or int(cost[u]) != level:
                 continue  # stale entry: u was settled, or improved into a lower bucket
             state[u] = _SETTLED
+            settled[n_settled] = u
+            n_settled += 1
             du = diagonal[u]
             su = round(cost[u] - du * SQRT2)
             for m in range(8):
@@ -193,8 +197,9 @@ def _dijkstra(traversable, start_r, start_c, resolution_m):
                         count[target] += 1
                         pending += 1
         level += 1
-    for i in range(n):
-        cost[i] *= resolution_m
+    # Only settled cells hold a finite cost; the rest stay +inf in metres too.
+    for i in range(n_settled):
+        cost[settled[i]] *= resolution_m
     return cost_padded[1:-1, 1:-1]
 
 
