@@ -67,10 +67,11 @@ def frontier_cells(collapsed: np.ndarray) -> np.ndarray:
 def _grouped_8_connected(mask):
     """The 8-connected components of mask, numbered in row-major order of their first cell.
 
-    mask: (rows, cols) bool. Returns (cells, sizes): cells (n, 2) int64 of (row, col), the
-    components one after another in label order, each in row-major order; sizes (count,)
-    int64. A flood fill labels them, then a counting sort by label groups them, so no
-    full-grid index arrays are built.
+    mask: (rows, cols) bool. Returns (cells, sizes, centroids): cells (n, 2) int64 of
+    (row, col), the components one after another in label order, each in row-major order;
+    sizes (count,) int64; centroids (count, 2) float64, the mean (row, col). A flood fill
+    labels them, then a counting sort by label groups them, so no full-grid index arrays
+    are built.
     """
     rows, cols = mask.shape
     n = 0
@@ -109,6 +110,7 @@ def _grouped_8_connected(mask):
     for k in range(1, count):
         slot[k] = slot[k - 1] + sizes[k - 1]
     cells = np.empty((n, 2), dtype=np.int64)
+    sums = np.zeros((count, 2), dtype=np.int64)
     for r in range(rows):
         for c in range(cols):
             k = labels[r, c]
@@ -116,7 +118,14 @@ def _grouped_8_connected(mask):
                 cells[slot[k], 0] = r
                 cells[slot[k], 1] = c
                 slot[k] += 1
-    return cells, sizes
+                sums[k, 0] += r
+                sums[k, 1] += c
+    # Integer sums are exact, so sum / size is the float numpy's mean(axis=0) gives.
+    centroids = np.empty((count, 2), dtype=np.float64)
+    for k in range(count):
+        centroids[k, 0] = np.float64(sums[k, 0]) / sizes[k]
+        centroids[k, 1] = np.float64(sums[k, 1]) / sizes[k]
+    return cells, sizes, centroids
 
 
 def frontier_groups(
@@ -130,7 +139,7 @@ def frontier_groups(
     if min_size < 1:
         raise ValueError(f"min_size must be >= 1, got {min_size}")
     mask = np.ascontiguousarray(frontier_cells(collapsed))
-    cells, sizes = _grouped_8_connected(mask)
+    cells, sizes, centroids = _grouped_8_connected(mask)
     start = np.concatenate([[0], np.cumsum(sizes)])
     # Labels already follow first-cell order; a stable sort by size keeps it as tie-break.
     kept = [k for k in np.argsort(-sizes, kind="stable") if sizes[k] >= min_size]
@@ -138,8 +147,8 @@ def frontier_groups(
     for k in kept:
         group_cells = cells[start[k] : start[k + 1]]
         group_cells.setflags(write=False)
-        centroid = group_cells.mean(axis=0)
-        groups.append(FrontierGroup(group_cells, (float(centroid[0]), float(centroid[1]))))
+        centroid = (float(centroids[k, 0]), float(centroids[k, 1]))
+        groups.append(FrontierGroup(group_cells, centroid))
     return groups
 
 

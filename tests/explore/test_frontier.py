@@ -231,7 +231,7 @@ def test_groups_partition_the_frontier_into_8_connected_components(collapsed):
     for group in groups:
         keys = [tuple(cell) for cell in group.cells]
         assert keys == sorted(keys)  # row-major within a group
-        assert group.centroid_rc == pytest.approx(tuple(group.cells.mean(axis=0)))
+        assert group.centroid_rc == tuple(group.cells.mean(axis=0).tolist())  # exactly
     for a, b in itertools.pairwise(groups):
         if a.size == b.size:
             assert tuple(a.cells[0]) < tuple(b.cells[0])
