@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, parallel_chunksize
 
 from server.explore.beams import BeamTemplates, beam_templates
 from server.explore.csqmi import BeamModel, beam_csqmi_banded
@@ -15,6 +15,10 @@ from server.explore.raycast import max_cells_on_segment, traverse_segment
 from server.explore.reward_kernels import beam_table, mark_dirty, sum_rows, surface
 
 UNKNOWN_PROBABILITY = 0.5  # what a beam reads outside the grid
+# The kernels' pose blocks go to threads a few at a time as they finish, not split evenly up
+# front: poses by walls stop early, poses in open space read whole beams, and a core shared
+# with other work would otherwise hold the whole surface up.
+BLOCKS_PER_CHUNK = 2
 TILE_CELLS = 16
 
 
@@ -94,18 +98,19 @@ def reward_at_cells(prob: np.ndarray, cells: np.ndarray, templates: BeamTemplate
         frame = PaddedFrame(prob.shape, templates)
         occ = padded_occupancy(prob, frame.pad)
         rows, cols = frame.pose_cells(cells)
-        surface(
-            occ.ravel(),
-            frame.plane,
-            frame.cols,
-            rows,
-            cols,
-            templates.layers_for(prob.shape[0]),
-            frame.template_arrays,
-            frame.tols,
-            rewards,
-            bounds,
-        )
+        with parallel_chunksize(BLOCKS_PER_CHUNK):
+            surface(
+                occ.ravel(),
+                frame.plane,
+                frame.cols,
+                rows,
+                cols,
+                templates.layers_for(prob.shape[0]),
+                frame.template_arrays,
+                frame.tols,
+                rewards,
+                bounds,
+            )
     return rewards, bounds
 
 
@@ -263,8 +268,18 @@ class RewardSurface:
             todo = np.unique(cells[missing], axis=0)
             slots = self._slots_for(todo)
             grid_prob = prob() if callable(prob) else prob
-            f = self._frame
-            rows, cols = f.pose_cells(todo)
+            self._compute_beams(grid_prob, todo, slots)
+            fresh = np.empty(len(todo))
+            sum_rows(self._values, slots, fresh)
+            self.rewards[todo[:, 0], todo[:, 1]] = fresh
+            values = self.rewards[cells[:, 0], cells[:, 1]]
+        return values
+
+    def _compute_beams(self, grid_prob: np.ndarray, cells: np.ndarray, slots: np.ndarray) -> None:
+        """Fill the stale beams of cells (n, 2) into rows `slots` of the beam table."""
+        f = self._frame
+        rows, cols = f.pose_cells(cells)
+        with parallel_chunksize(BLOCKS_PER_CHUNK):
             beam_table(
                 padded_occupancy(grid_prob, f.pad).ravel(),
                 f.plane,
@@ -279,11 +294,6 @@ class RewardSurface:
                 self._values,
                 self._reads,
             )
-            fresh = np.empty(len(todo))
-            sum_rows(self._values, slots, fresh)
-            self.rewards[todo[:, 0], todo[:, 1]] = fresh
-            values = self.rewards[cells[:, 0], cells[:, 1]]
-        return values
 
     def _slots_for(self, cells: np.ndarray) -> np.ndarray:
         """Rows of the beam table for cells, adding rows (every beam to do) for new ones."""
