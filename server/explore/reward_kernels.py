@@ -4,7 +4,7 @@ template, whole surfaces, per-beam tables, and flagging the beams a map change r
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import njit, prange, uint64
 
 from server.explore.csqmi import csqmi_from_sums, error_bound
 
@@ -20,15 +20,17 @@ def gather(flat, base, lo, n_cells, cell_flat, stop_tol, p, r):
     """
     rho = 1.0
     q_prod = 1.0
-    for i in range(n_cells):
-        o = np.float64(flat[base + cell_flat[lo + i]])
+    # Unsigned indices: every index here is >= 0, and numba then skips the wraparound
+    # of negative ones, a fifth of this loop's time.
+    for i in range(uint64(n_cells)):
+        o = np.float64(flat[uint64(base + cell_flat[uint64(lo) + i])])
         mass = o * rho
         q_prod *= o * o + (1.0 - o) * (1.0 - o)
         p[i] = mass
         r[i] = mass * mass / q_prod
         rho *= 1.0 - o
         if rho < stop_tol and rho * rho < stop_tol * q_prod:
-            return i + 1, rho, q_prod
+            return int(i) + 1, rho, q_prod
     p[n_cells] = rho
     r[n_cells] = rho * rho / q_prod
     return n_cells + 1, rho, q_prod
@@ -53,21 +55,21 @@ def beam_value(p, r, n, n_cells, rho, q_prod, lo, n_elem, n_near, k_end, k_near,
     a = 0.0
     p_near = 0.0
     r_near = 0.0
-    for i in range(near):
+    for i in range(uint64(near)):  # unsigned: no wraparound of negative indices
         p_near += p[i]
         r_near += r[i]
     a += r_near
     s = 0.0
     c = 0.0
-    for i in range(near, n):
+    for i in range(uint64(near), uint64(n)):
         a += r[i]
         s += p[i] * p[i]
         c += r[i] * p[i]
     p_k0 = 0.0
     r_k0 = 0.0
-    for i in range(near, min(n, k_end)):
-        p_k0 += k_near[lo + i] * p[i]
-        r_k0 += k_near[lo + i] * r[i]
+    for i in range(uint64(near), uint64(min(n, k_end))):
+        p_k0 += k_near[uint64(lo) + i] * p[i]
+        r_k0 += k_near[uint64(lo) + i] * r[i]
     # The near group as one event at mean 0, and its kernel to the other cells.
     s += p_near * p_near + 2.0 * p_near * p_k0
     c += r_near * p_near + r_near * p_k0 + p_near * r_k0
@@ -83,7 +85,7 @@ def beam_value(p, r, n, n_cells, rho, q_prod, lo, n_elem, n_near, k_end, k_near,
         r_j = r[near + m + 1 : n]
         s2 = 0.0
         c2 = 0.0
-        for l in range(count):
+        for l in range(uint64(count)):
             s2 += k_m[l] * p_l[l] * p_j[l]
             c2 += k_m[l] * (r_l[l] * p_j[l] + p_l[l] * r_j[l])
         s += 2.0 * s2
