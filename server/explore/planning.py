@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, uint64
 
 from server.explore.geometry import FREE
 
@@ -173,18 +173,21 @@ def _dijkstra(traversable, start_r, start_c, resolution_m):
         while count[b] > 0:
             count[b] -= 1
             pending -= 1
-            u = bucket[b, count[b]]
-            if state[u] == _SETTLED or int(cost[u]) != level:
+            # Cell ids are unsigned where they index, so numba skips negative-index
+            # wraparound; steps stay signed until added.
+            u = np.int64(bucket[b, count[b]])
+            uu = uint64(u)
+            if state[uu] == _SETTLED or int(cost[uu]) != level:
                 continue  # stale entry: u was settled, or improved into a lower bucket
-            state[u] = _SETTLED
+            state[uu] = _SETTLED
             settled[n_settled] = u
             n_settled += 1
-            du = diagonal[u]
-            su = round(cost[u] - du * SQRT2)
+            du = diagonal[uu]
+            su = round(cost[uu] - du * SQRT2)
             for m in range(8):
-                v = u + step[m]
+                v = uint64(u + step[m])
                 c_new, d = _step_cost(
-                    m, state[v], state[u + side_a[m]], state[u + side_b[m]], su, du
+                    m, state[v], state[uint64(u + side_a[m])], state[uint64(u + side_b[m])], su, du
                 )
                 if c_new < cost[v]:
                     # Entries name cells, not keys: a cell already in its new bucket stays put.
