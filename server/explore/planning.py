@@ -34,9 +34,13 @@ def traversable_mask(collapsed: np.ndarray, radius_cells: float) -> np.ndarray:
     if not radius_cells >= 0:
         raise ValueError(f"radius_cells must be >= 0, got {radius_cells}")
     free = np.ascontiguousarray(collapsed == FREE)
+    if free.size == 0:
+        return free
+    # Every cell lies within max(rows, cols) + 1 columns of the blocked ring outside the grid,
+    # so a larger radius blocks everything and the scan need not reach farther.
+    radius = min(float(radius_cells), max(free.shape) + 1.0)
     # Squared distances are exact integers: d^2 > radius^2 exactly when d^2 > floor(radius^2).
-    limit_sq = math.floor(radius_cells * radius_cells)
-    return _clear_of_blocked(free, math.floor(radius_cells), limit_sq)
+    return _clear_of_blocked(free, math.floor(radius), math.floor(radius * radius))
 
 
 @njit(cache=True, nogil=True)

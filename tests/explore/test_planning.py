@@ -362,7 +362,7 @@ def test_traversable_mask_equals_brute_force(collapsed, radius_cells):
     st.tuples(st.integers(1, 40), st.integers(1, 40)).flatmap(
         lambda shape: arrays(np.int8, shape, elements=st.sampled_from([-1, 0, 0, 0, 0, 0, 0, 1]))
     ),
-    st.sampled_from([3.0, 3.5, 4.0, 4.5, 6.3, 9.0]),
+    st.sampled_from([3.0, 3.5, 4.0, 4.5, 6.3, 9.0, 50.0, math.inf]),
 )
 def test_traversable_mask_equals_the_distance_transform_at_robot_radii(collapsed, radius_cells):
     """Radii of a real robot (0.2 m is 4 cells) on grids too big for the brute force: the
