@@ -5,9 +5,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, uint64
 
-from server.explore.distance import squared_distance_to_mask
 from server.explore.geometry import FREE
 
 # The move model of every search here: 8-connected, octile step costs of 1 and
@@ -34,11 +33,62 @@ def traversable_mask(collapsed: np.ndarray, radius_cells: float) -> np.ndarray:
         raise ValueError(f"collapsed grid must be 2-D, got shape {collapsed.shape}")
     if not radius_cells >= 0:
         raise ValueError(f"radius_cells must be >= 0, got {radius_cells}")
-    blocked = np.ones((collapsed.shape[0] + 2, collapsed.shape[1] + 2), dtype=np.bool_)
-    blocked[1:-1, 1:-1] = collapsed != FREE
-    # Squared distances are exact integers, so the strict comparison is exact too.
-    clearance_sq = squared_distance_to_mask(blocked)[1:-1, 1:-1]
-    return clearance_sq > radius_cells * radius_cells
+    free = np.ascontiguousarray(collapsed == FREE)
+    if free.size == 0:
+        return free
+    # Every cell lies within max(rows, cols) + 1 columns of the blocked ring outside the grid,
+    # so a larger radius blocks everything and the scan need not reach farther.
+    radius = min(float(radius_cells), max(free.shape) + 1.0)
+    # Squared distances are exact integers: d^2 > radius^2 exactly when d^2 > floor(radius^2).
+    return _clear_of_blocked(free, math.floor(radius), math.floor(radius * radius))
+
+
+@njit(cache=True, nogil=True)
+def _clear_of_blocked(free, reach, limit_sq):
+    """free cells whose squared distance to every non-free cell (outside included) is
+    above limit_sq, an integer.
+
+    Only blocked cells within `reach` = floor(radius) rows and columns can be that near, so
+    the rows to the nearest blocked cell up or down each column (capped past reach), then a
+    scan over the 2 reach + 1 neighbouring columns, give the exact squared clearance that
+    matters: a full distance transform's answer for a fraction of its work. Every loop runs
+    along a row, so it vectorizes.
+    """
+    rows, cols = free.shape
+    far = reach + 1
+    width = cols + 2 * reach
+    # vertical[r, reach + c]: rows from (r, c) to the nearest blocked cell in its column,
+    # the rows and columns outside the grid being blocked.
+    vertical = np.zeros((rows, width), dtype=np.int32)
+    above = np.zeros(width, dtype=np.int32)
+    for r in range(rows):
+        line = vertical[r]
+        for c in range(cols):
+            line[reach + c] = min(above[reach + c] + 1, far) * np.int32(free[r, c])
+        above = line
+    bottom = vertical[rows - 1]
+    for c in range(reach, reach + cols):
+        bottom[c] = min(bottom[c], 1)
+    for r in range(rows - 2, -1, -1):
+        line = vertical[r]
+        below = vertical[r + 1]
+        for c in range(reach, reach + cols):
+            line[c] = min(line[c], below[c] + 1)
+    out = np.empty((rows, cols), dtype=np.uint8)
+    squared = np.empty(width, dtype=np.int32)
+    for r in range(rows):
+        line = vertical[r]
+        for c in range(width):
+            squared[c] = line[c] * line[c]
+        row_out = out[r]
+        for c in range(cols):
+            row_out[c] = free[r, c]
+        for dc in range(-reach, reach + 1):
+            room = limit_sq - dc * dc
+            shifted = squared[reach + dc : reach + dc + cols]
+            for c in range(cols):
+                row_out[c] &= np.uint8(shifted[c] > room)
+    return out.view(np.bool_)
 
 
 # --- kernels on a flat state array padded with one blocked ring, so neighbour
@@ -113,6 +163,8 @@ def _dijkstra(traversable, start_r, start_c, resolution_m):
     # cost = straight + diagonal * SQRT2; straight is recovered by rounding.
     diagonal = np.zeros(n, dtype=np.int32)
     bucket = np.empty((4, n_open + 1), dtype=np.int32)
+    settled = np.empty(n_open, dtype=np.int32)
+    n_settled = 0
     count = np.zeros(4, dtype=np.int64)
     start = (start_r + 1) * width + start_c + 1
     cost[start] = 0.0
@@ -125,16 +177,21 @@ def _dijkstra(traversable, start_r, start_c, resolution_m):
         while count[b] > 0:
             count[b] -= 1
             pending -= 1
-            u = bucket[b, count[b]]
-            if state[u] == _SETTLED or int(cost[u]) != level:
+            # Cell ids are unsigned where they index, so numba skips negative-index
+            # wraparound; steps stay signed until added.
+            u = np.int64(bucket[b, count[b]])
+            uu = uint64(u)
+            if state[uu] == _SETTLED or int(cost[uu]) != level:
                 continue  # stale entry: u was settled, or improved into a lower bucket
-            state[u] = _SETTLED
-            du = diagonal[u]
-            su = round(cost[u] - du * SQRT2)
+            state[uu] = _SETTLED
+            settled[n_settled] = u
+            n_settled += 1
+            du = diagonal[uu]
+            su = round(cost[uu] - du * SQRT2)
             for m in range(8):
-                v = u + step[m]
+                v = uint64(u + step[m])
                 c_new, d = _step_cost(
-                    m, state[v], state[u + side_a[m]], state[u + side_b[m]], su, du
+                    m, state[v], state[uint64(u + side_a[m])], state[uint64(u + side_b[m])], su, du
                 )
                 if c_new < cost[v]:
                     # Entries name cells, not keys: a cell already in its new bucket stays put.
@@ -147,8 +204,9 @@ def _dijkstra(traversable, start_r, start_c, resolution_m):
                         count[target] += 1
                         pending += 1
         level += 1
-    for i in range(n):
-        cost[i] *= resolution_m
+    # Only settled cells hold a finite cost; the rest stay +inf in metres too.
+    for i in range(n_settled):
+        cost[settled[i]] *= resolution_m
     return cost_padded[1:-1, 1:-1]
 
 
@@ -350,27 +408,57 @@ def nearest_traversable(
     traversable = _as_traversable(traversable)
     if not max_radius_cells >= 0:
         raise ValueError(f"max_radius_cells must be >= 0, got {max_radius_cells}")
+    centre = np.array([[float(cell[0]), float(cell[1])]])
+    found = np.empty((1, 2), dtype=np.int64)
+    _nearest_each(traversable, np.zeros((1, 1)), False, centre, float(max_radius_cells), found)
+    return None if found[0, 0] < 0 else (int(found[0, 0]), int(found[0, 1]))
+
+
+@njit(cache=True, nogil=True)
+def _nearest_each(traversable, costs, reachable_only, centres, max_radius_cells, out):
+    """Per centre (k, 2) of (row, col): the traversable cell (of finite cost, if
+    reachable_only) nearest to it within the radius (inclusive), ties to the smallest
+    (row, col); out (k, 2), -1 if none.
+
+    The window has one cell of slack around the disc: the distance test has the last word.
+    """
     rows, cols = traversable.shape
-    cr, cc = float(cell[0]), float(cell[1])
-    # One cell of slack around the window: the distance test below has the last word.
-    r0 = max(0, math.ceil(cr - max_radius_cells) - 1)
-    r1 = min(rows, math.floor(cr + max_radius_cells) + 2)
-    c0 = max(0, math.ceil(cc - max_radius_cells) - 1)
-    c1 = min(cols, math.floor(cc + max_radius_cells) + 2)
-    if r0 >= r1 or c0 >= c1:
-        return None
-    rr, cc_idx = np.nonzero(traversable[r0:r1, c0:c1])
-    if len(rr) == 0:
-        return None
-    rr = rr + r0
-    cc_idx = cc_idx + c0
-    d_sq = (rr - cr) ** 2 + (cc_idx - cc) ** 2
-    inside = d_sq <= max_radius_cells * max_radius_cells
-    if not inside.any():
-        return None
-    # nonzero is row-major, so argmin's first minimum is the smallest (row, col).
-    best = int(np.argmin(np.where(inside, d_sq, np.inf)))
-    return int(rr[best]), int(cc_idx[best])
+    radius_sq = max_radius_cells * max_radius_cells
+    for k in range(centres.shape[0]):
+        cr, cc = centres[k, 0], centres[k, 1]
+        out[k, 0] = -1
+        out[k, 1] = -1
+        best = np.inf
+        r0 = max(0, math.ceil(cr - max_radius_cells) - 1)
+        r1 = min(rows, math.floor(cr + max_radius_cells) + 2)
+        c0 = max(0, math.ceil(cc - max_radius_cells) - 1)
+        c1 = min(cols, math.floor(cc + max_radius_cells) + 2)
+        for r in range(r0, r1):
+            dr = r - cr
+            for c in range(c0, c1):
+                if not traversable[r, c] or (reachable_only and not costs[r, c] < np.inf):
+                    continue
+                dc = c - cc
+                d_sq = dr * dr + dc * dc
+                # Row-major order and a strict test: the first of equals is the smallest.
+                if d_sq <= radius_sq and d_sq < best:
+                    best = d_sq
+                    out[k, 0] = r
+                    out[k, 1] = c
+
+
+def nearest_reachable_each(
+    traversable: np.ndarray, costs: np.ndarray, centres: np.ndarray, max_radius_cells: float
+) -> np.ndarray:
+    """nearest_traversable for many centres (k, 2) at once, among the cells that are also
+    reachable (finite costs, (rows, cols) float64). Returns (k, 2) int64, -1 where none."""
+    traversable = _as_traversable(traversable)
+    if not max_radius_cells >= 0:
+        raise ValueError(f"max_radius_cells must be >= 0, got {max_radius_cells}")
+    centres = np.asarray(centres, dtype=np.float64).reshape(-1, 2)
+    found = np.empty((len(centres), 2), dtype=np.int64)
+    _nearest_each(traversable, costs, True, centres, float(max_radius_cells), found)
+    return found
 
 
 def candidate_cells(traversable: np.ndarray, stride: int) -> np.ndarray:

@@ -16,10 +16,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
+from server.explore.distance import squared_distance_to_mask
 from server.explore.geometry import FREE, OCCUPIED, UNKNOWN
 from server.explore.planning import (
     astar_path,
     candidate_cells,
+    nearest_reachable_each,
     nearest_traversable,
     path_costs,
     path_length_m,
@@ -355,6 +357,22 @@ def test_traversable_mask_equals_brute_force(collapsed, radius_cells):
     np.testing.assert_array_equal(traversable_mask(collapsed, radius_cells), expected)
 
 
+@settings(deadline=None, max_examples=100)
+@given(
+    st.tuples(st.integers(1, 40), st.integers(1, 40)).flatmap(
+        lambda shape: arrays(np.int8, shape, elements=st.sampled_from([-1, 0, 0, 0, 0, 0, 0, 1]))
+    ),
+    st.sampled_from([3.0, 3.5, 4.0, 4.5, 6.3, 9.0, 50.0, math.inf]),
+)
+def test_traversable_mask_equals_the_distance_transform_at_robot_radii(collapsed, radius_cells):
+    """Radii of a real robot (0.2 m is 4 cells) on grids too big for the brute force: the
+    exact distance transform of the non-free cells and the ring outside is the oracle."""
+    blocked = np.ones((collapsed.shape[0] + 2, collapsed.shape[1] + 2), dtype=bool)
+    blocked[1:-1, 1:-1] = collapsed != FREE
+    expected = squared_distance_to_mask(blocked)[1:-1, 1:-1] > radius_cells**2
+    np.testing.assert_array_equal(traversable_mask(collapsed, radius_cells), expected)
+
+
 # --- nearest_traversable and candidate_cells ---
 
 
@@ -400,6 +418,30 @@ def test_nearest_traversable_equals_brute_force(traversable, cell, radius):
     ]
     expected = min(options)[1:] if options else None
     assert nearest_traversable(traversable, cell, radius) == expected
+
+
+@settings(deadline=None, max_examples=200)
+@given(
+    arrays(np.bool_, (6, 7)),
+    arrays(np.bool_, (6, 7)),
+    st.lists(
+        st.tuples(st.floats(-2, 8, allow_nan=False), st.floats(-2, 9, allow_nan=False)),
+        max_size=5,
+    ),
+    st.floats(0, 6),
+)
+def test_nearest_reachable_each_equals_brute_force(traversable, unreached, centres, radius):
+    costs = np.where(unreached, np.inf, 1.0)
+    found = nearest_reachable_each(traversable, costs, np.array(centres), radius)
+    assert found.shape == (len(centres), 2)
+    for (cr, cc), got in zip(centres, found, strict=True):
+        options = [
+            ((r - cr) ** 2 + (c - cc) ** 2, int(r), int(c))
+            for r, c in np.argwhere(traversable & ~unreached)
+            if (r - cr) ** 2 + (c - cc) ** 2 <= radius * radius
+        ]
+        expected = min(options)[1:] if options else (-1, -1)
+        assert tuple(got) == expected
 
 
 def test_candidate_cells_on_a_stride():
