@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from server.explore.geometry import FREE, OCCUPIED, UNKNOWN, GridGeometry
@@ -192,15 +192,21 @@ def _clip_length(x0, y0, x1, y1, col, row) -> float:
     return max(0.0, t1 - t0) * math.hypot(dx, dy)
 
 
+CLIP_TOL_CELLS = 1e-6
+"""A beam that crosses a cell for less than this passed within rounding of its corner."""
+
+
 def oracle_codes(geometry, layers, x, y, angles, ranges, z_max):
     """(free, occupied) bool (L, rows, cols) by the SPEC 1.1 rules, one beam at a time.
 
     End rules of grid.py: a hit ends just behind the measured surface, a no-return just
     short of z_max, and a cell the beam only touches at a corner is not crossed (but the
-    sensor's own cell always is).
+    sensor's own cell always is). Also returns the cells a beam crosses for less than
+    CLIP_TOL_CELLS: within rounding of a corner touch, where either answer is right.
     """
     free = np.zeros((layers, *geometry.shape), dtype=bool)
     occupied = np.zeros_like(free)
+    grazed = np.zeros(geometry.shape, dtype=bool)
     gx = (x - geometry.origin_x_m) / geometry.resolution_m
     gy = (y - geometry.origin_y_m) / geometry.resolution_m
     z_cells = z_max / geometry.resolution_m
@@ -217,14 +223,14 @@ def oracle_codes(geometry, layers, x, y, angles, ranges, z_max):
             occupied[incidence_layer(angle, layers), cells[-1][0], cells[-1][1]] = True
             cells = cells[:-1]
         # The sensor's own cell is crossed even when the sensor sits on its corner.
-        crossed = [
-            tuple(rc)
-            for k, rc in enumerate(cells)
-            if k == 0 or _clip_length(gx, gy, ex, ey, rc[1], rc[0]) > 1e-7
-        ]
+        clips = [_clip_length(gx, gy, ex, ey, rc[1], rc[0]) for rc in cells]
+        crossed = [tuple(rc) for k, rc in enumerate(cells) if k == 0 or clips[k] > 1e-7]
         for row, col in crossed:
             free[:, row, col] = True
-    return free & ~occupied, occupied
+        for k, (row, col) in enumerate(cells):
+            if k > 0 and clips[k] < CLIP_TOL_CELLS:
+                grazed[row, col] = True
+    return free & ~occupied, occupied, grazed
 
 
 @settings(deadline=None, max_examples=60)
@@ -234,12 +240,13 @@ def oracle_codes(geometry, layers, x, y, angles, ranges, z_max):
     st.lists(st.tuples(st.floats(0, 2 * math.pi), ranges_st), min_size=1, max_size=40),
     st.sampled_from([1, 4]),
 )
+@example(x=0.0, y=1e-9, beams=[(4.0, 1.0)], layers=1)
 def test_scan_update_matches_the_per_beam_oracle(x, y, beams, layers):
     angles = np.array([a for a, _ in beams])
     ranges = np.array([r for _, r in beams])
     grid = AngleGrid(FINE, layers=layers)
     update = grid.scan_update(x, y, angles, ranges, z_max_m=1.5)
-    free, occupied = oracle_codes(FINE, layers, x, y, angles, ranges, 1.5)
+    free, occupied, grazed = oracle_codes(FINE, layers, x, y, angles, ranges, 1.5)
     got_free = np.zeros_like(free)
     got_occ = np.zeros_like(occupied)
     h, w = update.free_count.shape[1:]
@@ -247,7 +254,9 @@ def test_scan_update_matches_the_per_beam_oracle(x, y, beams, layers):
     got_free[window] = update.free_count > 0
     got_occ[window] = update.occupied_count > 0
     np.testing.assert_array_equal(got_occ, occupied)
-    np.testing.assert_array_equal(got_free, free)
+    # x = 0, y = 1e-9 (a sensor 2e-8 cells off a corner), one beam at 4 rad: it crosses the
+    # neighbouring cell for 2.6e-8 cells, which the kernel counts and this oracle did not.
+    np.testing.assert_array_equal(got_free[:, ~grazed], free[:, ~grazed])
     assert update.free_count.max(initial=0) <= 1 and update.occupied_count.max(initial=0) <= 1
 
 
