@@ -10,7 +10,7 @@ import numpy as np
 from numba import njit
 
 from server.explore.decision import PlannerOptions, PlanRequest
-from server.explore.frontier import choose_frontier_goal, frontier_groups
+from server.explore.frontier import FrontierGoal, choose_frontier_goal, frontier_groups
 from server.explore.grid import AngleGrid
 from server.explore.planning import (
     astar_path,
@@ -49,6 +49,7 @@ def open_frontiers(grid: AngleGrid, ground: Ground, request: PlanRequest, o: Pla
     groups = frontier_groups(ground.collapsed, o.frontier_min_size)
     radius = o.snap_radius_m / grid.geometry.resolution_m
     goals = choose_frontier_goal(groups, ground.traversable, ground.costs, radius)
+    goals = _away_from_captures(goals, groups, grid.geometry, ground, request, o)
     cells = np.array([goal.goal_cell for goal in goals], dtype=np.int64).reshape(-1, 2)
     x, y = grid.geometry.world_from_cell(cells[:, 0], cells[:, 1])
     # A frontier still there after a panorama at its goal cannot be seen from there.
@@ -57,6 +58,59 @@ def open_frontiers(grid: AngleGrid, ground: Ground, request: PlanRequest, o: Pla
         (goal, float(x[i]), float(y[i]), groups[goal.group_index].size, bool(taken[i]))
         for i, goal in enumerate(goals)
     ]
+
+
+def _away_from_captures(goals, groups, g, ground: Ground, request: PlanRequest, o):
+    """The goals, each moved off the earlier panoramas where one lies within capture_spacing
+    of them: to the reachable cell nearest the group's centroid, within the snap radius, that
+    no panorama lies that close to (the goal stays, and so is taken, when there is none). A
+    group seen down a narrow gap, or in two parts, has its centroid beside a pose that saw
+    it; from there it cannot be seen further, and the rest of the group would be given up."""
+    captures = np.asarray(request.captures, dtype=np.float64).reshape(-1, 2)
+    if len(goals) == 0 or len(captures) == 0:
+        return goals
+    cells = np.array([goal.goal_cell for goal in goals], dtype=np.int64)
+    x, y = g.world_from_cell(cells[:, 0], cells[:, 1])
+    near = np.zeros(len(goals), dtype=bool)
+    _mark_near(x, y, captures, o.capture_spacing_m, False, near)
+    if not near.any():
+        return goals
+    allowed = ground.traversable & np.isfinite(ground.costs)
+    radius = o.snap_radius_m / g.resolution_m
+    spacing_cells = o.capture_spacing_m / g.resolution_m
+    moved = list(goals)
+    for i in np.flatnonzero(near):
+        centre = groups[goals[i].group_index].centroid_rc
+        free = _off_captures(allowed, centre, radius + spacing_cells + 1, captures, g, o)
+        cell = nearest_traversable(free, centre, radius)
+        if cell is not None:
+            moved[i] = FrontierGoal(goals[i].group_index, cell, float(ground.costs[cell]))
+    moved.sort(key=lambda goal: (goal.cost_m, goal.group_index))
+    return moved
+
+
+def _off_captures(allowed, centre, reach_cells, captures, g, o) -> np.ndarray:
+    """allowed, less the cells within capture_spacing (strictly) of a capture, in the window
+    of reach_cells around centre (row, col); the rest of the grid is left out."""
+    rows, cols = allowed.shape
+    r0, r1 = max(0, int(centre[0] - reach_cells)), min(rows, int(centre[0] + reach_cells) + 1)
+    c0, c1 = max(0, int(centre[1] - reach_cells)), min(cols, int(centre[1] + reach_cells) + 1)
+    out = np.zeros_like(allowed)
+    if r0 >= r1 or c0 >= c1:
+        return out
+    rr, cc = np.mgrid[r0:r1, c0:c1]
+    wx, wy = g.world_from_cell(rr, cc)
+    window = allowed[r0:r1, c0:c1].copy()
+    spacing_sq = o.capture_spacing_m * o.capture_spacing_m
+    lo_x, lo_y = g.world_from_cell(r0, c0)
+    hi_x, hi_y = g.world_from_cell(r1 - 1, c1 - 1)
+    m = o.capture_spacing_m
+    inside = (captures[:, 0] > lo_x - m) & (captures[:, 0] < hi_x + m)
+    inside &= (captures[:, 1] > lo_y - m) & (captures[:, 1] < hi_y + m)
+    for cx, cy in captures[inside]:
+        window &= (wx - cx) ** 2 + (wy - cy) ** 2 >= spacing_sq
+    out[r0:r1, c0:c1] = window
+    return out
 
 
 def excluded_mask(

@@ -32,3 +32,58 @@ def test_near_any_on_a_grid_of_cell_centres_includes_the_rim():
     np.testing.assert_array_equal(
         near_any(x, y, np.array([[0.0, 0.0]]), 5.0), [True, True, True, False]
     )
+
+
+def _room_after_one_panorama():
+    """The 6 x 3 m two-room world of test_planners, seen once from (1.5, 1.5)."""
+    import math
+
+    from server.explore.geometry import GridGeometry
+    from server.explore.grid import AngleGrid
+    from server.robots.lidar import ground_truth_scan
+
+    geometry = GridGeometry(0.0, 0.0, 0.05, 60, 120)
+    solid = np.zeros(geometry.shape, dtype=bool)
+    solid[:2, :] = solid[-2:, :] = solid[:, :2] = solid[:, -2:] = True
+    solid[:, 60:62] = True
+    solid[8:24, 60:62] = False  # the door
+    grid = AngleGrid(geometry, 4)
+    angles = 2 * math.pi * np.arange(1440) / 1440
+    ranges = ground_truth_scan(solid, geometry, 1.5, 1.5, angles, 4.5)
+    grid.apply(grid.panorama_update(1.5, 1.5, 0.0, angles, ranges, 4.5))
+    return grid
+
+
+def test_a_frontier_goal_beside_an_earlier_panorama_moves_off_it():
+    """A panorama at a frontier's goal that leaves the frontier there moves the goal to the
+    nearest reachable cell to the group's centroid no panorama lies within 1 m of (brute
+    force over every cell); with no panorama near, the goal is the centroid's nearest."""
+    from server.explore.decision import PlannerOptions, PlanRequest
+    from server.explore.ground import open_frontiers, robot_ground
+
+    grid = _room_after_one_panorama()
+    o = PlannerOptions()
+    start = (1.5, 1.5)
+    ground = robot_ground(grid, start, o)
+    before = open_frontiers(grid, ground, PlanRequest(grid, start, captures=(start,)), o)
+    assert before and not any(taken for *_, taken in before)
+    goal, x, y, _, _ = before[0]
+    captures = (start, (x, y))
+    after = open_frontiers(grid, ground, PlanRequest(grid, start, captures=captures), o)
+    moved = next(f for f in after if f[0].group_index == goal.group_index)
+    assert moved[0].goal_cell != goal.goal_cell and not moved[4]
+    g = grid.geometry
+    rows, cols = np.nonzero(ground.traversable & np.isfinite(ground.costs))
+    wx, wy = g.world_from_cell(rows, cols)
+    clear = np.ones(len(rows), dtype=bool)
+    for cx, cy in captures:
+        clear &= (wx - cx) ** 2 + (wy - cy) ** 2 >= o.capture_spacing_m**2
+    from server.explore.frontier import frontier_groups
+
+    centre = frontier_groups(ground.collapsed, o.frontier_min_size)[goal.group_index].centroid_rc
+    d2 = (rows - centre[0]) ** 2 + (cols - centre[1]) ** 2
+    d2[~clear | (d2 > (o.snap_radius_m / g.resolution_m) ** 2)] = np.inf
+    best = np.flatnonzero(d2 == d2.min())
+    expected = min((int(rows[k]), int(cols[k])) for k in best)  # ties to the smallest (row, col)
+    assert moved[0].goal_cell == expected
+    assert moved[0].cost_m == ground.costs[expected]
