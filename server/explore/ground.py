@@ -4,6 +4,7 @@ robots' goals and the team's earlier panoramas."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -75,42 +76,59 @@ def _away_from_captures(goals, groups, g, ground: Ground, request: PlanRequest, 
     _mark_near(x, y, captures, o.capture_spacing_m, False, near)
     if not near.any():
         return goals
-    allowed = ground.traversable & np.isfinite(ground.costs)
     radius = o.snap_radius_m / g.resolution_m
-    spacing_cells = o.capture_spacing_m / g.resolution_m
     moved = list(goals)
     for i in np.flatnonzero(near):
         centre = groups[goals[i].group_index].centroid_rc
-        free = _off_captures(allowed, centre, radius + spacing_cells + 1, captures, g, o)
-        cell = nearest_traversable(free, centre, radius)
-        if cell is not None:
-            moved[i] = FrontierGoal(goals[i].group_index, cell, float(ground.costs[cell]))
+        r, c = _nearest_clear(
+            ground.traversable, ground.costs, centre[0], centre[1], radius, captures,
+            o.capture_spacing_m, g.origin_x_m, g.origin_y_m, g.resolution_m,
+        )  # fmt: skip
+        if r >= 0:
+            moved[i] = FrontierGoal(goals[i].group_index, (r, c), float(ground.costs[r, c]))
     moved.sort(key=lambda goal: (goal.cost_m, goal.group_index))
     return moved
 
 
-def _off_captures(allowed, centre, reach_cells, captures, g, o) -> np.ndarray:
-    """allowed, less the cells within capture_spacing (strictly) of a capture, in the window
-    of reach_cells around centre (row, col); the rest of the grid is left out."""
-    rows, cols = allowed.shape
-    r0, r1 = max(0, int(centre[0] - reach_cells)), min(rows, int(centre[0] + reach_cells) + 1)
-    c0, c1 = max(0, int(centre[1] - reach_cells)), min(cols, int(centre[1] + reach_cells) + 1)
-    out = np.zeros_like(allowed)
-    if r0 >= r1 or c0 >= c1:
-        return out
-    rr, cc = np.mgrid[r0:r1, c0:c1]
-    wx, wy = g.world_from_cell(rr, cc)
-    window = allowed[r0:r1, c0:c1].copy()
-    spacing_sq = o.capture_spacing_m * o.capture_spacing_m
-    lo_x, lo_y = g.world_from_cell(r0, c0)
-    hi_x, hi_y = g.world_from_cell(r1 - 1, c1 - 1)
-    m = o.capture_spacing_m
-    inside = (captures[:, 0] > lo_x - m) & (captures[:, 0] < hi_x + m)
-    inside &= (captures[:, 1] > lo_y - m) & (captures[:, 1] < hi_y + m)
-    for cx, cy in captures[inside]:
-        window &= (wx - cx) ** 2 + (wy - cy) ** 2 >= spacing_sq
-    out[r0:r1, c0:c1] = window
-    return out
+@njit(cache=True, nogil=True)
+def _nearest_clear(traversable, costs, cr, cc, radius, captures, spacing, ox, oy, res):
+    """The reachable traversable cell nearest (cr, cc) within radius cells (inclusive) whose
+    centre no capture lies within spacing metres of (strictly, as _mark_near); ties to the
+    smallest (row, col); (-1, -1) if none. Only captures that can reach the window count."""
+    rows, cols = traversable.shape
+    r0 = max(0, math.ceil(cr - radius) - 1)
+    r1 = min(rows, math.floor(cr + radius) + 2)
+    c0 = max(0, math.ceil(cc - radius) - 1)
+    c1 = min(cols, math.floor(cc + radius) + 2)
+    lo_x, hi_x = ox + (c0 + 0.5) * res - spacing, ox + (c1 - 0.5) * res + spacing
+    lo_y, hi_y = oy + (r0 + 0.5) * res - spacing, oy + (r1 - 0.5) * res + spacing
+    near = np.zeros(captures.shape[0], dtype=np.bool_)
+    for k in range(captures.shape[0]):
+        near[k] = lo_x <= captures[k, 0] <= hi_x and lo_y <= captures[k, 1] <= hi_y
+    spacing_sq = spacing * spacing
+    radius_sq = radius * radius
+    best = np.inf
+    out_r, out_c = -1, -1
+    for r in range(r0, r1):
+        dr = r - cr
+        y = oy + (r + 0.5) * res
+        for c in range(c0, c1):
+            if not traversable[r, c] or not costs[r, c] < np.inf:
+                continue
+            dc = c - cc
+            d_sq = dr * dr + dc * dc
+            if d_sq > radius_sq or d_sq >= best:
+                continue
+            x = ox + (c + 0.5) * res
+            clear = True
+            for k in range(captures.shape[0]):
+                if near[k] and (x - captures[k, 0]) ** 2 + (y - captures[k, 1]) ** 2 < spacing_sq:
+                    clear = False
+                    break
+            if clear:
+                best = d_sq
+                out_r, out_c = r, c
+    return out_r, out_c
 
 
 def excluded_mask(
