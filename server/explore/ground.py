@@ -32,9 +32,33 @@ class Ground:
 
 
 def robot_ground(grid: AngleGrid, robot_xy, options: PlannerOptions) -> Ground:
+    """The robot's ground at its clearance; in a pocket, at half of it.
+
+    A pocket: the ground the robot can reach is smaller than a disc of the capture spacing,
+    so it holds no pose for another panorama. The robot drove in, so the way out is there;
+    the map around it filled in after it passed (a doorway's jambs, laser speckle) and
+    closed it at the full clearance. The robot then plans at half its radius, for as long
+    as it stands in the pocket.
+    """
     g = grid.geometry
-    radius_cells = round(options.robot_radius_m / g.resolution_m, 6)
     collapsed = grid.collapsed()
+    ground = _ground_at(grid, collapsed, robot_xy, options, options.robot_radius_m)
+    if ground.start is None or not _in_pocket(ground, options, g.resolution_m):
+        return ground
+    wider = _ground_at(grid, collapsed, robot_xy, options, options.robot_radius_m / 2)
+    if wider.start is None or np.isfinite(wider.costs).sum() <= np.isfinite(ground.costs).sum():
+        return ground
+    return wider
+
+
+def _in_pocket(ground: Ground, o: PlannerOptions, resolution_m: float) -> bool:
+    disc_cells = math.pi * (o.capture_spacing_m / resolution_m) ** 2
+    return int(np.isfinite(ground.costs).sum()) < disc_cells
+
+
+def _ground_at(grid: AngleGrid, collapsed, robot_xy, options: PlannerOptions, radius_m) -> Ground:
+    g = grid.geometry
+    radius_cells = round(radius_m / g.resolution_m, 6)
     traversable = traversable_mask(collapsed, radius_cells)
     row, col = g.cell_of_point(*robot_xy)
     start: tuple[int, int] | None = (row, col)

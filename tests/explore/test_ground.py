@@ -87,3 +87,32 @@ def test_a_frontier_goal_beside_an_earlier_panorama_moves_off_it():
     expected = min((int(rows[k]), int(cols[k])) for k in best)  # ties to the smallest (row, col)
     assert moved[0].goal_cell == expected
     assert moved[0].cost_m == ground.costs[expected]
+
+
+def test_a_robot_in_a_pocket_plans_at_half_its_clearance():
+    """A 2 x 2 m room opens on a 4 x 2 m one through a 0.3 m gap: at 0.2 m clearance the
+    robot's ground is the small room alone, under a 1 m disc of capture spacing, so it plans
+    at 0.1 m and reaches the other room; in the large room nothing changes."""
+    from server.explore.decision import PlannerOptions
+    from server.explore.geometry import GridGeometry
+    from server.explore.grid import AngleGrid
+    from server.explore.ground import _ground_at, robot_ground
+
+    geometry = GridGeometry(0.0, 0.0, 0.05, 40, 120)
+    grid = AngleGrid(geometry, 4)
+    grid.log_odds[:] = -2.0  # all free
+    grid.log_odds[0, :, 40:42] = 2.0  # a wall between the rooms...
+    grid.log_odds[0, 18:24, 40:42] = -2.0  # ...with a 0.3 m gap
+    o = PlannerOptions()
+    inside = robot_ground(grid, (1.0, 1.0), o)
+    strict = _ground_at(grid, grid.collapsed(), (1.0, 1.0), o, o.robot_radius_m)
+    assert not np.isfinite(strict.costs[20, 60])  # at full clearance: stuck
+    assert np.isfinite(strict.costs).sum() < np.pi * 20**2
+    assert np.isfinite(inside.costs[20, 60])  # at half: through the gap
+    np.testing.assert_array_equal(
+        inside.traversable, _ground_at(grid, grid.collapsed(), (1.0, 1.0), o, 0.1).traversable
+    )
+    outside = robot_ground(grid, (4.0, 1.0), o)
+    np.testing.assert_array_equal(
+        outside.costs, _ground_at(grid, grid.collapsed(), (4.0, 1.0), o, o.robot_radius_m).costs
+    )
