@@ -56,11 +56,24 @@ def frontier_cells(collapsed: np.ndarray) -> np.ndarray:
     collapsed = np.asarray(collapsed)
     if collapsed.ndim != 2:
         raise ValueError(f"collapsed grid must be 2-D, got shape {collapsed.shape}")
-    unknown = np.pad(collapsed == UNKNOWN, 1, constant_values=False)
-    next_to_unknown = (
-        unknown[:-2, 1:-1] | unknown[2:, 1:-1] | unknown[1:-1, :-2] | unknown[1:-1, 2:]
-    )
-    return (collapsed == FREE) & next_to_unknown
+    return _frontier_mask(np.ascontiguousarray(collapsed, dtype=np.int8), FREE, UNKNOWN)
+
+
+@njit(cache=True, nogil=True)
+def _frontier_mask(collapsed, free, unknown):
+    rows, cols = collapsed.shape
+    out = np.zeros((rows, cols), dtype=np.bool_)
+    for r in range(rows):
+        for c in range(cols):
+            if collapsed[r, c] != free:
+                continue
+            out[r, c] = (
+                (r > 0 and collapsed[r - 1, c] == unknown)
+                or (r + 1 < rows and collapsed[r + 1, c] == unknown)
+                or (c > 0 and collapsed[r, c - 1] == unknown)
+                or (c + 1 < cols and collapsed[r, c + 1] == unknown)
+            )
+    return out
 
 
 @njit(cache=True, nogil=True)

@@ -53,7 +53,19 @@ def robot_ground(grid: AngleGrid, robot_xy, options: PlannerOptions) -> Ground:
 
 def _in_pocket(ground: Ground, o: PlannerOptions, resolution_m: float) -> bool:
     disc_cells = math.pi * (o.capture_spacing_m / resolution_m) ** 2
-    return int(np.isfinite(ground.costs).sum()) < disc_cells
+    return not _finite_at_least(ground.costs.reshape(-1), math.ceil(disc_cells))
+
+
+@njit(cache=True, nogil=True)
+def _finite_at_least(values, count):
+    """Whether at least count of values are finite; stops once they are."""
+    seen = 0
+    for i in range(values.shape[0]):
+        if values[i] < np.inf:
+            seen += 1
+            if seen >= count:
+                return True
+    return seen >= count
 
 
 def _ground_at(grid: AngleGrid, collapsed, robot_xy, options: PlannerOptions, radius_m) -> Ground:
