@@ -6,6 +6,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
+from rooms import ROOM, observe, room_solid
 
 from server.explore.ground import near_any
 
@@ -35,22 +36,12 @@ def test_near_any_on_a_grid_of_cell_centres_includes_the_rim():
 
 
 def _room_after_one_panorama():
-    """The 6 x 3 m two-room world of test_planners, seen once from (1.5, 1.5)."""
-    import math
-
-    from server.explore.geometry import GridGeometry
+    """The two-room world (tests/rooms.py), seen once from (1.5, 1.5) by a full scan."""
     from server.explore.grid import AngleGrid
-    from server.robots.lidar import ground_truth_scan
+    from server.robots.camera import SCAN_BEAMS
 
-    geometry = GridGeometry(0.0, 0.0, 0.05, 60, 120)
-    solid = np.zeros(geometry.shape, dtype=bool)
-    solid[:2, :] = solid[-2:, :] = solid[:, :2] = solid[:, -2:] = True
-    solid[:, 60:62] = True
-    solid[8:24, 60:62] = False  # the door
-    grid = AngleGrid(geometry, 4)
-    angles = 2 * math.pi * np.arange(1440) / 1440
-    ranges = ground_truth_scan(solid, geometry, 1.5, 1.5, angles, 4.5)
-    grid.apply(grid.panorama_update(1.5, 1.5, 0.0, angles, ranges, 4.5))
+    grid = AngleGrid(ROOM, 4)
+    observe(grid, room_solid(), (1.5, 1.5), 2 * np.pi * np.arange(SCAN_BEAMS) / SCAN_BEAMS)
     return grid
 
 

@@ -4,6 +4,9 @@ import math
 
 import numpy as np
 import pytest
+from rooms import ANGLES, RES, ROOM
+from rooms import observe as _observe
+from rooms import room_solid as _room_solid
 
 from server.explore.geometry import GridGeometry
 from server.explore.grid import AngleGrid
@@ -21,40 +24,19 @@ from server.explore.planners import (
 from server.explore.registry import grid_layers, make_planner, planner_spec
 from server.robots.lidar import ground_truth_scan
 
-RES = 0.05
-# A 6 x 3 m room split by a wall with a door on the right; the robot starts on the left.
-#   ##############
-#   #.....#......#
-#   #.....#......#
-#   #.....   ....#
-#   ##############
-ROOM = GridGeometry(0.0, 0.0, RES, 60, 120)
 
-
-def _room_solid() -> np.ndarray:
-    solid = np.zeros(ROOM.shape, dtype=bool)
-    solid[:2, :] = solid[-2:, :] = True
-    solid[:, :2] = solid[:, -2:] = True
-    solid[:, 60:62] = True
-    solid[8:24, 60:62] = False  # the door, 0.8 m wide
-    return solid
-
-
-ANGLES = 2 * math.pi * np.arange(360) / 360
-
-
-def _observe(grid: AngleGrid, solid: np.ndarray, xy) -> np.ndarray:
-    ranges = ground_truth_scan(solid, ROOM, *xy, ANGLES, 4.5)
-    return grid.apply(grid.panorama_update(*xy, 0.0, ANGLES, ranges, 4.5))
+def _first_plan(options: PlannerOptions):
+    """The planner and its decision after one panorama from the left room's (1.5, 1.5)."""
+    grid = AngleGrid(ROOM, 4)
+    start = (1.5, 1.5)
+    planner = CsqmiPlanner(options)
+    planner.observe(_observe(grid, _room_solid(), start))
+    return planner, planner.plan(PlanRequest(grid, start, captures=(start,)))
 
 
 def test_angle_planner_goes_through_the_door_to_unseen_space():
-    solid = _room_solid()
-    grid = AngleGrid(ROOM, 4)
     start = (1.5, 1.5)
-    planner = CsqmiPlanner(PlannerOptions(candidate_stride=2))
-    planner.observe(_observe(grid, solid, start))
-    decision = planner.plan(PlanRequest(grid, start, captures=(start,)))
+    planner, decision = _first_plan(PlannerOptions(candidate_stride=2))
     assert decision.termination is None
     assert decision.planner == "angle"
     # Every candidate is at least capture_spacing from the panorama just taken.
@@ -324,12 +306,7 @@ def test_a_frontier_off_the_candidate_lattice_is_still_explored():
     """With candidates 2 m apart none lies within 1 m of the frontier seen through the door;
     the frontier's own goal is a candidate, so the robot explores instead of refining or
     stopping with the next room unseen."""
-    solid = _room_solid()
-    grid = AngleGrid(ROOM, 4)
-    start = (1.5, 1.5)
-    planner = CsqmiPlanner(PlannerOptions(candidate_stride=40))
-    planner.observe(_observe(grid, solid, start))
-    decision = planner.plan(PlanRequest(grid, start, captures=(start,)))
+    planner, decision = _first_plan(PlannerOptions(candidate_stride=40))
     assert decision.phase == "explore" and decision.threshold == planner.options.min_reward
     assert decision.goal_xy[0] > 3.1  # beyond the dividing wall, in the unseen room
     row, col = ROOM.cell_of_point(*decision.goal_xy)
