@@ -133,7 +133,8 @@ class PaddedFrame:
             t.band_start,
             t.band_width,
             t.band_k,
-            t.max_elements,
+            # Scratch per beam: its events, then zeros for the band's widest diagonal.
+            t.max_elements + int(t.band_width.max(initial=0)),
         )
         self.tols = np.array([t.model.stop_tol, t.model.kernel_tol])
 

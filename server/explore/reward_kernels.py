@@ -36,7 +36,68 @@ def gather(flat, base, lo, n_cells, cell_flat, stop_tol, p, r):
     return n_cells + 1, rho, q_prod
 
 
-@njit(cache=True, fastmath={"reassoc", "contract"})
+FAST_SUMS = {"reassoc", "contract"}
+
+
+def _band_pass(width: int):
+    """A pass over `width` neighbouring diagonals of a beam's band, width a compile-time
+    constant: the loop over diagonals unrolls, and the loop over elements l vectorizes with
+    each diagonal's k p and k r accumulated in registers (u, v) rather than one product per
+    pair. Returns (sum k p_l p_j, sum k (r_l p_j + p_l r_j)) over the pass's pairs (l, j)."""
+
+    @njit(cache=True, fastmath=FAST_SUMS)
+    def band_pass(p, r, band, n_elem, near, n, m0):
+        s2 = 0.0
+        c2 = 0.0
+        # Unsigned indices: numba then skips the wraparound of negative ones, which would
+        # turn these loads into gathers.
+        stride = uint64(n_elem)
+        first = uint64(m0)
+        shift = first + uint64(1)
+        for l in range(uint64(near), uint64(n)):
+            u = 0.0
+            v = 0.0
+            for m in range(uint64(width)):
+                k = band[(first + m) * stride + l]
+                u += k * p[l + m + shift]
+                v += k * r[l + m + shift]
+            s2 += p[l] * u
+            c2 += r[l] * u + p[l] * v
+        return s2, c2
+
+    return band_pass
+
+
+_BAND_8, _BAND_4, _BAND_2, _BAND_1 = (_band_pass(w) for w in (8, 4, 2, 1))
+
+
+@njit(cache=True, fastmath=FAST_SUMS)
+def band_sums(p, r, band, n_elem, near, n, width):
+    """The band's pairs (l, l + 1 + m), near <= l < n, m < width: (sum k p_l p_j,
+    sum k (r_l p_j + p_l r_j)). p and r must be zero from n to n + width - 1: every diagonal
+    then runs over the same elements, and a pair past the beam's last event adds 0.
+
+    The diagonals go in passes of 8, 4, 2 and 1, so any width is a few unrolled passes.
+    """
+    s2 = 0.0
+    c2 = 0.0
+    m0 = 0
+    while width - m0 >= 8:
+        s_m, c_m = _BAND_8(p, r, band, n_elem, near, n, m0)
+        s2, c2, m0 = s2 + s_m, c2 + c_m, m0 + 8
+    if width - m0 >= 4:
+        s_m, c_m = _BAND_4(p, r, band, n_elem, near, n, m0)
+        s2, c2, m0 = s2 + s_m, c2 + c_m, m0 + 4
+    if width - m0 >= 2:
+        s_m, c_m = _BAND_2(p, r, band, n_elem, near, n, m0)
+        s2, c2, m0 = s2 + s_m, c2 + c_m, m0 + 2
+    if width - m0 >= 1:
+        s_m, c_m = _BAND_1(p, r, band, n_elem, near, n, m0)
+        s2, c2 = s2 + s_m, c2 + c_m
+    return s2, c2
+
+
+@njit(cache=True, fastmath=FAST_SUMS)
 def beam_value(p, r, n, n_cells, rho, q_prod, lo, n_elem, n_near, k_end, k_near, band, width,
                kernel_tol):  # fmt: skip
     """Passes 2-3 for one pose-beam: the near group, the far events, the band of pairs.
@@ -45,6 +106,7 @@ def beam_value(p, r, n, n_cells, rho, q_prod, lo, n_elem, n_near, k_end, k_near,
     past element k_end and within the near group, and so is the band. So every sum runs over
     one contiguous range with no masks, which lets it vectorize.
     Returns (I, error bound). band: the beam's diagonals, (width, n_elem) flattened.
+    p, r: length >= n + width; their entries from n on are overwritten with zeros.
     """
     if n == n_cells + 1:
         rho = 0.0
@@ -52,6 +114,9 @@ def beam_value(p, r, n, n_cells, rho, q_prod, lo, n_elem, n_near, k_end, k_near,
     else:
         phi = rho * rho / q_prod
     near = min(n, n_near)
+    for i in range(uint64(n), uint64(n + width)):
+        p[i] = 0.0
+        r[i] = 0.0
     a = 0.0
     p_near = 0.0
     r_near = 0.0
@@ -73,23 +138,9 @@ def beam_value(p, r, n, n_cells, rho, q_prod, lo, n_elem, n_near, k_end, k_near,
     # The near group as one event at mean 0, and its kernel to the other cells.
     s += p_near * p_near + 2.0 * p_near * p_k0
     c += r_near * p_near + r_near * p_k0 + p_near * r_k0
-    for m in range(width):
-        count = n - m - 1 - near
-        if count <= 0:
-            break
-        # Contiguous slices let the diagonal's dot products vectorize.
-        k_m = band[m * n_elem + near : m * n_elem + near + count]
-        p_l = p[near : near + count]
-        r_l = r[near : near + count]
-        p_j = p[near + m + 1 : n]
-        r_j = r[near + m + 1 : n]
-        s2 = 0.0
-        c2 = 0.0
-        for l in range(uint64(count)):
-            s2 += k_m[l] * p_l[l] * p_j[l]
-            c2 += k_m[l] * (r_l[l] * p_j[l] + p_l[l] * r_j[l])
-        s += 2.0 * s2
-        c += c2
+    s2, c2 = band_sums(p, r, band, n_elem, near, n, width)
+    s += 2.0 * s2
+    c += c2
     return csqmi_from_sums(a, s, c), error_bound(a, s, c, rho, phi, kernel_tol)
 
 
@@ -109,11 +160,11 @@ POSE_BLOCK = 64
 
 
 @njit(cache=True)
-def _pose_block(blk, n_poses, max_elements):
+def _pose_block(blk, n_poses, scratch):
     """Block blk of neighbouring poses: (first, last + 1, and the scratch p, r)."""
     first = blk * POSE_BLOCK
     last = min(n_poses, first + POSE_BLOCK)
-    return first, last, np.empty(max_elements), np.empty(max_elements)
+    return first, last, np.empty(scratch), np.empty(scratch)
 
 
 @njit(parallel=True, cache=True)
@@ -122,12 +173,12 @@ def surface(flat, plane, cols, pose_rows, pose_cols, beam_layer, t, tols, reward
     poses the beam loop is outermost, so one beam's shifted copies share cache lines.
 
     t: the template arrays (elem_start, cell_flat, near_count, k_end, k_near, band_start,
-    band_width, band_k, max_elements) as packed by `PaddedFrame`.
+    band_width, band_k, scratch length) as packed by `PaddedFrame`.
     """
-    elem_start, cell_flat, n_near, k_end, k_near, band_start, band_width, band_k, max_el = t
+    elem_start, cell_flat, n_near, k_end, k_near, band_start, band_width, band_k, scratch = t
     n_poses = pose_rows.shape[0]
     for blk in prange((n_poses + POSE_BLOCK - 1) // POSE_BLOCK):
-        first, last, p, r = _pose_block(blk, n_poses, max_el)
+        first, last, p, r = _pose_block(blk, n_poses, scratch)
         for i in range(first, last):
             rewards[i] = 0.0
             bounds[i] = 0.0
@@ -150,10 +201,10 @@ def beam_table(flat, plane, cols, pose_rows, pose_cols, slots, beam_layer, t, to
                values, reads):  # fmt: skip
     """Per-beam values of poses into rows `slots` of (values, reads), only where todo is set
     (todo is cleared as it goes). reads: how many template cells each beam looked at."""
-    elem_start, cell_flat, n_near, k_end, k_near, band_start, band_width, band_k, max_el = t
+    elem_start, cell_flat, n_near, k_end, k_near, band_start, band_width, band_k, scratch = t
     n_poses = pose_rows.shape[0]
     for blk in prange((n_poses + POSE_BLOCK - 1) // POSE_BLOCK):
-        first, last, p, r = _pose_block(blk, n_poses, max_el)
+        first, last, p, r = _pose_block(blk, n_poses, scratch)
         for b in range(beam_layer.shape[0]):
             lo = elem_start[b]
             n_cells = elem_start[b + 1] - lo - 1
