@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, parallel_chunksize
+from numba import njit
 
 from server.explore.beams import BeamTemplates, beam_templates
 from server.explore.csqmi import BeamModel, beam_csqmi_banded
@@ -15,10 +15,6 @@ from server.explore.raycast import max_cells_on_segment, traverse_segment
 from server.explore.reward_kernels import beam_table, mark_dirty, sum_rows, surface
 
 UNKNOWN_PROBABILITY = 0.5  # what a beam reads outside the grid
-# The kernels' pose blocks go to threads a few at a time as they finish, not split evenly up
-# front: poses by walls stop early, poses in open space read whole beams, and a core shared
-# with other work would otherwise hold the whole surface up.
-BLOCKS_PER_CHUNK = 2
 TILE_CELLS = 16
 
 
@@ -98,19 +94,18 @@ def reward_at_cells(prob: np.ndarray, cells: np.ndarray, templates: BeamTemplate
         frame = PaddedFrame(prob.shape, templates)
         occ = padded_occupancy(prob, frame.pad)
         rows, cols = frame.pose_cells(cells)
-        with parallel_chunksize(BLOCKS_PER_CHUNK):
-            surface(
-                occ.ravel(),
-                frame.plane,
-                frame.cols,
-                rows,
-                cols,
-                templates.layers_for(prob.shape[0]),
-                frame.template_arrays,
-                frame.tols,
-                rewards,
-                bounds,
-            )
+        surface(
+            occ.ravel(),
+            frame.plane,
+            frame.cols,
+            rows,
+            cols,
+            templates.layers_for(prob.shape[0]),
+            frame.template_arrays,
+            frame.tols,
+            rewards,
+            bounds,
+        )
     return rewards, bounds
 
 
@@ -280,21 +275,20 @@ class RewardSurface:
         """Fill the stale beams of cells (n, 2) into rows `slots` of the beam table."""
         f = self._frame
         rows, cols = f.pose_cells(cells)
-        with parallel_chunksize(BLOCKS_PER_CHUNK):
-            beam_table(
-                padded_occupancy(grid_prob, f.pad).ravel(),
-                f.plane,
-                f.cols,
-                rows,
-                cols,
-                slots,
-                self.templates.layers_for(grid_prob.shape[0]),
-                f.template_arrays,
-                f.tols,
-                self._dirty,
-                self._values,
-                self._reads,
-            )
+        beam_table(
+            padded_occupancy(grid_prob, f.pad).ravel(),
+            f.plane,
+            f.cols,
+            rows,
+            cols,
+            slots,
+            self.templates.layers_for(grid_prob.shape[0]),
+            f.template_arrays,
+            f.tols,
+            self._dirty,
+            self._values,
+            self._reads,
+        )
 
     def _slots_for(self, cells: np.ndarray) -> np.ndarray:
         """Rows of the beam table for cells, adding rows (every beam to do) for new ones."""

@@ -4,7 +4,9 @@ template, whole surfaces, per-beam tables, and flagging the beams a map change r
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange, uint64
+from numba import njit, prange, types, uint64
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from server.explore.csqmi import csqmi_from_sums, error_bound
 
@@ -157,70 +159,127 @@ def _pose_beam(flat, base, lo, n_cells, cell_flat, n_near, k_end, k_near, band, 
 
 
 POSE_BLOCK = 64
+# The parallel loops run this many workers, each taking blocks from one queue until it is
+# empty; a thread runs its share of workers one after another, so any thread count up to
+# this one is used in full. (A worker per thread would need the count inside the kernel,
+# which numba cannot then cache.)
+WORKERS = 64
+
+
+@intrinsic
+def _take_ticket(typingctx, counter):
+    """Atomically counter[0] += 1, returning the old value: the next block to work on."""
+    sig = types.int64(counter)
+
+    def codegen(context, builder, signature, args):
+        array = context.make_array(signature.args[0])(context, builder, args[0])
+        ptr = cgutils.get_item_pointer(
+            context, builder, signature.args[0], array, [context.get_constant(types.intp, 0)]
+        )
+        return builder.atomic_rmw("add", ptr, context.get_constant(types.int64, 1), "monotonic")
+
+    return sig, codegen
 
 
 @njit(cache=True)
-def _pose_block(blk, n_poses, scratch):
-    """Block blk of neighbouring poses: (first, last + 1, and the scratch p, r)."""
+def _pose_block(blk, n_poses):
+    """Block blk of neighbouring poses: (first, last + 1)."""
     first = blk * POSE_BLOCK
-    last = min(n_poses, first + POSE_BLOCK)
-    return first, last, np.empty(scratch), np.empty(scratch)
+    return first, min(n_poses, first + POSE_BLOCK)
+
+
+@njit(cache=True)
+def _surface_block(first, last, flat, plane, cols, pose_rows, pose_cols, beam_layer, t, tols,
+                   rewards, bounds, p, r):  # fmt: skip
+    """`surface` for poses first .. last - 1: the beam loop outermost, so one beam's shifted
+    copies share cache lines."""
+    elem_start, cell_flat, n_near, k_end, k_near, band_start, band_width, band_k, _ = t
+    for i in range(first, last):
+        rewards[i] = 0.0
+        bounds[i] = 0.0
+    for b in range(beam_layer.shape[0]):
+        lo = elem_start[b]
+        n_cells = elem_start[b + 1] - lo - 1
+        band = band_k[band_start[b] : band_start[b + 1]]
+        for i in range(first, last):
+            base = beam_layer[b] * plane + pose_rows[i] * cols + pose_cols[i]
+            value, err, _ = _pose_beam(
+                flat, base, lo, n_cells, cell_flat, n_near[b], k_end[b], k_near, band,
+                band_width[b], tols, p, r,
+            )  # fmt: skip
+            rewards[i] += value
+            bounds[i] += err
 
 
 @njit(parallel=True, cache=True)
 def surface(flat, plane, cols, pose_rows, pose_cols, beam_layer, t, tols, rewards, bounds):
-    """Rewards at poses (rows, cols of the padded grid). Within a block of neighbouring
-    poses the beam loop is outermost, so one beam's shifted copies share cache lines.
+    """Rewards at poses (rows, cols of the padded grid), in blocks of neighbouring poses.
 
     t: the template arrays (elem_start, cell_flat, near_count, k_end, k_near, band_start,
     band_width, band_k, scratch length) as packed by `PaddedFrame`.
+    Each thread takes the next block as it finishes one (prange alone splits the blocks
+    evenly up front): poses by walls stop early, poses in open space read whole beams, and
+    a core shared with other work would otherwise hold the whole surface up.
     """
-    elem_start, cell_flat, n_near, k_end, k_near, band_start, band_width, band_k, scratch = t
     n_poses = pose_rows.shape[0]
-    for blk in prange((n_poses + POSE_BLOCK - 1) // POSE_BLOCK):
-        first, last, p, r = _pose_block(blk, n_poses, scratch)
+    n_blocks = (n_poses + POSE_BLOCK - 1) // POSE_BLOCK
+    counter = np.zeros(1, dtype=np.int64)
+    for _ in prange(WORKERS):
+        p = np.empty(t[-1])
+        r = np.empty(t[-1])
+        blk = _take_ticket(counter)
+        while blk < n_blocks:
+            first, last = _pose_block(blk, n_poses)
+            _surface_block(
+                first, last, flat, plane, cols, pose_rows, pose_cols, beam_layer, t, tols,
+                rewards, bounds, p, r,
+            )  # fmt: skip
+            blk = _take_ticket(counter)
+
+
+@njit(cache=True, nogil=True)
+def _table_block(first, last, flat, plane, cols, pose_rows, pose_cols, slots, beam_layer, t,
+                 tols, todo, values, reads, p, r):  # fmt: skip
+    """`beam_table` for poses first .. last - 1."""
+    elem_start, cell_flat, n_near, k_end, k_near, band_start, band_width, band_k, _ = t
+    for b in range(beam_layer.shape[0]):
+        lo = elem_start[b]
+        n_cells = elem_start[b + 1] - lo - 1
+        band = band_k[band_start[b] : band_start[b + 1]]
         for i in range(first, last):
-            rewards[i] = 0.0
-            bounds[i] = 0.0
-        for b in range(beam_layer.shape[0]):
-            lo = elem_start[b]
-            n_cells = elem_start[b + 1] - lo - 1
-            band = band_k[band_start[b] : band_start[b + 1]]
-            for i in range(first, last):
-                base = beam_layer[b] * plane + pose_rows[i] * cols + pose_cols[i]
-                value, err, _ = _pose_beam(
-                    flat, base, lo, n_cells, cell_flat, n_near[b], k_end[b], k_near, band,
-                    band_width[b], tols, p, r,
-                )  # fmt: skip
-                rewards[i] += value
-                bounds[i] += err
+            s = slots[i]
+            if not todo[s, b]:
+                continue
+            base = beam_layer[b] * plane + pose_rows[i] * cols + pose_cols[i]
+            value, _, n_read = _pose_beam(
+                flat, base, lo, n_cells, cell_flat, n_near[b], k_end[b], k_near, band,
+                band_width[b], tols, p, r,
+            )  # fmt: skip
+            values[s, b] = value
+            reads[s, b] = n_read
+            todo[s, b] = False
 
 
 @njit(parallel=True, cache=True, nogil=True)
 def beam_table(flat, plane, cols, pose_rows, pose_cols, slots, beam_layer, t, tols, todo,
                values, reads):  # fmt: skip
     """Per-beam values of poses into rows `slots` of (values, reads), only where todo is set
-    (todo is cleared as it goes). reads: how many template cells each beam looked at."""
-    elem_start, cell_flat, n_near, k_end, k_near, band_start, band_width, band_k, scratch = t
+    (todo is cleared as it goes). reads: how many template cells each beam looked at.
+    Blocks go to threads as they finish, as in `surface`."""
     n_poses = pose_rows.shape[0]
-    for blk in prange((n_poses + POSE_BLOCK - 1) // POSE_BLOCK):
-        first, last, p, r = _pose_block(blk, n_poses, scratch)
-        for b in range(beam_layer.shape[0]):
-            lo = elem_start[b]
-            n_cells = elem_start[b + 1] - lo - 1
-            band = band_k[band_start[b] : band_start[b + 1]]
-            for i in range(first, last):
-                s = slots[i]
-                if not todo[s, b]:
-                    continue
-                base = beam_layer[b] * plane + pose_rows[i] * cols + pose_cols[i]
-                value, _, n_read = _pose_beam(
-                    flat, base, lo, n_cells, cell_flat, n_near[b], k_end[b], k_near, band,
-                    band_width[b], tols, p, r,
-                )  # fmt: skip
-                values[s, b] = value
-                reads[s, b] = n_read
-                todo[s, b] = False
+    n_blocks = (n_poses + POSE_BLOCK - 1) // POSE_BLOCK
+    counter = np.zeros(1, dtype=np.int64)
+    for _ in prange(WORKERS):
+        p = np.empty(t[-1])
+        r = np.empty(t[-1])
+        blk = _take_ticket(counter)
+        while blk < n_blocks:
+            first, last = _pose_block(blk, n_poses)
+            _table_block(
+                first, last, flat, plane, cols, pose_rows, pose_cols, slots, beam_layer, t,
+                tols, todo, values, reads, p, r,
+            )  # fmt: skip
+            blk = _take_ticket(counter)
 
 
 @njit(cache=True, nogil=True)

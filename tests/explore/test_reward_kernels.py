@@ -5,7 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from server.explore.reward_kernels import band_sums
+from server.explore.beams import beam_templates
+from server.explore.geometry import GridGeometry
+from server.explore.reward import RewardSurface, reward_at_cells
+from server.explore.reward_kernels import POSE_BLOCK, WORKERS, band_sums
 
 
 def band_pairs(p, r, band, n_elem, near, n, width):
@@ -38,3 +41,21 @@ def test_band_sums_equal_the_pairs_one_by_one(width):
         expected = band_pairs(p, r, band, n_elem, near, n, width)
         got = band_sums(p, r, band, n_elem, near, n, width)
         np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-300)
+
+
+def test_the_work_queue_computes_every_block_once():
+    """More blocks than workers: the surface over all poses equals it block by block (a
+    block computed by a single ticket), and the cached beam table sums to the same."""
+    rng = np.random.default_rng(7)
+    prob = rng.uniform(0.02, 0.98, size=(4, 40, 50)).astype(np.float32)
+    templates = beam_templates(12, 0.05)
+    n_poses = (WORKERS + 6) * POSE_BLOCK + 5
+    cells = np.stack([rng.integers(0, 40, n_poses), rng.integers(0, 50, n_poses)], axis=1)
+    rewards, bounds = reward_at_cells(prob, cells, templates)
+    for first in range(0, n_poses, POSE_BLOCK):
+        block = cells[first : first + POSE_BLOCK]
+        expected, expected_bounds = reward_at_cells(prob, block, templates)
+        np.testing.assert_array_equal(rewards[first : first + POSE_BLOCK], expected)
+        np.testing.assert_array_equal(bounds[first : first + POSE_BLOCK], expected_bounds)
+    surface = RewardSurface(GridGeometry(0.0, 0.0, 0.05, 40, 50), templates)
+    np.testing.assert_array_equal(surface.evaluate(prob, cells), rewards)
