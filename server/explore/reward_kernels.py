@@ -31,8 +31,10 @@ def gather(flat, base, lo, n_cells, cell_flat, stop_tol, p, r):
         p[i] = mass
         r[i] = mass * mass / q_prod
         rho *= 1.0 - o
-        if rho < stop_tol and rho * rho < stop_tol * q_prod:
-            return int(i) + 1, rho, q_prod
+        # Nested, not `and`: the second test's products are then skipped until rho is small.
+        if rho < stop_tol:  # noqa: SIM102
+            if rho * rho < stop_tol * q_prod:
+                return int(i) + 1, rho, q_prod
     p[n_cells] = rho
     r[n_cells] = rho * rho / q_prod
     return n_cells + 1, rho, q_prod
