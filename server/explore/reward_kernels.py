@@ -227,9 +227,11 @@ def surface(flat, plane, cols, pose_rows, pose_cols, beam_layer, t, tols, reward
     n_blocks = (n_poses + POSE_BLOCK - 1) // POSE_BLOCK
     counter = np.zeros(1, dtype=np.int64)
     for _ in prange(WORKERS):
+        blk = _take_ticket(counter)
+        if blk >= n_blocks:
+            continue  # a worker with nothing left allocates nothing
         p = np.empty(t[-1])
         r = np.empty(t[-1])
-        blk = _take_ticket(counter)
         while blk < n_blocks:
             first, last = _pose_block(blk, n_poses)
             _surface_block(
@@ -272,9 +274,11 @@ def beam_table(flat, plane, cols, pose_rows, pose_cols, slots, beam_layer, t, to
     n_blocks = (n_poses + POSE_BLOCK - 1) // POSE_BLOCK
     counter = np.zeros(1, dtype=np.int64)
     for _ in prange(WORKERS):
+        blk = _take_ticket(counter)
+        if blk >= n_blocks:
+            continue
         p = np.empty(t[-1])
         r = np.empty(t[-1])
-        blk = _take_ticket(counter)
         while blk < n_blocks:
             first, last = _pose_block(blk, n_poses)
             _table_block(
