@@ -7,7 +7,7 @@ import secrets
 
 import numpy as np
 from sqlalchemy import func, select, update
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, selectinload
 
 from server.storage.models import Decision, Event, Mission, Panorama, Robot, UploadedMap
 
@@ -41,7 +41,9 @@ def get_mission(session: Session, *, mission_id: int) -> Mission | None:
 
 
 def list_missions(session: Session) -> list[Mission]:
-    return list(session.scalars(select(Mission).order_by(Mission.id)))
+    """Every mission with its robots (one more query for all of them, not one per mission)."""
+    query = select(Mission).options(selectinload(Mission.robots)).order_by(Mission.id)
+    return list(session.scalars(query))
 
 
 def robot_by_token(session: Session, *, token: str) -> Robot | None:
@@ -56,6 +58,19 @@ def panorama_counts(session: Session, *, mission_id: int) -> dict[int, int]:
         .group_by(Panorama.robot_id)
     )
     return {robot_id: n for robot_id, n in rows}
+
+
+def panorama_counts_by_mission(session: Session) -> dict[int, dict[int, int]]:
+    """mission id -> robot id -> number of stored panoramas, for every mission at once."""
+    rows = session.execute(
+        select(Panorama.mission_id, Panorama.robot_id, func.count()).group_by(
+            Panorama.mission_id, Panorama.robot_id
+        )
+    )
+    counts: dict[int, dict[int, int]] = {}
+    for mission_id, robot_id, n in rows:
+        counts.setdefault(mission_id, {})[robot_id] = n
+    return counts
 
 
 def list_panoramas(session: Session, *, mission_id: int) -> list[Panorama]:

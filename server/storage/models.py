@@ -10,6 +10,7 @@ from sqlalchemy import (
     DateTime,
     Float,
     ForeignKey,
+    Index,
     Integer,
     LargeBinary,
     String,
@@ -105,7 +106,10 @@ class Panorama(Base):
     """One acknowledged capture: pose, sizes, the planning scan and its images' digests."""
 
     __tablename__ = "panoramas"
-    __table_args__ = (UniqueConstraint("robot_id", "index"),)
+    __table_args__ = (
+        UniqueConstraint("robot_id", "index"),
+        Index("ix_panoramas_mission_id_id", "mission_id", "id"),
+    )
 
     id: Mapped[int] = mapped_column(BigInt, primary_key=True)
     mission_id: Mapped[int] = mapped_column(BigInt, ForeignKey("missions.id", ondelete="CASCADE"))
@@ -135,6 +139,7 @@ class Decision(Base):
     """A planner's decision record (SPEC 1.3) for one robot, in order."""
 
     __tablename__ = "decisions"
+    __table_args__ = (Index("ix_decisions_mission_id_id", "mission_id", "id"),)
 
     id: Mapped[int] = mapped_column(BigInt, primary_key=True)
     mission_id: Mapped[int] = mapped_column(BigInt, ForeignKey("missions.id", ondelete="CASCADE"))
@@ -150,6 +155,10 @@ class Event(Base):
     """The operator-visible history of a mission (status changes, panoramas, decisions)."""
 
     __tablename__ = "events"
+    __table_args__ = (
+        Index("ix_events_mission_id_id", "mission_id", "id"),
+        Index("ix_events_kind_mission_id_id", "kind", "mission_id", "id"),
+    )
 
     id: Mapped[int] = mapped_column(BigInt, primary_key=True)
     mission_id: Mapped[int] = mapped_column(BigInt, ForeignKey("missions.id", ondelete="CASCADE"))

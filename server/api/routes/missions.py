@@ -139,15 +139,13 @@ def create_mission(
 
 @router.get("", response_model=list[MissionPublic])
 def list_missions(session: SessionDep, service: ServiceDep) -> list[dict]:
+    """Every mission, oldest first: four queries however many missions there are."""
+    missions = crud.list_missions(session)
+    counts = crud.panorama_counts_by_mission(session)
     reasons = crud.status_reasons(session)
     return [
-        mission_public(
-            m,
-            crud.panorama_counts(session, mission_id=m.id),
-            service.live_robots(m.id),
-            reasons.get(m.id),
-        )
-        for m in crud.list_missions(session)
+        mission_public(m, counts.get(m.id, {}), service.live_robots(m.id), reasons.get(m.id))
+        for m in missions
     ]
 
 
