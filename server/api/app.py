@@ -41,6 +41,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     migrate(settings.database_url)
     engine = make_engine(settings.database_url)
     sessions = session_factory(engine)
+    read_sessions = session_factory(engine.execution_options(isolation_level="AUTOCOMMIT"))
     blobs = BlobStore(settings.blob_dir)
     service = MissionService(settings, sessions, blobs)
     recovered = service.recover()
@@ -63,6 +64,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app = FastAPI(title="Vantage", version=__version__, lifespan=lifespan)
     app.state.settings = settings
     app.state.sessions = sessions
+    app.state.read_sessions = read_sessions
     app.state.blobs = blobs
     app.state.service = service
     app.state.port = None

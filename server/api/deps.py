@@ -1,9 +1,13 @@
-"""Dependencies the routes share: the database session, the services, the API key check."""
+"""Dependencies the routes share: the database session, the services, the API key check.
+
+The ones that only read memory are `async def`: FastAPI runs a plain `def` dependency in a
+worker thread, and under load each of those hops costs a wait for a thread and the GIL.
+"""
 
 from __future__ import annotations
 
 import hmac
-from collections.abc import Iterator
+from collections.abc import AsyncIterator, Iterator
 from typing import Annotated
 
 from fastapi import Depends, HTTPException, Path, Request, WebSocket
@@ -26,19 +30,29 @@ def get_session(request: Request) -> Iterator[Session]:
         yield session
 
 
-def get_settings(request: Request) -> Settings:
+async def get_read_session(request: Request) -> AsyncIterator[Session]:
+    """A session for a GET route that only reads: each statement runs on its own (no BEGIN
+    and no ROLLBACK round trips; PostgreSQL's READ COMMITTED gives each statement its own
+    snapshot in a transaction too). Opening and closing it does no I/O, so it is made on
+    the event loop, and the route's queries run in the route's one worker thread."""
+    with request.app.state.read_sessions() as session:
+        yield session
+
+
+async def get_settings(request: Request) -> Settings:
     return request.app.state.settings
 
 
-def get_service(request: Request) -> MissionService:
+async def get_service(request: Request) -> MissionService:
     return request.app.state.service
 
 
-def get_blobs(request: Request) -> BlobStore:
+async def get_blobs(request: Request) -> BlobStore:
     return request.app.state.blobs
 
 
 SessionDep = Annotated[Session, Depends(get_session)]
+ReadSessionDep = Annotated[Session, Depends(get_read_session)]
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 ServiceDep = Annotated[MissionService, Depends(get_service)]
 BlobsDep = Annotated[BlobStore, Depends(get_blobs)]
@@ -92,7 +106,7 @@ def unauthorized() -> HTTPException:
     )
 
 
-def require_api_key(request: Request) -> None:
+async def require_api_key(request: Request) -> None:
     """The key as a header or the console's cookie; reads (GET) also take ?access_token=,
     so that a plain link or <img> can fetch archives and images."""
     if not request_key_ok(request, query_allowed=request.method in ("GET", "HEAD")):

@@ -8,12 +8,19 @@ times the operator's requests (mission list, a mission, its panoramas, health) f
 `clients` concurrent pollers and samples the server's resident memory. An event's delivery
 latency is the time from its row's creation (its `time`) to its arrival on the stream; the
 server, the robots and this process share one clock.
+
+The simulated robots stand in for robots that render and drive on their own hardware, so
+the benchmark moves each robot process to the lowest CPU priority as soon as it appears
+(`demote_robots`: SCHED_IDLE and nice 19, on Linux): on one machine they then take what
+the server leaves, instead of a share of the cores beside it. They do the same work.
 """
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
+import os
 import tempfile
 import time
 from collections.abc import Callable
@@ -98,13 +105,37 @@ async def _poll(client, mission_ids: list[int], latencies: list[float], done: as
         await asyncio.sleep(0.05)
 
 
-async def _sample_memory(pid: int, peaks: dict, done: asyncio.Event) -> None:
+def demote_robots(pids: list[int], demoted: set[int]) -> None:
+    """Give every thread of these processes the lowest CPU priority (SCHED_IDLE, nice 19),
+    once per thread id; `demoted` holds the ones done. A no-op where Linux's SCHED_IDLE is
+    missing."""
+    if not hasattr(os, "SCHED_IDLE"):
+        return
+    for pid in pids:
+        try:
+            threads = [int(t) for t in os.listdir(f"/proc/{pid}/task")]
+        except OSError:
+            continue
+        for tid in threads:
+            if tid in demoted:
+                continue
+            with contextlib.suppress(OSError):  # the thread or process is already gone
+                os.sched_setscheduler(tid, os.SCHED_IDLE, os.sched_param(0))
+                os.setpriority(os.PRIO_PROCESS, tid, 19)
+                demoted.add(tid)
+
+
+async def _watch_robots(pid: int, peaks: dict, done: asyncio.Event) -> None:
+    """Sample the server's and the robots' memory; demote each robot process as it starts."""
+    demoted: set[int] = set()
     while not done.is_set():
         server = _rss_bytes(pid)
-        robots = sum(_rss_bytes(c) for c in _children(pid))
+        children = _children(pid)
+        demote_robots(children, demoted)
+        robots = sum(_rss_bytes(c) for c in children)
         peaks["server"] = max(peaks["server"], server)
         peaks["robots"] = max(peaks["robots"], robots)
-        await asyncio.sleep(0.25)
+        await asyncio.sleep(0.1)
 
 
 def _body(options: LoadOptions, k: int) -> dict:
@@ -140,7 +171,7 @@ async def _drive(server: ServeProcess, options: LoadOptions, log: Callable[[str]
             for mid in ids
         ]
         await asyncio.sleep(1.0)  # the streams have replayed the creation events
-        memory = asyncio.create_task(_sample_memory(server.proc.pid, peaks, done))
+        memory = asyncio.create_task(_watch_robots(server.proc.pid, peaks, done))
         started_at[0] = time.time()
         t0 = time.perf_counter()
         for mid in ids:

@@ -108,10 +108,17 @@ class LiveMission:
     # -- lifecycle ------------------------------------------------------------------------
 
     async def open(self) -> None:
+        self._loop = asyncio.get_running_loop()
         await self._work(self._load)
 
     def publish(self, event: dict) -> None:
         self.service.bus.publish(self.id, event)
+
+    def _publish_from_worker(self, event: dict) -> None:
+        """Worker thread: publish an event as soon as its row is committed, not once the
+        work that follows it (the core's update, more writes) is done too. The event loop
+        runs callbacks in the order they come, so one mission's events keep their order."""
+        self._loop.call_soon_threadsafe(self.publish, event)
 
     async def _set_status(self, target: MissionStatus, termination: str | None = None) -> None:
         event = await self._work(self.records.write_status, target, termination)
@@ -321,13 +328,10 @@ class LiveMission:
             return
         if self.status in FINAL:
             return
-        pano_id, event, patch, replan = await self._work(
+        pano_id, patch, replan = await self._work(
             self._store_capture, r, header, payloads, angles, ranges
         )
         await link.send(protocol.Ack(index=header.index, panorama_id=pano_id))
-        self.publish(event)
-        progress = {"panorama_count": len(self.core.captures), "area_covered_m2": self.area_m2}
-        self.publish({"type": "progress", "mission": self.id, "data": progress})
         await self._share_patch(r, header.index, patch)
         reason = self.core.termination()
         if reason is not None:
@@ -341,15 +345,18 @@ class LiveMission:
                     self._spawn(self._assign(other))
 
     def _store_capture(self, r: RobotRuntime, header, payloads, angles, ranges):
-        """Worker thread: decode the PNGs (ProtocolError: nothing stored), store the panorama,
-        then let the core insert it."""
+        """Worker thread: decode the PNGs (ProtocolError: nothing stored), store the panorama
+        and publish its event, then let the core insert it and publish the progress."""
         checks.check_panorama_images(header, payloads)
         pano_id, event = self.records.store_panorama(r.id, header, payloads, r.team.travelled_m)
+        self._publish_from_worker(event)
         pose = (header.x, header.y, header.yaw)
         outcome = self.core.record_capture(r.index, pose, angles, ranges, header.z_max_m)
         self.area_m2 = self.core.free_area_m2()
         self.records.set_area(self.area_m2)
-        return pano_id, event, serialize_patch(outcome.update), outcome.replan
+        progress = {"panorama_count": len(self.core.captures), "area_covered_m2": self.area_m2}
+        self._publish_from_worker({"type": "progress", "mission": self.id, "data": progress})
+        return pano_id, serialize_patch(outcome.update), outcome.replan
 
     async def _share_patch(self, r: RobotRuntime, index: int, patch: bytes) -> None:
         header = protocol.PatchHeader(
@@ -363,12 +370,14 @@ class LiveMission:
         if sent:
             await self._work(self.records.add_shared_bytes, sent * len(frame), sent)
 
-    def _plan(self, r: RobotRuntime) -> tuple[Assignment, dict | None]:
-        """Worker thread: the core's assignment for r, and the event of its decision."""
+    def _plan(self, r: RobotRuntime) -> Assignment:
+        """Worker thread: the core's assignment for r; its decision stored and published."""
         assignment = self.core.assign(r.index)
-        if assignment.decision is None:
-            return assignment, None
-        return assignment, self.records.store_decision(r.id, r.name, assignment.decision)
+        if assignment.decision is not None:
+            self._publish_from_worker(
+                self.records.store_decision(r.id, r.name, assignment.decision)
+            )
+        return assignment
 
     async def _assign(self, r: RobotRuntime) -> None:
         """Send r the core's next goal for it, or hold it."""
@@ -376,11 +385,9 @@ class LiveMission:
             return
         r.planning = True
         try:
-            assignment, event = await self._work(self._plan, r)
+            assignment = await self._work(self._plan, r)
         finally:
             r.planning = False
-        if event is not None:
-            self.publish(event)
         if self.status is not S.RUNNING or r.link is None:
             if assignment.go and self.status not in FINAL:
                 # Paused or lost while planning: the goal was never sent.

@@ -7,7 +7,7 @@ import secrets
 
 import numpy as np
 from sqlalchemy import func, select, update
-from sqlalchemy.orm import Session, selectinload
+from sqlalchemy.orm import Session, defer, selectinload
 
 from server.storage.models import Decision, Event, Mission, Panorama, Robot, UploadedMap
 
@@ -73,12 +73,13 @@ def panorama_counts_by_mission(session: Session) -> dict[int, dict[int, int]]:
     return counts
 
 
-def list_panoramas(session: Session, *, mission_id: int) -> list[Panorama]:
-    return list(
-        session.scalars(
-            select(Panorama).where(Panorama.mission_id == mission_id).order_by(Panorama.id)
-        )
-    )
+def list_panoramas(session: Session, *, mission_id: int, scans: bool = True) -> list[Panorama]:
+    """A mission's panoramas in id order; without `scans`, their planning scans are not read
+    (a listing needs only poses and sizes)."""
+    query = select(Panorama).where(Panorama.mission_id == mission_id).order_by(Panorama.id)
+    if not scans:
+        query = query.options(defer(Panorama.scan, raiseload=True))
+    return list(session.scalars(query))
 
 
 def list_decisions(session: Session, *, mission_id: int) -> list[Decision]:

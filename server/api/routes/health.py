@@ -13,7 +13,8 @@ router = APIRouter(prefix="/api", tags=["health"])
 
 
 @router.get("/health", response_model=Health)
-def health(service: ServiceDep) -> Health:
+async def health(service: ServiceDep) -> Health:
+    """Memory only, so on the event loop: no worker thread to wait for."""
     return Health(
         status="ok",
         version=__version__,

@@ -6,7 +6,14 @@ import math
 
 from fastapi import APIRouter
 
-from server.api.deps import MissionId, ServiceDep, SessionDep, SettingsDep, mission_or_404
+from server.api.deps import (
+    MissionId,
+    ReadSessionDep,
+    ServiceDep,
+    SessionDep,
+    SettingsDep,
+    mission_or_404,
+)
 from server.api.errors import error_responses
 from server.api.schemas import ActionResult, MissionCreate, MissionCreated, MissionPublic
 from server.explore.registry import planner_spec
@@ -138,7 +145,7 @@ def create_mission(
 
 
 @router.get("", response_model=list[MissionPublic])
-def list_missions(session: SessionDep, service: ServiceDep) -> list[dict]:
+def list_missions(session: ReadSessionDep, service: ServiceDep) -> list[dict]:
     """Every mission, oldest first: four queries however many missions there are."""
     missions = crud.list_missions(session)
     counts = crud.panorama_counts_by_mission(session)
@@ -150,7 +157,7 @@ def list_missions(session: SessionDep, service: ServiceDep) -> list[dict]:
 
 
 @router.get("/{mission_id}", response_model=MissionPublic, responses=error_responses(404, 422))
-def get_mission(mission_id: MissionId, session: SessionDep, service: ServiceDep) -> dict:
+def get_mission(mission_id: MissionId, session: ReadSessionDep, service: ServiceDep) -> dict:
     mission = mission_or_404(session, mission_id)
     counts = crud.panorama_counts(session, mission_id=mission_id)
     reason = crud.status_reasons(session, mission_ids=[mission_id]).get(mission_id)

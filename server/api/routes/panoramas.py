@@ -11,6 +11,7 @@ from server.api.deps import (
     BlobsDep,
     MissionId,
     PanoramaId,
+    ReadSessionDep,
     ServiceDep,
     SessionDep,
     mission_or_404,
@@ -41,9 +42,13 @@ def _by_robot_name(session, mission_id: int, rows_of, public) -> list:
 
 
 @of_mission.get("/panoramas", response_model=list[PanoramaPublic])
-def list_panoramas(mission_id: MissionId, session: SessionDep) -> list[PanoramaPublic]:
+def list_panoramas(mission_id: MissionId, session: ReadSessionDep) -> list[PanoramaPublic]:
     """Every stored panorama, in the order they were acknowledged."""
-    return _by_robot_name(session, mission_id, crud.list_panoramas, PanoramaPublic)
+    return _by_robot_name(session, mission_id, _panorama_rows, PanoramaPublic)
+
+
+def _panorama_rows(session, *, mission_id: int) -> list[Panorama]:
+    return crud.list_panoramas(session, mission_id=mission_id, scans=False)
 
 
 def _image(panorama_id: int, session, blobs, which: str) -> Response:
@@ -123,7 +128,7 @@ def mission_e57(mission_id: MissionId, service: ServiceDep) -> FileResponse:
 @of_mission.get(
     "/decisions", response_model=list[DecisionPublic], response_model_exclude_unset=True
 )
-def list_decisions(mission_id: MissionId, session: SessionDep) -> list[DecisionPublic]:
+def list_decisions(mission_id: MissionId, session: ReadSessionDep) -> list[DecisionPublic]:
     """Every planner decision record (SPEC 1.3), oldest first."""
     return _by_robot_name(session, mission_id, crud.list_decisions, DecisionPublic)
 
