@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import sys
 from contextlib import asynccontextmanager
 from pathlib import Path
 
@@ -32,6 +33,10 @@ from server.viewer.scene import start_viewer
 
 log = logging.getLogger("vantage.api")
 WEB_DIR = Path(__file__).resolve().parents[2] / "web"
+GIL_SWITCH_INTERVAL_S = 0.001
+"""While the server runs, a thread that holds the GIL is asked to hand it over after 1 ms
+instead of Python's 5 ms: the event loop and the request threads wait for it after every
+socket read and query, while the missions' planners and ORM writes keep it busy."""
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -50,6 +55,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
+        switch_interval_s = sys.getswitchinterval()
+        sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
         service.set_address(settings.host, app.state.port or settings.port)
         viewer = start_viewer(settings, service) if settings.enable_viser else None
         app.state.viewer = viewer
@@ -60,6 +67,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             if viewer is not None:
                 viewer.stop()
             engine.dispose()
+            sys.setswitchinterval(switch_interval_s)
 
     app = FastAPI(title="Vantage", version=__version__, lifespan=lifespan)
     app.state.settings = settings

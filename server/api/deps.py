@@ -142,7 +142,8 @@ def websocket_key_ok(websocket: WebSocket) -> bool:
 
 
 def mission_or_404(session: Session, mission_id: int) -> Mission:
-    mission = crud.get_mission(session, mission_id=mission_id)
+    """The mission, its robots loaded with it; 404 if there is none."""
+    mission = crud.mission_with_robots(session, mission_id=mission_id)
     if mission is None:
         raise HTTPException(404, f"no mission {mission_id}")
     return mission

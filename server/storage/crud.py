@@ -7,7 +7,7 @@ import secrets
 
 import numpy as np
 from sqlalchemy import func, select, update
-from sqlalchemy.orm import Session, defer, selectinload
+from sqlalchemy.orm import Session, defer, joinedload
 
 from server.storage.models import Decision, Event, Mission, Panorama, Robot, UploadedMap
 
@@ -40,10 +40,16 @@ def get_mission(session: Session, *, mission_id: int) -> Mission | None:
     return session.get(Mission, mission_id)
 
 
+def mission_with_robots(session: Session, *, mission_id: int) -> Mission | None:
+    """A mission and its robots in one query."""
+    query = select(Mission).options(joinedload(Mission.robots)).where(Mission.id == mission_id)
+    return session.scalars(query).unique().one_or_none()
+
+
 def list_missions(session: Session) -> list[Mission]:
-    """Every mission with its robots (one more query for all of them, not one per mission)."""
-    query = select(Mission).options(selectinload(Mission.robots)).order_by(Mission.id)
-    return list(session.scalars(query))
+    """Every mission with its robots, in one query (not one more per mission)."""
+    query = select(Mission).options(joinedload(Mission.robots)).order_by(Mission.id)
+    return list(session.scalars(query).unique())
 
 
 def robot_by_token(session: Session, *, token: str) -> Robot | None:

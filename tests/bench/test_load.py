@@ -4,10 +4,14 @@ targets: docs/benchmarks.md has those, from the full 10 x 3 run)."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
+import time
 
-from server.bench.load import LoadOptions, run_load
+import pytest
+
+from server.bench.load import LoadOptions, demote_robots, run_load
 
 
 def test_three_missions_of_two_robots_on_postgresql(postgres):
@@ -34,3 +38,27 @@ def test_bad_counts_are_one_line(tmp_path):
     assert done.stderr.strip().splitlines() == [
         "vantage: error: --missions and --robots take positive whole numbers"
     ]
+
+
+@pytest.mark.skipif(not hasattr(os, "SCHED_IDLE"), reason="SCHED_IDLE is Linux's")
+def test_robot_processes_are_demoted_to_the_lowest_priority():
+    """Every thread of a robot process gets SCHED_IDLE and nice 19, once; a process that is
+    already gone is skipped."""
+    code = "import threading, time; threading.Thread(target=time.sleep, args=(30,)).start()"
+    robot = subprocess.Popen([sys.executable, "-c", f"{code}; time.sleep(30)"])
+    try:
+        deadline = 50
+        while len(os.listdir(f"/proc/{robot.pid}/task")) < 2 and deadline:
+            deadline -= 1
+            time.sleep(0.1)
+        threads = [int(t) for t in os.listdir(f"/proc/{robot.pid}/task")]
+        assert len(threads) == 2
+        demoted: set[int] = set()
+        demote_robots([robot.pid, 2**22 + 1], demoted)  # above Linux's largest pid
+        assert demoted == set(threads)
+        for tid in threads:
+            assert os.sched_getscheduler(tid) == os.SCHED_IDLE
+            assert os.getpriority(os.PRIO_PROCESS, tid) == 19
+    finally:
+        robot.kill()
+        robot.wait()

@@ -18,13 +18,16 @@ SCAN = np.array([[0.0, 1.0], [2.0, 3.0]], "<f4").tobytes()
 
 def _add_mission(session, panoramas_per_robot: tuple[int, ...], reason: str | None) -> int:
     mission = Mission(name="m", world="lab", planner="angle", panorama_width=128)
-    for i in range(len(panoramas_per_robot)):
+    robots = []
+    for i in reversed(range(len(panoramas_per_robot))):  # ids in the opposite order of index
         robot = Robot(index=i, name=f"r{i}", kind="sim", token_sha256=crud.hash_token(f"t{i}"),
                       start_x=0.0, start_y=0.0, x=0.0, y=0.0)  # fmt: skip
+        session.add(robot)
+        robots.insert(0, robot)
         mission.robots.append(robot)
     session.add(mission)
     session.flush()
-    for robot, n in zip(mission.robots, panoramas_per_robot, strict=True):
+    for robot, n in zip(robots, panoramas_per_robot, strict=True):
         for k in range(n):
             crud.add_panorama(session, mission_id=mission.id, robot_id=robot.id, index=k,
                               x=1.0, y=2.0, yaw=0.0, t=k, width=128, height=64, meta={},
@@ -81,7 +84,11 @@ def test_the_mission_list_reads_in_as_many_statements_for_many_missions(stores):
     with sessions() as session:  # the per-mission reads are the oracle
         for mission_id, (names, counts, reason) in seen.items():
             mission = crud.get_mission(session, mission_id=mission_id)
-            assert names == [r.name for r in mission.robots]
+            assert names == [r.name for r in mission.robots]  # lazily loaded, by index
+            assert names == sorted(names)
+            session.expunge_all()
+            joined = crud.mission_with_robots(session, mission_id=mission_id)
+            assert [r.name for r in joined.robots] == names
             assert counts == crud.panorama_counts(session, mission_id=mission_id)
             by_one = crud.status_reasons(session, mission_ids=[mission_id])
             assert reason == by_one.get(mission_id)
