@@ -7,7 +7,7 @@ import secrets
 
 import numpy as np
 from sqlalchemy import func, select, update
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, defer, joinedload
 
 from server.storage.models import Decision, Event, Mission, Panorama, Robot, UploadedMap
 
@@ -40,8 +40,16 @@ def get_mission(session: Session, *, mission_id: int) -> Mission | None:
     return session.get(Mission, mission_id)
 
 
+def mission_with_robots(session: Session, *, mission_id: int) -> Mission | None:
+    """A mission and its robots in one query."""
+    query = select(Mission).options(joinedload(Mission.robots)).where(Mission.id == mission_id)
+    return session.scalars(query).unique().one_or_none()
+
+
 def list_missions(session: Session) -> list[Mission]:
-    return list(session.scalars(select(Mission).order_by(Mission.id)))
+    """Every mission with its robots, in one query (not one more per mission)."""
+    query = select(Mission).options(joinedload(Mission.robots)).order_by(Mission.id)
+    return list(session.scalars(query).unique())
 
 
 def robot_by_token(session: Session, *, token: str) -> Robot | None:
@@ -58,12 +66,26 @@ def panorama_counts(session: Session, *, mission_id: int) -> dict[int, int]:
     return {robot_id: n for robot_id, n in rows}
 
 
-def list_panoramas(session: Session, *, mission_id: int) -> list[Panorama]:
-    return list(
-        session.scalars(
-            select(Panorama).where(Panorama.mission_id == mission_id).order_by(Panorama.id)
+def panorama_counts_by_mission(session: Session) -> dict[int, dict[int, int]]:
+    """mission id -> robot id -> number of stored panoramas, for every mission at once."""
+    rows = session.execute(
+        select(Panorama.mission_id, Panorama.robot_id, func.count()).group_by(
+            Panorama.mission_id, Panorama.robot_id
         )
     )
+    counts: dict[int, dict[int, int]] = {}
+    for mission_id, robot_id, n in rows:
+        counts.setdefault(mission_id, {})[robot_id] = n
+    return counts
+
+
+def list_panoramas(session: Session, *, mission_id: int, scans: bool = True) -> list[Panorama]:
+    """A mission's panoramas in id order; without `scans`, their planning scans are not read
+    (a listing needs only poses and sizes)."""
+    query = select(Panorama).where(Panorama.mission_id == mission_id).order_by(Panorama.id)
+    if not scans:
+        query = query.options(defer(Panorama.scan, raiseload=True))
+    return list(session.scalars(query))
 
 
 def list_decisions(session: Session, *, mission_id: int) -> list[Decision]:
