@@ -51,6 +51,59 @@ def robot_ground(grid: AngleGrid, robot_xy, options: PlannerOptions) -> Ground:
     return wider
 
 
+def ground_out_of_trap(grid: AngleGrid, ground: Ground, request: PlanRequest, o: PlannerOptions):
+    """The robot's ground at half its clearance, if at its full clearance the place of one
+    of the team's panoramas is cut off from it and at half it is not; else None.
+
+    Every panorama's place was reached from the robot's start, so a place cut off means the
+    map closed a passage at the full clearance after a robot used it (speckle on a
+    doorway's jambs). A room larger than a pocket can trap a robot that way: on willow one
+    of two robots waited 45 % of the mission in 4 m2 while its teammate explored alone.
+    The planner uses this ground only when it would stop on its own, and only for goals
+    that are poses at the full clearance off the ground it has: the costs are infinite
+    everywhere else.
+    """
+    g = grid.geometry
+    captures = np.asarray(request.captures, dtype=np.float64).reshape(-1, 2)
+    if len(captures) == 0:
+        return None
+    cells = np.stack(g.cell_from_world(captures[:, 0], captures[:, 1]), axis=1).astype(np.int64)
+    window = math.ceil(o.start_snap_m / g.resolution_m)
+    cut = _cut_off(ground.costs, cells, window)
+    if not cut.any():
+        return None
+    wider = _ground_at(grid, ground.collapsed, request.robot_xy, o, o.robot_radius_m / 2)
+    if wider.start is None or _cut_off(wider.costs, cells[cut], window).all():
+        return None
+    # Goals: poses at the full clearance, off the ground the robot has (one there would
+    # not get it out, and one by a wall only the half clearance allows is no better).
+    outside = np.where(ground.traversable & ~np.isfinite(ground.costs), wider.costs, np.inf)
+    return Ground(wider.collapsed, wider.traversable, wider.start, outside)
+
+
+@njit(cache=True, nogil=True)
+def _cut_off(costs, cells, window):
+    """bool (n,): no cell within window cells (a square) of cells[i] has a finite cost;
+    a cell off the grid is cut off."""
+    rows, cols = costs.shape
+    out = np.ones(cells.shape[0], dtype=np.bool_)
+    for i in range(cells.shape[0]):
+        r, c = cells[i, 0], cells[i, 1]
+        if not (0 <= r < rows and 0 <= c < cols):
+            continue
+        if costs[r, c] < np.inf:
+            out[i] = False
+            continue
+        for rr in range(max(0, r - window), min(rows, r + window + 1)):
+            for cc in range(max(0, c - window), min(cols, c + window + 1)):
+                if costs[rr, cc] < np.inf:
+                    out[i] = False
+                    break
+            if not out[i]:
+                break
+    return out
+
+
 def _in_pocket(ground: Ground, o: PlannerOptions, resolution_m: float) -> bool:
     disc_cells = math.pi * (o.capture_spacing_m / resolution_m) ** 2
     return not _finite_at_least(ground.costs.reshape(-1), math.ceil(disc_cells))

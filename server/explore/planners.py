@@ -27,7 +27,15 @@ from server.explore.decision import (
     ScoredCandidate,
 )
 from server.explore.grid import AngleGrid
-from server.explore.ground import excluded_mask, near_any, open_frontiers, path_xy, robot_ground
+from server.explore.ground import (
+    Ground,
+    excluded_mask,
+    ground_out_of_trap,
+    near_any,
+    open_frontiers,
+    path_xy,
+    robot_ground,
+)
 from server.explore.planning import candidate_cells, path_costs
 from server.explore.reward import RewardSurface
 
@@ -56,8 +64,26 @@ class Planner(ABC):
     def __init__(self, options: PlannerOptions | None = None):
         self.options = options or PlannerOptions()
 
+    def plan(self, request: PlanRequest) -> Decision:
+        """The next goal from the robot's ground; if there is none and the map has closed
+        the robot off from the team's earlier panoramas, a goal outside its trap
+        (ground.ground_out_of_trap)."""
+        t0 = time.perf_counter()
+        ground = robot_ground(request.grid, request.robot_xy, self.options)
+        if ground.start is None:
+            return _stop(self.name, request, ROBOT_BLOCKED)
+        decision = self.decide(request, ground, t0)
+        if decision.goal_xy is not None:
+            return decision
+        wider = ground_out_of_trap(request.grid, ground, request, self.options)
+        if wider is None:
+            return decision
+        escape = self.decide(request, wider, time.perf_counter())
+        return escape if escape.goal_xy is not None else decision
+
     @abstractmethod
-    def plan(self, request: PlanRequest) -> Decision: ...
+    def decide(self, request: PlanRequest, ground: Ground, t0: float) -> Decision:
+        """The decision on this ground; t0: when planning began (perf_counter)."""
 
     def observe(self, changed: np.ndarray) -> None:  # noqa: B027 - optional hook
         """Tell the planner which cells of its grid changed (bool (rows, cols), from apply)."""
@@ -145,14 +171,13 @@ class CsqmiPlanner(Planner):
         return self.collapsed_surface(grid).evaluate(lambda: grid.max_probability()[None], cells)
 
     def plan(self, request: PlanRequest) -> Decision:
+        self._name = "angle" if request.grid.layers > 1 else "occupancy"
+        return super().plan(request)
+
+    def decide(self, request: PlanRequest, ground: Ground, t0: float) -> Decision:
         o = self.options
         grid = request.grid
-        self._name = "angle" if grid.layers > 1 else "occupancy"
         g = grid.geometry
-        t0 = time.perf_counter()
-        ground = robot_ground(grid, request.robot_xy, o)
-        if ground.start is None:
-            return _stop(self.name, request, ROBOT_BLOCKED)
         frontiers = open_frontiers(grid, ground, request, o)
         cells = candidate_cells(ground.traversable, o.candidate_stride)
         cells = _with_frontier_goals(cells, frontiers, o.candidate_stride)
@@ -298,14 +323,10 @@ class FrontierPlanner(Planner):
 
     name = "frontier"
 
-    def plan(self, request: PlanRequest) -> Decision:
+    def decide(self, request: PlanRequest, ground: Ground, t0: float) -> Decision:
         o = self.options
         grid = request.grid
         g = grid.geometry
-        t0 = time.perf_counter()
-        ground = robot_ground(grid, request.robot_xy, o)
-        if ground.start is None:
-            return _stop(self.name, request, ROBOT_BLOCKED)
         records, chosen = [], None
         for goal, x, y, size, taken in open_frontiers(grid, ground, request, o):
             cost = goal.cost_m + o.cost_offset_m

@@ -107,3 +107,66 @@ def test_a_robot_in_a_pocket_plans_at_half_its_clearance():
     np.testing.assert_array_equal(
         outside.costs, _ground_at(grid, grid.collapsed(), (4.0, 1.0), o, o.robot_radius_m).costs
     )
+
+
+@settings(deadline=None, max_examples=200)
+@given(
+    arrays(np.bool_, (12, 15)),
+    st.integers(0, 10).flatmap(
+        lambda n: arrays(np.int64, (n, 2), elements=st.integers(-3, 17))
+    ),
+    st.integers(0, 4),
+)
+def test_cut_off_equals_a_search_of_the_window(finite, cells, window):
+    from server.explore.ground import _cut_off
+
+    costs = np.where(finite, 1.0, np.inf)
+    expected = []
+    for r, c in cells:
+        inside = 0 <= r < 12 and 0 <= c < 15
+        near = finite[max(0, r - window) : r + window + 1, max(0, c - window) : c + window + 1]
+        expected.append(not (inside and near.any()))
+    np.testing.assert_array_equal(_cut_off(costs, cells, window), np.array(expected, bool))
+
+
+def _trap(team_capture_in_far_room: bool):
+    """A walled 3 x 2 m room, every cell known, opens through a 0.3 m gap on a room whose
+    far end, beyond the range from the first room, is unknown; the robot stands in the first
+    room, larger than a pocket."""
+    from server.explore.decision import PlanRequest
+    from server.explore.geometry import GridGeometry
+    from server.explore.grid import AngleGrid
+
+    grid = AngleGrid(GridGeometry(0.0, 0.0, 0.05, 44, 180), 4)
+    grid.log_odds[:] = 5.0
+    grid.log_odds[:, 2:42, 2:62] = -5.0  # the room...
+    grid.log_odds[:, 2:42, 64:178] = -5.0  # ...and the next one, beyond a wall...
+    grid.log_odds[:, 20:26, 62:64] = -5.0  # ...with a gap
+    grid.log_odds[:, 2:42, 152:178] = 0.0  # the far end, unknown
+    captures = [(1.5, 1.1)] + ([(4.5, 1.1)] if team_capture_in_far_room else [])
+    return PlanRequest(grid, (1.5, 1.1), (), tuple(captures), 0)
+
+
+def test_a_robot_the_map_closed_in_with_nothing_left_plans_its_way_out():
+    """With a team panorama beyond the gap, the robot that would stop plans at half its
+    clearance, for a goal outside its room only; with none, the gap proves nothing and it
+    stops. At the full clearance the gap is shut and the room is no pocket (6 m2)."""
+    from server.explore.decision import PlannerOptions
+    from server.explore.ground import ground_out_of_trap, robot_ground
+    from server.explore.planners import CsqmiPlanner, FrontierPlanner
+
+    o = PlannerOptions()
+    shut = _trap(True)
+    ground = robot_ground(shut.grid, shut.robot_xy, o)
+    assert np.isfinite(ground.costs).sum() * 0.05**2 > 3.5
+    assert not np.isfinite(ground.costs[:, 64:]).any()
+    out = ground_out_of_trap(shut.grid, ground, shut, o)
+    assert out is not None
+    assert not np.isfinite(out.costs[:, :62]).any()  # no goal inside the room it is in
+    assert np.isfinite(out.costs[22, 100])
+    for planner in (CsqmiPlanner(o), FrontierPlanner(o)):
+        escape = planner.plan(shut)
+        assert escape.goal_xy is not None and escape.goal_xy[0] > 3.2, planner.name
+        alone = planner.plan(_trap(False))
+        assert alone.goal_xy is None, planner.name
+    assert ground_out_of_trap(_trap(False).grid, ground, _trap(False), o) is None
