@@ -112,9 +112,7 @@ def test_a_robot_in_a_pocket_plans_at_half_its_clearance():
 @settings(deadline=None, max_examples=200)
 @given(
     arrays(np.bool_, (12, 15)),
-    st.integers(0, 10).flatmap(
-        lambda n: arrays(np.int64, (n, 2), elements=st.integers(-3, 17))
-    ),
+    st.integers(0, 10).flatmap(lambda n: arrays(np.int64, (n, 2), elements=st.integers(-3, 17))),
     st.integers(0, 4),
 )
 def test_cut_off_equals_a_search_of_the_window(finite, cells, window):
