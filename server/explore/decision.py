@@ -91,6 +91,10 @@ class PlannerOptions:
     a one-layer grid would score them; the angle layers score the refining candidates. Scored
     on the layers, a pose that sees known walls from new sides outranks one that sees a new
     room, which images fewer new walls; on a one-layer grid this changes nothing."""
+    team_regions: float | None = None
+    """A robot takes the best of its eligible candidates nearer to itself than to any
+    teammate's goal (a Voronoi split of the building by where the team is headed) when that
+    one's reward / cost is at least this share of the best candidate's; None: no split."""
     top_k: int = 10
     """Candidates kept in each decision record."""
     beams: int = 360
@@ -117,6 +121,8 @@ class PlannerOptions:
             raise ValueError("speed and capture time must be positive")
         if self.refine_margin is not None and not self.refine_margin > 0:
             raise ValueError(f"refine margin must be positive, got {self.refine_margin}")
+        if self.team_regions is not None and not 0 <= self.team_regions <= 1:
+            raise ValueError(f"team regions must be a share of 0-1, got {self.team_regions}")
         if not 1 <= self.tour_stops <= 5:
             raise ValueError(f"tour stops must be 1-5, got {self.tour_stops}")
 

@@ -197,6 +197,10 @@ class CsqmiPlanner(Planner):
         threshold = np.where(exploring, o.min_reward, o.refine_reward)
         eligible = ~excluded & (reward >= threshold)
         ratio = reward / cost
+        if o.team_regions is not None and len(request.other_goals) and eligible.any():
+            mine = eligible & _nearer_to_robot(x, y, request)
+            if mine.any() and ratio[mine].max() >= o.team_regions * ratio[eligible].max():
+                eligible = mine
         if o.explore_first and (eligible & exploring).any():
             held = eligible & ~exploring
             eligible &= exploring
@@ -239,6 +243,15 @@ class CsqmiPlanner(Planner):
         if not o.refine_while_exploring:  # the paper code's rule: all or nothing
             return np.full(len(x), len(goals) > 0)
         return near_any(x, y, goals, o.frontier_reach_m)
+
+
+def _nearer_to_robot(x: np.ndarray, y: np.ndarray, request: PlanRequest) -> np.ndarray:
+    """bool (n,): candidates nearer the robot than every teammate's goal (straight line)."""
+    rx, ry = request.robot_xy
+    own = np.hypot(x - rx, y - ry)
+    goals = np.asarray(request.other_goals, dtype=np.float64).reshape(-1, 2)
+    others = np.hypot(x[:, None] - goals[None, :, 0], y[:, None] - goals[None, :, 1]).min(axis=1)
+    return own <= others
 
 
 def _with_frontier_goals(cells: np.ndarray, frontiers, stride: int) -> np.ndarray:

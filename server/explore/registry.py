@@ -33,6 +33,7 @@ _CSQMI_OPTIONS = (
     "explore_reward",
     "explore_first",
     "refine_margin",
+    "team_regions",
     "tour_stops",
     "tour_while_exploring",
     "explore_collapsed",

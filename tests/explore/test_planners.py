@@ -311,3 +311,23 @@ def test_a_frontier_off_the_candidate_lattice_is_still_explored():
     assert decision.goal_xy[0] > 3.1  # beyond the dividing wall, in the unseen room
     row, col = ROOM.cell_of_point(*decision.goal_xy)
     assert row % 40 or col % 40  # off the lattice
+
+
+def test_team_regions_keep_a_robot_on_its_side_of_a_teammates_goal():
+    """The best goal lies nearer the teammate's goal than the robot; with the split the
+    robot takes its own side's best while that is worth the given share of the best."""
+    grid = AngleGrid(ROOM, 4)
+    start, robot, teammate = (1.5, 1.5), (1.0, 1.0), (5.0, 1.5)
+    _observe(grid, _room_solid(), start)
+    request = PlanRequest(grid, robot, other_goals=(teammate,), captures=(start,))
+    decisions = {
+        share: CsqmiPlanner(PlannerOptions(team_regions=share)).plan(request)
+        for share in (None, 0.0, 0.5, 0.9)
+    }
+    best = decisions[None]
+    assert math.dist(best.goal_xy, robot) > math.dist(best.goal_xy, teammate)
+    for share in (0.0, 0.5):
+        own = decisions[share]
+        assert math.dist(own.goal_xy, robot) <= math.dist(own.goal_xy, teammate)
+        assert 0.5 * best.ratio <= own.ratio < best.ratio
+    assert decisions[0.9].goal_xy == best.goal_xy  # its own side's best is worth < 0.9
