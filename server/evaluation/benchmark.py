@@ -10,6 +10,8 @@ the other runs are queued longest first.
 from __future__ import annotations
 
 import os
+import threading
+import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from multiprocessing import get_context
@@ -29,14 +31,26 @@ from server.evaluation.runs import (
 from server.explore.registry import BENCHMARK_PLANNERS
 from server.explore.registry import PLANNERS as PLANNERS_BY_NAME
 
+PARENT_CHECK_S = 1.0
 
-def _init_worker(threads: int) -> None:
+
+def _init_worker(threads: int, parent: int) -> None:
     import numba
 
     import server.missions.simulation  # noqa: F401 - the code this worker runs, loaded now
 
     numba.set_num_threads(threads)
     code_version()
+    threading.Thread(target=_exit_with_parent, args=(parent,), daemon=True).start()
+
+
+def _exit_with_parent(parent: int) -> None:
+    """In a worker: end the process once the benchmark that started it is gone. A benchmark
+    killed with SIGTERM or SIGKILL runs no clean-up, and its workers would otherwise go on
+    with their runs for nobody; a run cut short is run again when the benchmark resumes."""
+    while os.getppid() == parent:
+        time.sleep(PARENT_CHECK_S)
+    os._exit(1)
 
 
 class ProcessRuns:
@@ -45,7 +59,10 @@ class ProcessRuns:
     def __init__(self, jobs: int):
         threads = max(1, (os.cpu_count() or 1) // jobs)
         self.pool = ProcessPoolExecutor(
-            jobs, mp_context=get_context("spawn"), initializer=_init_worker, initargs=(threads,)
+            jobs,
+            mp_context=get_context("spawn"),
+            initializer=_init_worker,
+            initargs=(threads, os.getpid()),
         )
 
     def __enter__(self) -> ProcessRuns:

@@ -568,3 +568,42 @@ def test_the_ablation_pairs_angle_and_occupancy_seed_by_seed():
     assert second["mean"] == pytest.approx(-0.1)  # -0.1 and -0.1
     assert end["mean"] == pytest.approx(-0.2)  # finished ones keep 0.2 vs 0.3, 0.1 vs 0.4
     assert ablation({"angle": runs["angle"]}, [], 3) is None
+
+
+PARENT_SCRIPT = """
+import time
+from server.evaluation.benchmark import ProcessRuns
+runs = ProcessRuns(1)
+runs.pool.submit(time.sleep, 120)
+while not runs.pool._processes:
+    time.sleep(0.05)
+print(next(iter(runs.pool._processes)), flush=True)
+time.sleep(120)
+"""
+
+
+def _alive(pid: int) -> bool:
+    """Whether the process runs (a zombie nobody has reaped yet has ended)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, IndexError):
+        return False
+    return state != "Z"
+
+
+def test_a_killed_benchmarks_workers_end_with_it():
+    """SIGKILL runs no clean-up in the benchmark: its pool worker, busy with a run, notices
+    that its parent is gone and ends instead of finishing the run for nobody."""
+    with subprocess.Popen([sys.executable, "-c", PARENT_SCRIPT], stdout=subprocess.PIPE) as parent:
+        try:
+            worker = int(parent.stdout.readline())
+            time.sleep(3)
+            assert _alive(worker)  # while the benchmark is
+            parent.kill()
+            parent.wait(10)
+            deadline = time.monotonic() + 30
+            while _alive(worker) and time.monotonic() < deadline:
+                time.sleep(0.2)
+            assert not _alive(worker)
+        finally:
+            parent.kill()
