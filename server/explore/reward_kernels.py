@@ -73,6 +73,9 @@ def _band_pass(width: int):
 
 
 _BAND_8, _BAND_4, _BAND_2, _BAND_1 = (_band_pass(w) for w in (8, 4, 2, 1))
+# The widths the default beam model gives (7-11 diagonals), each in a single pass: one walk
+# over a beam's elements instead of two or three.
+_BAND_7, _BAND_9, _BAND_10, _BAND_11 = (_band_pass(w) for w in (7, 9, 10, 11))
 
 
 @njit(cache=True, fastmath=FAST_SUMS)
@@ -81,8 +84,17 @@ def band_sums(p, r, band, n_elem, near, n, width):
     sum k (r_l p_j + p_l r_j)). p and r must be zero from n to n + width - 1: every diagonal
     then runs over the same elements, and a pair past the beam's last event adds 0.
 
-    The diagonals go in passes of 8, 4, 2 and 1, so any width is a few unrolled passes.
+    Widths 7, 9, 10 and 11 go in one unrolled pass; any other width in passes of 8, 4, 2
+    and 1.
     """
+    if width == 9:
+        return _BAND_9(p, r, band, n_elem, near, n, 0)
+    if width == 10:
+        return _BAND_10(p, r, band, n_elem, near, n, 0)
+    if width == 11:
+        return _BAND_11(p, r, band, n_elem, near, n, 0)
+    if width == 7:
+        return _BAND_7(p, r, band, n_elem, near, n, 0)
     s2 = 0.0
     c2 = 0.0
     m0 = 0
