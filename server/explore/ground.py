@@ -89,19 +89,21 @@ def _cut_off(costs, cells, window):
     out = np.ones(cells.shape[0], dtype=np.bool_)
     for i in range(cells.shape[0]):
         r, c = cells[i, 0], cells[i, 1]
-        if not (0 <= r < rows and 0 <= c < cols):
-            continue
-        if costs[r, c] < np.inf:
-            out[i] = False
-            continue
-        for rr in range(max(0, r - window), min(rows, r + window + 1)):
-            for cc in range(max(0, c - window), min(cols, c + window + 1)):
-                if costs[rr, cc] < np.inf:
-                    out[i] = False
-                    break
-            if not out[i]:
-                break
+        if 0 <= r < rows and 0 <= c < cols:
+            r0, r1 = max(0, r - window), min(rows, r + window + 1)
+            c0, c1 = max(0, c - window), min(cols, c + window + 1)
+            out[i] = not _any_finite(costs, r0, r1, c0, c1)
     return out
+
+
+@njit(cache=True, nogil=True)
+def _any_finite(costs, r0, r1, c0, c1):
+    """Whether costs[r0:r1, c0:c1] holds a finite value; stops at the first."""
+    for r in range(r0, r1):
+        for c in range(c0, c1):
+            if costs[r, c] < np.inf:
+                return True
+    return False
 
 
 def _in_pocket(ground: Ground, o: PlannerOptions, resolution_m: float) -> bool:
