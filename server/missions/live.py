@@ -74,6 +74,9 @@ class LiveMission:
         self.robots: dict[int, RobotRuntime] = {}
         self.status = S.CREATED
         self._tasks: set[asyncio.Task] = set()
+        self._finishing = asyncio.Lock()
+        """Held while the mission ends: a robot's last upload and a teammate's hold may both
+        end it at once, and only the first may."""
 
     async def _work(self, fn, *args):
         """Run fn in the mission's worker thread."""
@@ -158,8 +161,11 @@ class LiveMission:
             await self.finish(S.STOPPED, "operator stop")
 
     async def finish(self, final: MissionStatus, reason: str) -> None:
-        if self.status in FINAL:
-            return
+        async with self._finishing:
+            if self.status not in FINAL:
+                await self._end(final, reason)
+
+    async def _end(self, final: MissionStatus, reason: str) -> None:
         if final is S.STOPPED and self.status is not S.STOPPING:
             if self.status is S.CREATED:
                 await self._set_status(S.STOPPED, reason)

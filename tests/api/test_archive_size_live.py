@@ -54,13 +54,35 @@ def _paused_at(client: httpx.Client, mid: int, at_least: int) -> list[int]:
         time.sleep(0.05)
     if client.post(f"/api/missions/{mid}/pause").status_code == 200:
         wait_status(client, mid, {"paused"})
-    return _panoramas(client, mid)
+    return _settled(client, mid)
+
+
+def _settled(client: httpx.Client, mid: int, quiet_s: float = 1.5) -> list[int]:
+    """The mission's panoramas once none has arrived for quiet_s: a robot that uploaded
+    just before the pause still has its panorama stored (server/missions/states.py)."""
+    deadline = time.monotonic() + 60
+    last, since = _panoramas(client, mid), time.monotonic()
+    while time.monotonic() - since < quiet_s:
+        assert time.monotonic() < deadline, f"mission {mid} still gaining panoramas while paused"
+        time.sleep(0.1)
+        now = _panoramas(client, mid)
+        if now != last:
+            last, since = now, time.monotonic()
+    return last
 
 
 def _compare(client: httpx.Client, mid: int) -> dict:
     """{include: (estimate, streamed bytes)} at one panorama count; the count must not
-    change while they are taken."""
-    before = _panoramas(client, mid)
+    change while they are taken (a late upload: settle and take them again)."""
+    for _ in range(3):
+        before = _settled(client, mid)
+        compared = _compare_once(client, mid)
+        if _panoramas(client, mid) == before:
+            return compared
+    raise AssertionError(f"mission {mid}: panoramas kept arriving while paused")
+
+
+def _compare_once(client: httpx.Client, mid: int) -> dict:
     url = f"/api/missions/{mid}/archive"
     estimates = {}
     for include in ("", "mcap,e57"):
@@ -72,7 +94,6 @@ def _compare(client: httpx.Client, mid: int) -> dict:
     streamed = {
         include: len(client.get(url, params={"include": include}).content) for include in estimates
     }
-    assert _panoramas(client, mid) == before, "a panorama arrived while paused"
     out = {}
     for include, size in estimates.items():
         exact = client.get(f"/api/missions/{mid}").json()["status"] == "completed"

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import asyncio
 
+import httpx
 import websockets
 from live_server import wait_status
 
@@ -57,3 +58,35 @@ def test_the_last_panorama_after_a_pause_completes_the_mission(server, client):
     mission = wait_status(client, mid, {"completed", "failed"}, timeout_s=30)
     assert mission["status"] == "completed", mission.get("status_reason")
     assert client.get(f"/api/missions/{mid}/panoramas").json()[0]["index"] == 0
+
+
+def test_two_robots_ending_the_mission_at_once_end_it_once(tmp_path):
+    """Found on the lab with two simulated robots: one robot's last upload and its
+    teammate's hold both ended the mission, and the second end failed that robot's
+    connection ("mission is completed: cannot go to completed")."""
+    from server.api.inprocess import InProcessServer
+    from server.missions.states import MissionStatus
+
+    live = InProcessServer(tmp_path).start()
+    try:
+        with httpx.Client(base_url=live.url, timeout=30) as http:
+            body = {"name": "two ends", "world": "lab", "planner": "angle",
+                    "robots": [{"name": "field", "kind": "remote"}]}  # fmt: skip
+            mid = http.post("/api/missions", json=body).json()["id"]
+            assert http.post(f"/api/missions/{mid}/start").status_code == 200
+            runner = live.app.state.service.runners[mid]
+
+            async def both():
+                done = MissionStatus.COMPLETED
+                return await asyncio.gather(
+                    runner.finish(done, "budget reached"),
+                    runner.finish(done, "best reward below threshold"),
+                    return_exceptions=True,
+                )
+
+            ends = asyncio.run_coroutine_threadsafe(both(), runner._loop).result(30)
+            assert ends == [None, None], ends
+            mission = http.get(f"/api/missions/{mid}").json()
+            assert (mission["status"], mission["termination"]) == ("completed", "budget reached")
+    finally:
+        live.stop()

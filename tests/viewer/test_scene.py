@@ -211,15 +211,22 @@ def test_a_running_mission_gains_clouds_without_resending_old_ones(live, client,
     view = newest_view(live, created["id"])
     assert client.post(f"/api/missions/{created['id']}/start").status_code == 200
     seen: dict[int, object] = {}
+    stored: list[int] = []
     deadline = time.monotonic() + 90
     while time.monotonic() < deadline:
         for pid, handle in list(view.drawing._clouds.items()):
             assert seen.setdefault(pid, handle) is handle  # added once, never replaced
         status = client.get(f"/api/missions/{created['id']}").json()["status"]
-        if status == "completed" and live.viewer.wait_idle(created["id"], 30) and len(seen) == 6:
-            break
+        if status == "completed" and live.viewer.wait_idle(created["id"], 30):
+            # Two live robots may end the lab before the budget (the planner's stop rule
+            # sees their captures in arrival order): every stored panorama has its cloud.
+            listed = client.get(f"/api/missions/{created['id']}/panoramas").json()
+            stored = [p["id"] for p in listed]
+            if set(seen) == set(stored):
+                break
         time.sleep(0.1)
-    assert len(seen) == 6 and len(view.drawing._clouds) == 6
+    assert len(stored) >= 3, f"the mission ended too soon to show clouds arriving: {stored}"
+    assert set(seen) == set(stored) == set(view.drawing._clouds), (sorted(seen), stored)
 
 
 def test_with_a_key_the_view_needs_it_and_the_cookie_opens_it(tmp_path):
