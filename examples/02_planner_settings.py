@@ -19,12 +19,11 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from dataclasses import fields
 
 from server.evaluation.metric import quality_curve, wall_segments
 from server.evaluation.visibility import reachable_from_any
-from server.explore.decision import PlannerOptions
 from server.explore.registry import PLANNER_NAMES, planner_spec
+from server.missions.parameters import parse_option
 from server.missions.simulation import SimOptions, SimulatedMission
 from server.worlds.world import load_world
 
@@ -32,16 +31,11 @@ BUDGETS = (5, 10, 15, 20, 30, 50, 100, 200)
 
 
 def parse_setting(text: str) -> tuple[str, object]:
-    name, _, value = text.partition("=")
-    types = {f.name: f.type for f in fields(PlannerOptions)}
-    if name not in types or types[name] not in ("int", "float", "str", "bool", "float | None"):
-        raise argparse.ArgumentTypeError(f"no planner option {name!r}")
-    kind = types[name]
-    if kind == "float | None":
-        return name, None if value.lower() == "none" else float(value)
-    if kind == "bool":
-        return name, value.lower() in ("1", "true", "yes")
-    return name, {"int": int, "float": float, "str": str}[kind](value)
+    """One --set NAME=VALUE, typed as PlannerOptions declares it."""
+    try:
+        return parse_option(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def run(world_name: str, planner: str, robots: int, settings: dict) -> dict:

@@ -32,10 +32,8 @@ generate`). Nothing is written to disk.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -43,6 +41,7 @@ from server.evaluation.metric import quality_curve, wall_segments
 from server.evaluation.runs import seeded_starts
 from server.evaluation.visibility import reachable_from_any
 from server.explore.registry import planner_spec
+from server.missions.parameters import parse_option
 from server.missions.simulation import SimOptions, SimulatedMission
 from server.worlds.world import load_world
 
@@ -50,22 +49,14 @@ REFERENCES = ("frontier", "occupancy")
 FRACTIONS = (0.25, 0.5, 0.75, 1.0)
 
 
-def _settings_module():
-    """examples/02_planner_settings.py, for its option parser (a file name with a digit
-    first cannot be imported by name)."""
-    path = Path(__file__).with_name("02_planner_settings.py")
-    spec = importlib.util.spec_from_file_location("planner_settings", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def parse_variant(text: str) -> tuple[str, dict]:
     name, _, settings = text.partition(":")
     if not name:
         raise argparse.ArgumentTypeError(f"variant {text!r} needs a name: NAME:OPTION=VALUE")
-    parse = _settings_module().parse_setting
-    return name, dict(parse(item) for item in settings.split(",") if item)
+    try:
+        return name, dict(parse_option(item) for item in settings.split(",") if item)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"variant {name}: {exc}") from None
 
 
 def run(world, planner: str, robots: int, seed: int, settings: dict) -> dict:

@@ -79,6 +79,34 @@ def _expand_generated(names: list[str], folder: Path) -> list[str]:
     return out
 
 
+def _planner_options(settings: list[str], planners: list[str]) -> dict:
+    """--set NAME=VALUE ... as {name: value}; CliError for an unknown option, a bad value, or
+    one that no benchmarked planner reads."""
+    from dataclasses import replace
+
+    from server.explore.registry import planner_spec
+    from server.missions.parameters import parse_option
+
+    options = {}
+    for text in settings:
+        try:
+            name, value = parse_option(text)
+        except ValueError as exc:
+            raise CliError(f"--set: {exc}") from None
+        options[name] = value
+    for name in options:
+        if not any(name in planner_spec(p).option_names for p in planners):
+            raise CliError(f"--set {name}: none of the planners {' '.join(planners)} reads it")
+    for planner in planners:
+        spec = planner_spec(planner)
+        own = {k: v for k, v in options.items() if k in spec.option_names}
+        try:
+            replace(spec.options(), **own)
+        except ValueError as exc:
+            raise CliError(f"--set: {exc}") from None
+    return options
+
+
 def _run_line(done: dict) -> str:
     """One finished (or failed, or skipped) run as a progress line."""
     from server.evaluation.runs import NOT_RUN
@@ -132,6 +160,7 @@ def _benchmark(args: argparse.Namespace) -> None:
         raise CliError("augmented-frontier needs angle in --planners (it matches its count)")
     if args.out.exists() and not args.out.is_dir():
         raise CliError(f"--out {args.out} is a file, not a folder")
+    options = _planner_options(args.set or [], planners)
     worlds = _benchmark_worlds(args)
     runner, where = _runner(args.ray), f"{jobs} processes"
     if runner is not None:
@@ -150,8 +179,9 @@ def _benchmark(args: argparse.Namespace) -> None:
 
         try:
             summaries = run_benchmark(
-                worlds, planners, seeds, args.out, jobs, progress, args.report_only, runner
-            )
+                worlds, planners, seeds, args.out, jobs, progress, args.report_only, runner,
+                options,
+            )  # fmt: skip
         except (ValueError, ClusterError) as exc:
             raise CliError(str(exc)) from exc
     meta = {
@@ -159,6 +189,7 @@ def _benchmark(args: argparse.Namespace) -> None:
         "code": code,
         "worlds": [w.__dict__ for w in worlds],
         "planners": planners,
+        "planner_options": options,
         "seeds": seeds,
         "jobs": jobs,
         "runner": "processes" if runner is None else f"ray {args.ray or 'local'}",
@@ -236,6 +267,14 @@ def add_benchmark(commands) -> None:
         "--report-only",
         action="store_true",
         help="run nothing: report the finished runs in OUT, list the missing ones",
+    )
+    benchmark.add_argument(
+        "--set",
+        nargs="+",
+        metavar="NAME=VALUE",
+        help="planner options (server/explore/decision.py) for every planner that reads them, "
+        "e.g. --set refine_reward=75 beam_subset=independent; a run is reused only if made "
+        "with the same, so give a sweep its own --out",
     )
     benchmark.add_argument("--quiet", action="store_true", help="no progress bar")
     benchmark.set_defaults(run=_benchmark)

@@ -76,8 +76,15 @@ class ProcessRuns:
         return self.pool.submit(run_safely, spec, root)
 
 
-def first_runs(worlds, planners, seeds: int) -> list[RunSpec]:
-    """Every run that does not wait for another, longest first (augmented waits for angle)."""
+def options_for(planner: str, options: dict) -> tuple[tuple[str, object], ...]:
+    """Of the options set for a benchmark, those the planner reads, in a stable order."""
+    reads = PLANNERS_BY_NAME[planner].option_names
+    return tuple(sorted((name, value) for name, value in options.items() if name in reads))
+
+
+def first_runs(worlds, planners, seeds: int, options: dict | None = None) -> list[RunSpec]:
+    """Every run that does not wait for another, longest first (augmented waits for angle).
+    options: planner options set for every planner that reads them."""
     runs = []
     for spec in worlds:
         world = world_of(spec.world)
@@ -89,12 +96,15 @@ def first_runs(worlds, planners, seeds: int) -> list[RunSpec]:
             for planner in planners:
                 if planner != AUGMENTED:
                     cost = size * PLANNERS_BY_NAME[planner].run_cost
-                    runs.append((cost, RunSpec(spec, planner, seed, starts)))
+                    own = options_for(planner, options or {})
+                    runs.append((cost, RunSpec(spec, planner, seed, starts, options=own)))
     runs.sort(key=lambda item: -item[0])
     return [run for _, run in runs]
 
 
-def follow_up(done: dict, runs_by_key: dict, planners, finished: dict) -> RunSpec | None:
+def follow_up(
+    done: dict, runs_by_key: dict, planners, finished: dict, options: dict | None = None
+) -> RunSpec | None:
     """The augmented-frontier run that done unlocks: its count is the angle run's, and it
     waits for the frontier run of the same seed too (when that is planned) to reuse its
     drive. finished: {(world, robots, seed, planner): panoramas or None if it failed} of
@@ -109,7 +119,8 @@ def follow_up(done: dict, runs_by_key: dict, planners, finished: dict) -> RunSpe
     count = finished[(*key, "angle")]
     if angle is None or count is None:
         return None  # the angle run failed: there is no count to match
-    return RunSpec(angle.world, AUGMENTED, angle.seed, angle.starts, count)
+    own = options_for(AUGMENTED, options or {})
+    return RunSpec(angle.world, AUGMENTED, angle.seed, angle.starts, count, own)
 
 
 def run_benchmark(
@@ -121,16 +132,18 @@ def run_benchmark(
     progress: Callable[[dict], None] | None = None,
     report_only: bool = False,
     runner: Callable[[int], ProcessRuns] | None = None,
+    options: dict | None = None,
 ) -> list[dict]:
     """Run everything, jobs processes at a time (1: in this process); summaries in order
     of completion. progress is called once per finished run. report_only runs nothing:
     it collects the finished runs and marks the others NOT_RUN. runner(jobs) makes what
     runs them when jobs > 1: a ProcessRuns by default, distributed.RayRuns for a cluster
-    (anything whose submit(spec, root) gives a Future of the summary, folder written)."""
+    (anything whose submit(spec, root) gives a Future of the summary, folder written).
+    options: planner options (name -> value) for every planner that reads them."""
     if AUGMENTED in planners and "angle" not in planners:
         raise ValueError("augmented-frontier needs the angle planner (for its panorama count)")
     jobs = jobs or os.cpu_count() or 1
-    queue = first_runs(worlds, planners, seeds)
+    queue = first_runs(worlds, planners, seeds, options)
     by_key = {(r.world.label, r.world.robots, r.planner, r.seed): r for r in queue}
     summaries: list[dict] = []
 
@@ -143,7 +156,7 @@ def run_benchmark(
         )
         if progress:
             progress(done)
-        return follow_up(done, by_key, planners, counts)
+        return follow_up(done, by_key, planners, counts, options)
 
     if (jobs == 1 and runner is None) or report_only:
         while queue:

@@ -170,6 +170,14 @@ def write_benchmark_report(
     return doc
 
 
+def _options_line(options: dict | None) -> list[str]:
+    """The planner options the runs were set with (`--set`), if any."""
+    if not options:
+        return []
+    settings = ", ".join(f"`{name}={value}`" for name, value in sorted(options.items()))
+    return ["", f"Planner options set for every planner that reads them: {settings}."]
+
+
 def _head(doc: dict) -> list[str]:
     """The report up to the targets: what ran, Table 1, blind spots, targets."""
     meta, summaries, rows = doc, doc["runs"], doc["rows"]
@@ -187,6 +195,7 @@ def _head(doc: dict) -> list[str]:
         )
         + f"{len(summaries)} runs ({sum(bool(s.get('reused')) for s in summaries)} reused from "
         f"earlier invocations), {run_seconds:.0f} s of run wall time in all.",
+        *_options_line(meta.get("planner_options")),
         "",
         "Means ± sample standard deviation over seeds. Seed 0 starts at the world's default "
         f"starts; seed k >= 1 moves every start by up to {meta.get('start_jitter_m')} m. "

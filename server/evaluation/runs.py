@@ -21,7 +21,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cache
 from pathlib import Path
 
@@ -60,6 +60,9 @@ class RunSpec:
     starts: tuple[tuple[float, float], ...]
     match_panoramas: int | None = None
     """Augmented frontier only: the angle run's panorama count."""
+    options: tuple[tuple[str, object], ...] = ()
+    """Planner options set for this run (`vantage benchmark --set`), over the planner's
+    defaults; only options the planner reads (PlannerSpec.option_names)."""
 
     def folder(self, root: Path) -> Path:
         return root / "runs" / self.world.key / self.planner / f"seed{self.seed}"
@@ -74,6 +77,8 @@ class RunSpec:
             "starts": [list(s) for s in self.starts],
             "max_panoramas": self.world.max_panoramas,
             "match_panoramas": self.match_panoramas,
+            # Only when set, so runs made with the defaults before --set existed are reused.
+            **({"options": dict(self.options)} if self.options else {}),
         }
 
 
@@ -177,9 +182,17 @@ def _finished(spec: RunSpec, folder: Path) -> dict | None:
 
 def _explored(spec: RunSpec, folder: Path, world_name: str) -> tuple[dict, dict] | None:
     """(captures doc, metrics) of a `vantage explore` run in folder made with spec's
-    settings, e.g. one started by hand before the benchmark; None if there is none."""
+    settings, e.g. one started by hand before the benchmark; None if there is none. Not the
+    files of a benchmark run made with other settings (its summary says so), nor for a run
+    with planner options set (a hand-made run's files do not record them)."""
     from server.missions.core import BUDGET_REACHED
 
+    try:
+        made = json.loads((folder / "summary.json").read_text()).get("settings")
+    except (OSError, ValueError, AttributeError):
+        made = None
+    if spec.options or (made is not None and made != spec.settings()):
+        return None
     try:
         doc = json.loads((folder / "captures.json").read_text())
         metrics = json.loads((folder / "metrics.json").read_text())
@@ -210,7 +223,7 @@ DRIVE_FILE = "drive.json"
 
 
 def _frontier_spec(spec: RunSpec) -> RunSpec:
-    return RunSpec(spec.world, "frontier", spec.seed, spec.starts)
+    return RunSpec(spec.world, "frontier", spec.seed, spec.starts, options=spec.options)
 
 
 def _write_drive(spec: RunSpec, result, folder: Path) -> None:
@@ -272,6 +285,9 @@ def _explore(spec: RunSpec, world, folder: Path) -> tuple[dict, dict]:
         max_panoramas=spec.world.max_panoramas,
         panorama_width=None,
     )
+    if spec.options:
+        planner_options = replace(options.planner_options, **dict(spec.options))
+        options = replace(options, planner_options=planner_options)
     extra = {}
     reused = None
     if spec.planner == AUGMENTED:

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from server.explore.beams import BEAM_SUBSETS
 from server.explore.csqmi import BeamModel
 from server.explore.grid import AngleGrid
 
@@ -123,6 +124,10 @@ class PlannerOptions:
             raise ValueError(f"refine margin must be positive, got {self.refine_margin}")
         if self.team_regions is not None and not 0 <= self.team_regions <= 1:
             raise ValueError(f"team regions must be a share of 0-1, got {self.team_regions}")
+        if self.beam_subset not in BEAM_SUBSETS:
+            raise ValueError(
+                f"beam subset must be one of {', '.join(BEAM_SUBSETS)}, got {self.beam_subset!r}"
+            )
         if not 1 <= self.tour_stops <= 5:
             raise ValueError(f"tour stops must be 1-5, got {self.tour_stops}")
 

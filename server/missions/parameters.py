@@ -28,3 +28,30 @@ def planner_options(parameters: dict | None, planner: str) -> PlannerOptions:
     stored = (parameters or {}).get("planner_options", {})
     known = {k: v for k, v in stored.items() if k in STORED_OPTIONS}
     return replace(planner_spec(planner).options(), **known)
+
+
+_OPTION_TYPES = {f.name: f.type for f in fields(PlannerOptions) if f.name in STORED_OPTIONS}
+
+
+def parse_option(text: str) -> tuple[str, object]:
+    """("refine_reward", 75.0) from "refine_reward=75": one scalar planner option, typed as
+    PlannerOptions declares it ("none" for an optional threshold that is off). ValueError
+    naming the problem."""
+    name, sep, value = text.partition("=")
+    name, value = name.strip(), value.strip()
+    if not sep or not name or not value:
+        raise ValueError(f"a planner option is NAME=VALUE, got {text!r}")
+    kind = _OPTION_TYPES.get(name)
+    if kind is None:
+        raise ValueError(f"no planner option {name!r}; options: {', '.join(STORED_OPTIONS)}")
+    if kind == "float | None" and value.lower() == "none":
+        return name, None
+    if kind == "bool":
+        if value.lower() not in ("true", "false", "1", "0", "yes", "no"):
+            raise ValueError(f"{name} is true or false, got {value!r}")
+        return name, value.lower() in ("true", "1", "yes")
+    convert = {"int": int, "float": float, "float | None": float, "str": str}[kind]
+    try:
+        return name, convert(value)
+    except ValueError:
+        raise ValueError(f"{name} takes a number, got {value!r}") from None

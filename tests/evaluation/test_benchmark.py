@@ -209,6 +209,27 @@ def test_a_real_run_matches_augmented_to_angle_and_reuses_finished_folders(lab_b
     assert sorted(map(json.dumps, map(strip, again))) == sorted(map(json.dumps, map(strip, runs)))
 
 
+def test_set_options_reach_only_the_planners_that_read_them(lab_benchmark, tmp_path):
+    root, runs = lab_benchmark
+    copy = tmp_path / "set"
+    shutil.copytree(root, copy)
+    never = {"refine_reward": 1e9}  # explore only: the angle runs end differently
+    redone = run_benchmark([WorldSpec("lab", "lab", 1)], seeds=1, root=copy, jobs=1, options=never)
+    by_planner = {s["planner"]: s for s in redone}
+    for planner in ("angle", "occupancy"):
+        assert by_planner[planner]["settings"]["options"] == never
+        assert not by_planner[planner]["reused"]
+    assert "refine threshold 1e+09 nats" in by_planner["angle"]["termination"]
+    assert "options" not in by_planner["frontier"]["settings"]  # frontier reads no such option
+    assert by_planner["frontier"]["reused"]
+    default = next(s for s in runs if s["planner"] == "angle")
+    assert "refine threshold 90 nats" in default["termination"]
+    # The defaults again: the folders now hold the --set runs, so the CSQMI runs are redone.
+    again = {s["planner"]: s for s in run_benchmark([WorldSpec("lab", "lab", 1)], seeds=1,
+                                                    root=copy, jobs=1)}  # fmt: skip
+    assert not again["angle"]["reused"] and "options" not in again["angle"]["settings"]
+
+
 def test_augmented_from_the_saved_drive_equals_driving_again(lab_benchmark, tmp_path):
     root, runs = lab_benchmark
     saved = next(s for s in runs if s["planner"] == "augmented-frontier")
@@ -318,6 +339,12 @@ def test_the_command_runs_a_process_pool_end_to_end(tmp_path):
         (("--worlds", "lab", "--robots", "3"), "--robots"),
         (("--worlds", "lab", "--max-panoramas", "0"), "--max-panoramas"),
         (("--planners", "frontier", "augmented-frontier"), "angle"),
+        (("--set", "nope=1"), "'nope'"),
+        (("--set", "refine_reward=lots"), "refine_reward takes a number"),
+        (("--set", "explore_first=maybe"), "explore_first is true or false"),
+        (("--set", "beam_subset=some"), "beam subset must be one of all, independent"),
+        (("--set", "tour_stops=9"), "tour stops must be 1-5"),
+        (("--planners", "frontier", "--set", "refine_reward=75"), "none of the planners"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_2(tmp_path, args, names):
