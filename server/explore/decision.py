@@ -173,8 +173,12 @@ class PlanRequest:
     grid: AngleGrid
     robot_xy: tuple[float, float]
     other_goals: tuple[tuple[float, float], ...] = ()
+    """Teammates' active goals."""
     captures: tuple[tuple[float, float], ...] = ()
     robot: int = 0
+    failed_goals: tuple[tuple[float, float], ...] = ()
+    """Goals this robot lately failed to reach: excluded as a teammate's goal is, but no
+    teammate is headed there (team_regions reads other_goals only)."""
 
 
 @dataclass(frozen=True)

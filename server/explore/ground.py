@@ -225,8 +225,10 @@ def _nearest_clear(traversable, costs, cr, cc, radius, captures, spacing, ox, oy
 def excluded_mask(
     x: np.ndarray, y: np.ndarray, request: PlanRequest, o: PlannerOptions
 ) -> np.ndarray:
-    """bool (n,): candidates near another robot's goal or an earlier panorama."""
-    goals = np.asarray(request.other_goals, dtype=np.float64).reshape(-1, 2)
+    """bool (n,): candidates near another robot's goal, a goal this robot failed to reach,
+    or an earlier panorama."""
+    goals = np.asarray(request.other_goals + request.failed_goals, dtype=np.float64)
+    goals = goals.reshape(-1, 2)
     captures = np.asarray(request.captures, dtype=np.float64).reshape(-1, 2)
     excluded = np.zeros(len(x), dtype=bool)
     _mark_near(x, y, goals, o.exclusion_radius_m, True, excluded)

@@ -301,8 +301,10 @@ class MissionCore:
     def _plan(self, r: TeamRobot) -> Decision:
         captures = tuple((c.x, c.y) for c in self.captures)
         r.failed_goals = [(g, until) for g, until in r.failed_goals if until > len(self.captures)]
-        excluded = self.goals_except(r.index) + tuple(g for g, _ in r.failed_goals)
-        request = PlanRequest(self.grid, (r.x, r.y), excluded, captures, r.index)
+        failed = tuple(g for g, _ in r.failed_goals)
+        request = PlanRequest(
+            self.grid, (r.x, r.y), self.goals_except(r.index), captures, r.index, failed
+        )
         return self.planner.plan(request)
 
     def _commit(self, r: TeamRobot, decision: Decision) -> Assignment:

@@ -331,3 +331,24 @@ def test_team_regions_keep_a_robot_on_its_side_of_a_teammates_goal():
         assert math.dist(own.goal_xy, robot) <= math.dist(own.goal_xy, teammate)
         assert 0.5 * best.ratio <= own.ratio < best.ratio
     assert decisions[0.9].goal_xy == best.goal_xy  # its own side's best is worth < 0.9
+
+
+def test_a_goal_the_robot_failed_is_excluded_but_splits_no_region():
+    """A failed goal keeps candidates away as a teammate's goal does; no teammate is headed
+    there, so team_regions does not give its side of the building away."""
+    grid = AngleGrid(ROOM, 4)
+    start, robot, failed = (1.5, 1.5), (1.0, 1.0), (5.0, 1.5)
+    _observe(grid, _room_solid(), start)
+    options = PlannerOptions(team_regions=0.0)
+    teammate = CsqmiPlanner(options).plan(
+        PlanRequest(grid, robot, other_goals=(failed,), captures=(start,))
+    )
+    own_failure = CsqmiPlanner(options).plan(
+        PlanRequest(grid, robot, captures=(start,), failed_goals=(failed,))
+    )
+    unsplit = CsqmiPlanner(PlannerOptions()).plan(
+        PlanRequest(grid, robot, other_goals=(failed,), captures=(start,))
+    )
+    assert own_failure.goal_xy == unsplit.goal_xy != teammate.goal_xy
+    radius = options.exclusion_radius_m
+    assert math.dist(own_failure.goal_xy, failed) > radius
