@@ -78,7 +78,7 @@ class Planner(ABC):
         wider = ground_out_of_trap(request.grid, ground, request, self.options)
         if wider is None:
             return decision
-        escape = self.decide(request, wider, time.perf_counter())
+        escape = self.decide(request, wider, t0)  # its seconds count both attempts
         return escape if escape.goal_xy is not None else decision
 
     @abstractmethod
