@@ -3,6 +3,7 @@ candidates and the decision record, and the reasons a planner stops."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -57,6 +58,14 @@ class PlannerOptions:
     """Every other candidate (refining: new perspectives on known walls) must be worth this
     much. 90 nats holds a mission to about twice frontier's panoramas on most plans (60
     refined further, to 2.4x, for a few points fewer blind spots: docs/results.md)."""
+    refine_poor_reward: float | None = None
+    """When no candidate is worth refine_reward, refining candidates worth this much are
+    still taken while at least refine_poor_share of the team's known wall is imaged under
+    20 px (its live quality map: server/missions/quality_map.py, read from the angle
+    layers, so a one-layer grid never lowers the bar); None: stop at refine_reward."""
+    refine_poor_share: float = 0.14
+    """The share of known wall segments seen under 20 px above which refine_poor_reward
+    applies."""
     refine_while_exploring: bool = True
     """False is the paper code's rule: refine_reward applies only once no reachable frontier
     is left, and min_reward to every candidate before (a frontier pose in a narrow corridor
@@ -122,6 +131,10 @@ class PlannerOptions:
             raise ValueError("speed and capture time must be positive")
         if self.refine_margin is not None and not self.refine_margin > 0:
             raise ValueError(f"refine margin must be positive, got {self.refine_margin}")
+        if self.refine_poor_reward is not None and not self.refine_poor_reward > 0:
+            raise ValueError(f"refine poor reward must be positive, got {self.refine_poor_reward}")
+        if not 0 <= self.refine_poor_share <= 1:
+            raise ValueError(f"refine poor share must be 0-1, got {self.refine_poor_share}")
         if self.team_regions is not None and not 0 <= self.team_regions <= 1:
             raise ValueError(f"team regions must be a share of 0-1, got {self.team_regions}")
         if self.beam_subset not in BEAM_SUBSETS:
@@ -179,6 +192,9 @@ class PlanRequest:
     failed_goals: tuple[tuple[float, float], ...] = ()
     """Goals this robot lately failed to reach: excluded as a teammate's goal is, but no
     teammate is headed there (team_regions reads other_goals only)."""
+    poorly_imaged: Callable[[], float | None] | None = None
+    """The share of the team's known wall segments seen under 20 px, asked for only when
+    the planner would stop (refine_poor_reward); None, or a None answer: not known."""
 
 
 @dataclass(frozen=True)

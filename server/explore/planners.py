@@ -206,6 +206,10 @@ class CsqmiPlanner(Planner):
             eligible &= exploring
             if o.refine_margin is not None:
                 eligible |= held & (ratio >= o.refine_margin * ratio[eligible].max())
+        poor = None if eligible.any() else self._poorly_imaged(request, reward, threshold, excluded)
+        if poor is not None and poor >= o.refine_poor_share:
+            threshold = np.where(exploring, o.min_reward, o.refine_poor_reward)
+            eligible = ~excluded & (reward >= threshold)
         order = np.argsort(-ratio, kind="stable")
         top = order[: o.top_k]
         best = int(order[np.flatnonzero(eligible[order])[0]]) if eligible.any() else None
@@ -225,6 +229,7 @@ class CsqmiPlanner(Planner):
         counts = (len(cells), int(excluded.sum()))
         if best is None:
             reason, detail = _why_stopped(reward, threshold, excluded, o)
+            detail += _poor_note(poor, o)
             return _stop(self.name, request, reason, records, *counts, seconds, detail, o.cost_unit)
         path = path_xy(grid, ground, (int(cells[best, 0]), int(cells[best, 1])))
         seconds["total"] = time.perf_counter() - t0
@@ -235,6 +240,18 @@ class CsqmiPlanner(Planner):
             float(cost[best]), records, *counts, None, seconds, o.cost_unit, phase,
             float(threshold[best]),
         )  # fmt: skip
+
+    def _poorly_imaged(self, request: PlanRequest, reward, threshold, excluded) -> float | None:
+        """The share of known wall seen under 20 px, asked for only when the lower bar
+        would make a refining candidate eligible (the map's quality costs a second on
+        willow; a mission's last decisions mostly find nothing worth even that bar)."""
+        o = self.options
+        if o.refine_poor_reward is None or request.poorly_imaged is None:
+            return None
+        refining = threshold == o.refine_reward
+        if not (refining & ~excluded & (reward >= o.refine_poor_reward)).any():
+            return None
+        return request.poorly_imaged()
 
     def _exploring(self, x: np.ndarray, y: np.ndarray, frontiers) -> np.ndarray:
         """bool (n,): candidates that explore, and so need only min_reward."""
@@ -329,6 +346,16 @@ def _why_stopped(reward, threshold, excluded, o: PlannerOptions) -> tuple[str, s
     return EXPLORED, (
         f"best candidate {_floor1(reward[i])} nats < {kind} threshold {threshold[i]:g} nats"
     )
+
+
+def _poor_note(poor: float | None, o: PlannerOptions) -> str:
+    """What the known wall's quality did to the refine threshold, for a stop's detail."""
+    if poor is None:
+        return ""
+    share = f"{100 * poor:.1f} % of known wall is under 20 px"
+    if poor >= o.refine_poor_share:
+        return f" (lowered from {o.refine_reward:g} while {share})"
+    return f"; {share} (< {100 * o.refine_poor_share:g} %)"
 
 
 class FrontierPlanner(Planner):

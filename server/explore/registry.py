@@ -29,6 +29,8 @@ _CSQMI_OPTIONS = (
     "capture_spacing_m",
     "min_reward",
     "refine_reward",
+    "refine_poor_reward",
+    "refine_poor_share",
     "refine_while_exploring",
     "explore_reward",
     "explore_first",

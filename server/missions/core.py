@@ -147,6 +147,8 @@ class MissionCore:
     """How robots that need a goal together share them out: GREEDY or AUCTION."""
     captures: list[TeamCapture] = field(default_factory=list)
     decisions: list[Decision] = field(default_factory=list)
+    _poorly_imaged: tuple[int, float | None] | None = field(default=None, init=False, repr=False)
+    """(captures, share) of the last poorly_imaged answer."""
 
     def __post_init__(self) -> None:
         if self.assignment not in ASSIGNMENTS:
@@ -303,8 +305,9 @@ class MissionCore:
         r.failed_goals = [(g, until) for g, until in r.failed_goals if until > len(self.captures)]
         failed = tuple(g for g, _ in r.failed_goals)
         request = PlanRequest(
-            self.grid, (r.x, r.y), self.goals_except(r.index), captures, r.index, failed
-        )
+            self.grid, (r.x, r.y), self.goals_except(r.index), captures, r.index, failed,
+            self.poorly_imaged,
+        )  # fmt: skip
         return self.planner.plan(request)
 
     def _commit(self, r: TeamRobot, decision: Decision) -> Assignment:
@@ -322,6 +325,20 @@ class MissionCore:
     @staticmethod
     def _hold(r: TeamRobot, reason: str, decision: Decision | None = None) -> Assignment:
         return Assignment(r.index, None, np.zeros((0, 2)), decision, reason)
+
+    def poorly_imaged(self) -> float | None:
+        """The share of the team's known wall segments seen under 20 px from its captures
+        (the live quality map's), None on a one-layer grid (it cannot tell which side of a
+        wall was seen) or before any wall is seen. Kept until the next capture."""
+        if self._poorly_imaged is None or self._poorly_imaged[0] != len(self.captures):
+            share = None
+            if self.grid.layers == 4 and self.captures:
+                from server.missions.quality_map import compute_quality
+
+                xy = [(c.x, c.y) for c in self.captures]
+                share = compute_quality(0, self.grid, xy).summary["share_seen_under_threshold"]
+            self._poorly_imaged = (len(self.captures), share)
+        return self._poorly_imaged[1]
 
     def goals_except(self, robot: int) -> tuple[tuple[float, float], ...]:
         """Teammates' active goals, which the planner excludes."""

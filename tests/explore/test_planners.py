@@ -352,3 +352,40 @@ def test_a_goal_the_robot_failed_is_excluded_but_splits_no_region():
     assert own_failure.goal_xy == unsplit.goal_xy != teammate.goal_xy
     radius = options.exclusion_radius_m
     assert math.dist(own_failure.goal_xy, failed) > radius
+
+
+def test_poorly_imaged_walls_lower_the_refine_bar_only_when_the_planner_would_stop(
+    lattice_only,
+):
+    """refine_poor_reward: where no candidate is worth refine_reward, one worth the lower bar
+    is taken while the known wall's share under 20 px is at least refine_poor_share; the
+    share is asked for only then, and a stop says what it was."""
+    grid = AngleGrid(ROOM, 4)
+    start = (1.5, 1.5)
+    _observe(grid, _room_solid(), start)
+    asked = []
+
+    def request(share):
+        def poorly_imaged():
+            asked.append(share)
+            return share
+
+        return PlanRequest(grid, start, captures=(start,), poorly_imaged=poorly_imaged)
+
+    far = dict(candidate_stride=2, frontier_reach_m=0.0, refine_reward=1e9)
+    lowered = PlannerOptions(**far, refine_poor_reward=10.0, refine_poor_share=0.2)
+    going = CsqmiPlanner(lowered).plan(request(0.25))
+    assert going.goal_xy is not None and going.phase == "refine" and going.threshold == 10.0
+    stopped = CsqmiPlanner(lowered).plan(request(0.05))
+    assert stopped.goal_xy is None
+    assert stopped.stop_detail.endswith("; 5.0 % of known wall is under 20 px (< 20 %)")
+    assert asked == [0.25, 0.05]
+    # Without the option, or with a candidate worth refine_reward, nobody asks.
+    assert CsqmiPlanner(PlannerOptions(**far)).plan(request(0.25)).goal_xy is None
+    easy = PlannerOptions(candidate_stride=2, frontier_reach_m=0.0, refine_poor_reward=10.0)
+    assert CsqmiPlanner(easy).plan(request(0.25)).goal_xy is not None
+    out_of_reach = PlannerOptions(**far, refine_poor_reward=1e8)  # no candidate is worth it
+    assert CsqmiPlanner(out_of_reach).plan(request(0.25)).goal_xy is None
+    assert asked == [0.25, 0.05]
+    with pytest.raises(ValueError, match="refine poor share"):
+        PlannerOptions(refine_poor_share=1.5)

@@ -52,3 +52,31 @@ def test_fail_goal_frees_the_budget_slot_for_a_held_teammate():
     assert core.assign(0).go  # 2 captures + 1 in flight = the budget
     assert not core.assign(1).go and core.robots[1].phase is Phase.IDLE
     assert core.fail_goal(0) == (1,)
+
+
+def test_the_core_reports_its_known_walls_quality_and_only_from_the_angle_layers():
+    """MissionCore.poorly_imaged is the live quality map's share of seen known wall under
+    20 px, kept until the next capture; a one-layer grid cannot tell the sides apart."""
+    from server.missions.quality_map import compute_quality
+
+    lab = load_world("lab")
+    sensor = SimulatedSensor(lab, Camera(), None)
+    (x, y) = lab.starts[0]
+    core = MissionCore.for_team(lab.geometry, "angle", [("a", x, y, 0.0)])
+    assert core.poorly_imaged() is None  # no capture yet
+    core.assign(0)
+    capture(core, sensor)
+    expected = compute_quality(0, core.grid, [(x, y)]).summary["share_seen_under_threshold"]
+    assert core.poorly_imaged() == expected is not None
+    r = core.robots[0]
+    r.x, r.y = core.assign(0).goal_xy
+    capture(core, sensor)
+    xy = [(c.x, c.y) for c in core.captures]
+    assert (
+        core.poorly_imaged()
+        == compute_quality(0, core.grid, xy).summary["share_seen_under_threshold"]
+    )
+    flat = MissionCore.for_team(lab.geometry, "occupancy", [("a", x, y, 0.0)])
+    flat.assign(0)
+    capture(flat, sensor)
+    assert flat.poorly_imaged() is None
