@@ -58,14 +58,16 @@ class PlannerOptions:
     """Every other candidate (refining: new perspectives on known walls) must be worth this
     much. 90 nats holds a mission to about twice frontier's panoramas on most plans (60
     refined further, to 2.4x, for a few points fewer blind spots: docs/results.md)."""
-    refine_poor_reward: float | None = None
+    refine_poor_reward: float | None = 75.0
     """When no candidate is worth refine_reward, refining candidates worth this much are
     still taken while at least refine_poor_share of the team's known wall is imaged under
     20 px (its live quality map: server/missions/quality_map.py, read from the angle
-    layers, so a one-layer grid never lowers the bar); None: stop at refine_reward."""
+    layers, so a one-layer grid never lowers the bar); None: stop at refine_reward. Open
+    halls end with many walls seen only askew and refine on; corridors, whose walls are
+    seen well, stop at refine_reward and keep their panorama count (docs/results.md)."""
     refine_poor_share: float = 0.14
     """The share of known wall segments seen under 20 px above which refine_poor_reward
-    applies."""
+    applies (chosen on the generated plans, checked on the held-out ones)."""
     refine_while_exploring: bool = True
     """False is the paper code's rule: refine_reward applies only once no reachable frontier
     is left, and min_reward to every candidate before (a frontier pose in a narrow corridor

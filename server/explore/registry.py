@@ -114,7 +114,7 @@ PLANNERS: dict[str, PlannerSpec] = {
             True,
             "CSQMI on the 4-layer angle grid per second of mission time: explores while "
             "frontiers remain, then refines views of known walls while one is worth "
-            "refine_reward",
+            "refine_reward, or refine_poor_reward while the known walls are poorly imaged",
             CsqmiPlanner,
         ),
         PlannerSpec(
@@ -172,6 +172,7 @@ PLANNERS: dict[str, PlannerSpec] = {
             defaults=(
                 ("cost", "path"),
                 ("refine_reward", 150.0),
+                ("refine_poor_reward", None),
                 ("refine_while_exploring", False),
                 ("explore_first", False),
                 ("explore_collapsed", False),

@@ -381,7 +381,8 @@ def test_poorly_imaged_walls_lower_the_refine_bar_only_when_the_planner_would_st
     assert stopped.stop_detail.endswith("; 5.0 % of known wall is under 20 px (< 20 %)")
     assert asked == [0.25, 0.05]
     # Without the option, or with a candidate worth refine_reward, nobody asks.
-    assert CsqmiPlanner(PlannerOptions(**far)).plan(request(0.25)).goal_xy is None
+    off = PlannerOptions(**far, refine_poor_reward=None)
+    assert CsqmiPlanner(off).plan(request(0.25)).goal_xy is None
     easy = PlannerOptions(candidate_stride=2, frontier_reach_m=0.0, refine_poor_reward=10.0)
     assert CsqmiPlanner(easy).plan(request(0.25)).goal_xy is not None
     out_of_reach = PlannerOptions(**far, refine_poor_reward=1e8)  # no candidate is worth it
