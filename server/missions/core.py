@@ -329,8 +329,11 @@ class MissionCore:
     def poorly_imaged(self) -> float | None:
         """The share of the team's known wall segments seen under 20 px from its captures
         (the live quality map's), None on a one-layer grid (it cannot tell which side of a
-        wall was seen) or before any wall is seen. Kept until the next capture."""
-        if self._poorly_imaged is None or self._poorly_imaged[0] != len(self.captures):
+        wall was seen) or before any wall is seen. Kept until the team has 4 % more
+        panoramas (every one, below 50): on willow the map takes most of a second, and a
+        large team's robots ask at nearly every panorama near the end."""
+        n = len(self.captures)
+        if self._poorly_imaged is None or n >= self._poorly_imaged[0] + max(1, n // 25):
             share = None
             if self.grid.layers == 4 and self.captures:
                 from server.missions.quality_map import compute_quality
