@@ -355,7 +355,7 @@ def _poor_note(poor: float | None, o: PlannerOptions) -> str:
     share = f"{100 * poor:.1f} % of known wall is under 20 px"
     if poor >= o.refine_poor_share:
         return f" (lowered from {o.refine_reward:g} while {share})"
-    return f"; {share} (< {100 * o.refine_poor_share:g} %)"
+    return f" ({share}, < {100 * o.refine_poor_share:g} %)"
 
 
 class FrontierPlanner(Planner):

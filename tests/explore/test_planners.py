@@ -378,7 +378,7 @@ def test_poorly_imaged_walls_lower_the_refine_bar_only_when_the_planner_would_st
     assert going.goal_xy is not None and going.phase == "refine" and going.threshold == 10.0
     stopped = CsqmiPlanner(lowered).plan(request(0.05))
     assert stopped.goal_xy is None
-    assert stopped.stop_detail.endswith("; 5.0 % of known wall is under 20 px (< 20 %)")
+    assert stopped.stop_detail.endswith(" (5.0 % of known wall is under 20 px, < 20 %)")
     assert asked == [0.25, 0.05]
     # Without the option, or with a candidate worth refine_reward, nobody asks.
     off = PlannerOptions(**far, refine_poor_reward=None)
