@@ -84,6 +84,7 @@ def _planner_options(settings: list[str], planners: list[str]) -> dict:
     one that no benchmarked planner reads."""
     from dataclasses import replace
 
+    from server.evaluation.benchmark import options_for
     from server.explore.registry import planner_spec
     from server.missions.parameters import parse_option
 
@@ -94,16 +95,17 @@ def _planner_options(settings: list[str], planners: list[str]) -> dict:
         except ValueError as exc:
             raise CliError(f"--set: {exc}") from None
         options[name] = value
-    for name in options:
-        if not any(name in planner_spec(p).option_names for p in planners):
-            raise CliError(f"--set {name}: none of the planners {' '.join(planners)} reads it")
+    read = set()
     for planner in planners:
-        spec = planner_spec(planner)
-        own = {k: v for k, v in options.items() if k in spec.option_names}
+        own = dict(options_for(planner, options))
+        read |= own.keys()
         try:
-            replace(spec.options(), **own)
+            replace(planner_spec(planner).options(), **own)
         except ValueError as exc:
             raise CliError(f"--set: {exc}") from None
+    unread = sorted(options.keys() - read)
+    if unread:
+        raise CliError(f"--set {unread[0]}: none of the planners {' '.join(planners)} reads it")
     return options
 
 

@@ -206,7 +206,7 @@ class CsqmiPlanner(Planner):
             eligible &= exploring
             if o.refine_margin is not None:
                 eligible |= held & (ratio >= o.refine_margin * ratio[eligible].max())
-        poor = None if eligible.any() else self._poorly_imaged(request, reward, threshold, excluded)
+        poor = None if eligible.any() else self._poorly_imaged(request, reward, exploring, excluded)
         if poor is not None and poor >= o.refine_poor_share:
             threshold = np.where(exploring, o.min_reward, o.refine_poor_reward)
             eligible = ~excluded & (reward >= threshold)
@@ -241,15 +241,14 @@ class CsqmiPlanner(Planner):
             float(threshold[best]),
         )  # fmt: skip
 
-    def _poorly_imaged(self, request: PlanRequest, reward, threshold, excluded) -> float | None:
+    def _poorly_imaged(self, request: PlanRequest, reward, exploring, excluded) -> float | None:
         """The share of known wall seen under 20 px, asked for only when the lower bar
-        would make a refining candidate eligible (the map's quality costs a second on
+        would make a refining candidate eligible (the map's quality takes about 0.7 s on
         willow; a mission's last decisions mostly find nothing worth even that bar)."""
         o = self.options
         if o.refine_poor_reward is None or request.poorly_imaged is None:
             return None
-        refining = threshold == o.refine_reward
-        if not (refining & ~excluded & (reward >= o.refine_poor_reward)).any():
+        if not (~exploring & ~excluded & (reward >= o.refine_poor_reward)).any():
             return None
         return request.poorly_imaged()
 

@@ -336,11 +336,10 @@ class MissionCore:
         if self._poorly_imaged is None or n >= self._poorly_imaged[0] + max(1, n // 25):
             share = None
             if self.grid.layers == 4 and self.captures:
-                from server.missions.quality_map import compute_quality
+                from server.missions.quality_map import poorly_imaged_share
 
-                xy = [(c.x, c.y) for c in self.captures]
-                share = compute_quality(0, self.grid, xy).summary["share_seen_under_threshold"]
-            self._poorly_imaged = (len(self.captures), share)
+                share = poorly_imaged_share(self.grid, [(c.x, c.y) for c in self.captures])
+            self._poorly_imaged = (n, share)
         return self._poorly_imaged[1]
 
     def goals_except(self, robot: int) -> tuple[tuple[float, float], ...]:

@@ -134,6 +134,24 @@ def segment_cells(segments: WallSegments, geometry: GridGeometry) -> tuple:
     return rows, cols, index
 
 
+def _known_wall_pixels(grid: AngleGrid, states: np.ndarray, captures: np.ndarray, width_px):
+    """(segments, each one's best pixels) of the known walls seen from the captures."""
+    occupied = states == OCCUPIED  # what blocks a line of sight: every known wall
+    reachable = reachable_known_free(states, grid.geometry, captures)
+    segments = known_wall_segments(grid, reachable)
+    return segments, segment_pixels(occupied, grid.geometry, segments, captures, width_px)
+
+
+def poorly_imaged_share(
+    grid: AngleGrid, captures_xy, threshold_px: float = DEFAULT_THRESHOLD_PX
+) -> float | None:
+    """compute_quality(...).summary["share_seen_under_threshold"] without the map's cell
+    image: what the mission core's planner asks (MissionCore.poorly_imaged)."""
+    captures = np.asarray(captures_xy, dtype=float).reshape(-1, 2)
+    _, pixels = _known_wall_pixels(grid, grid.collapsed(), captures, PAPER_WIDTH_PX)
+    return quality_summary(pixels, threshold_px)["share_seen_under_threshold"]
+
+
 def compute_quality(
     mission_id: int,
     grid: AngleGrid,
@@ -145,10 +163,7 @@ def compute_quality(
     captures = np.asarray(captures_xy, dtype=float).reshape(-1, 2)
     geometry = grid.geometry
     states = grid.collapsed()
-    occupied = states == OCCUPIED  # what blocks a line of sight: every known wall
-    reachable = reachable_known_free(states, geometry, captures)
-    segments = known_wall_segments(grid, reachable)
-    pixels = segment_pixels(occupied, geometry, segments, captures, width_px)
+    segments, pixels = _known_wall_pixels(grid, states, captures, width_px)
     cell_px = np.full(states.shape, np.nan)
     if len(segments):
         rows, cols, index = segment_cells(segments, geometry)
