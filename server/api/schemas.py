@@ -399,6 +399,9 @@ class DecisionPublic(Body):
     """Why the planner stopped; none when it chose a goal."""
     stop_detail: str | None = None
     """The stop's numbers, e.g. "best candidate 41.2 nats < refine threshold 90 nats"."""
+    lift: int | None = None
+    """Refining by pixels: the known wall segments under 20 px the goal's view would image at
+    20 px or more (the goal has the most per cost among the best refining candidates)."""
     seconds: dict[str, float]
     """Wall time of the decision's steps (e.g. ground, reward, total), seconds."""
     time: str

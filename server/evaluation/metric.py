@@ -91,29 +91,76 @@ def wall_segments(
     return WallSegments(as_array(p0), as_array(p1), as_array(normal))
 
 
+@njit(cache=True, nogil=True)
+def _facing_pixels(p0, p1, normal, i, sx, sy, px_per_rad, max_range):
+    """Segment i's image size from (sx, sy) if no wall were in the way: 0 from behind its face
+    or beyond max_range (0: no limit); and the point just off its centre that a line of
+    sight must reach, (pixels, cx, cy)."""
+    nudge = 1e-4  # metres into free space, so the line ends in the free cell
+    cx = 0.5 * (p0[i, 0] + p1[i, 0]) + nudge * normal[i, 0]
+    cy = 0.5 * (p0[i, 1] + p1[i, 1]) + nudge * normal[i, 1]
+    # Only the face's front side can be imaged.
+    if (sx - cx) * normal[i, 0] + (sy - cy) * normal[i, 1] <= 0.0:
+        return 0.0, cx, cy
+    if max_range > 0.0 and math.hypot(cx - sx, cy - sy) > max_range:
+        return 0.0, cx, cy
+    a0 = math.atan2(p0[i, 1] - sy, p0[i, 0] - sx)
+    a1 = math.atan2(p1[i, 1] - sy, p1[i, 0] - sx)
+    return abs(math.atan2(math.sin(a1 - a0), math.cos(a1 - a0))) * px_per_rad, cx, cy
+
+
 @njit(parallel=True, cache=True, nogil=True)
 def _improve(solid, ox, oy, res, p0, p1, normal, captures, px_per_rad, max_range, best):
     """best[i] = max(best[i], segment i's pixels from each capture in captures that sees it)."""
-    nudge = 1e-4  # metres into free space, so the line ends in the free cell
     for i in prange(p0.shape[0]):
-        cx = 0.5 * (p0[i, 0] + p1[i, 0]) + nudge * normal[i, 0]
-        cy = 0.5 * (p0[i, 1] + p1[i, 1]) + nudge * normal[i, 1]
         for k in range(captures.shape[0]):
             sx, sy = captures[k, 0], captures[k, 1]
-            # Only the face's front side can be imaged.
-            if (sx - cx) * normal[i, 0] + (sy - cy) * normal[i, 1] <= 0.0:
-                continue
-            if max_range > 0.0 and math.hypot(cx - sx, cy - sy) > max_range:
-                continue
-            a0 = math.atan2(p0[i, 1] - sy, p0[i, 0] - sx)
-            a1 = math.atan2(p1[i, 1] - sy, p1[i, 0] - sx)
-            pixels = abs(math.atan2(math.sin(a1 - a0), math.cos(a1 - a0))) * px_per_rad
+            pixels, cx, cy = _facing_pixels(p0, p1, normal, i, sx, sy, px_per_rad, max_range)
             if pixels <= best[i]:
                 continue
             if line_is_clear(
                 solid, (sx - ox) / res, (sy - oy) / res, (cx - ox) / res, (cy - oy) / res
             ):
                 best[i] = pixels
+
+
+@njit(parallel=True, cache=True, nogil=True)
+def _count_reaching(solid, ox, oy, res, p0, p1, normal, points, px_per_rad, max_range, at, out):
+    """out[k] = how many segments a capture at points[k] would image at `at` pixels or more."""
+    for k in prange(points.shape[0]):
+        sx, sy = points[k, 0], points[k, 1]
+        count = 0
+        for i in range(p0.shape[0]):
+            pixels, cx, cy = _facing_pixels(p0, p1, normal, i, sx, sy, px_per_rad, max_range)
+            if pixels >= at and line_is_clear(
+                solid, (sx - ox) / res, (sy - oy) / res, (cx - ox) / res, (cy - oy) / res
+            ):
+                count += 1
+        out[k] = count
+
+
+def segments_reaching(
+    solid: np.ndarray,
+    geometry: GridGeometry,
+    segments: WallSegments,
+    points_xy,
+    threshold_px: float = DEFAULT_THRESHOLD_PX,
+    width_px: int = PAPER_WIDTH_PX,
+) -> np.ndarray:
+    """int64 (k,): for a capture at each point alone, how many segments it would image at
+    threshold_px or more (segment_pixels(..., [point]) >= threshold_px, counted)."""
+    points = np.asarray(points_xy, dtype=np.float64).reshape(-1, 2)
+    out = np.zeros(len(points), dtype=np.int64)
+    if len(segments) and len(points):
+        g = geometry
+        # A 10 cm segment subtends under 0.1 / d radians: beyond this no view reaches the bar.
+        reach = SEGMENT_M * width_px / (2.0 * math.pi * threshold_px)
+        _count_reaching(
+            np.ascontiguousarray(solid, dtype=np.bool_), g.origin_x_m, g.origin_y_m,
+            g.resolution_m, segments.p0, segments.p1, segments.normal, points,
+            width_px / (2.0 * math.pi), reach, float(threshold_px), out,
+        )  # fmt: skip
+    return out
 
 
 def segment_pixels(

@@ -21,6 +21,8 @@ ROBOT_BLOCKED = "robot is not on traversable ground"
 
 COSTS = {"time": "s", "path": "m"}
 """The candidate costs a planner can divide by, and their units."""
+REFINE_ORDERS = ("pixels", "csqmi")
+"""How refining candidates can be ranked (PlannerOptions.refine_order)."""
 
 
 @dataclass(frozen=True)
@@ -91,6 +93,15 @@ class PlannerOptions:
     least this many times the best exploring candidate's; None: explore_first holds every
     refining candidate back while any exploring candidate is eligible. A frontier-near pose
     in a narrow corridor may be worth a fraction of a view a metre or two further on."""
+    refine_order: str = "pixels"
+    """How eligible refining candidates are ranked: "pixels", the known wall segments under
+    20 px each would image at 20 px or more (the metric's geometry on the team's map,
+    server/missions/quality_map.py), per cost, among the refine_pool best by reward / cost;
+    or "csqmi", reward / cost (eq. 8). CSQMI still decides which candidates are worth a
+    panorama; the pixels pick the one that images the most poorly imaged wall per second.
+    A one-layer grid cannot tell which side of a wall was seen, so it keeps "csqmi"."""
+    refine_pool: int = 40
+    """How many refining candidates refine_order "pixels" scores."""
     tour_stops: int = 1
     """Look this many stops ahead (at most 5): the goal is the first stop of the ordered
     visit to up to tour_stops of the best eligible candidates (by reward / cost) with the
@@ -143,6 +154,12 @@ class PlannerOptions:
             raise ValueError(
                 f"beam subset must be one of {', '.join(BEAM_SUBSETS)}, got {self.beam_subset!r}"
             )
+        if self.refine_order not in REFINE_ORDERS:
+            raise ValueError(
+                f"refine order must be one of {', '.join(REFINE_ORDERS)}, got {self.refine_order!r}"
+            )
+        if self.refine_pool < 1:
+            raise ValueError(f"refine pool must be >= 1, got {self.refine_pool}")
         if not 1 <= self.tour_stops <= 5:
             raise ValueError(f"tour stops must be 1-5, got {self.tour_stops}")
 
@@ -197,6 +214,9 @@ class PlanRequest:
     poorly_imaged: Callable[[], float | None] | None = None
     """The share of the team's known wall segments seen under 20 px, asked for only when
     the planner would stop (refine_poor_reward); None, or a None answer: not known."""
+    wall_gains: Callable[[np.ndarray], np.ndarray | None] | None = None
+    """For candidate poses (k, 2): how many known wall segments under 20 px each would image
+    at 20 px or more (refine_order "pixels"); None, or a None answer: not known."""
 
 
 @dataclass(frozen=True)
@@ -224,6 +244,9 @@ class Decision:
     """The reward the goal had to reach (nats)."""
     stop_detail: str | None = None
     """The stop's numbers, e.g. "best candidate 41.2 nats < refine threshold 90 nats"."""
+    lift: int | None = None
+    """The known wall segments under 20 px the goal's view would image at 20 px or more,
+    when refining candidates were ranked by it (refine_order "pixels")."""
 
     @property
     def ratio(self) -> float:
@@ -254,5 +277,6 @@ class Decision:
             "excluded_count": self.excluded_count,
             "termination": self.termination,
             "stop_detail": self.stop_detail,
+            "lift": self.lift,
             "seconds": self.seconds,
         }

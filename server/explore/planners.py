@@ -213,8 +213,11 @@ class CsqmiPlanner(Planner):
         order = np.argsort(-ratio, kind="stable")
         top = order[: o.top_k]
         best = int(order[np.flatnonzero(eligible[order])[0]]) if eligible.any() else None
+        lift = None
+        if best is not None and not exploring[best] and o.refine_order == "pixels":
+            best, lift = self._most_lifting(request, x, y, cost, exploring, order[eligible[order]], best)
         touring = o.tour_while_exploring or (best is not None and not exploring[best])
-        if best is not None and o.tour_stops > 1 and touring:
+        if best is not None and o.tour_stops > 1 and touring and lift is None:
             best = _tour_first_stop(ground, cells, reward, cost, order[eligible[order]], g, o)
         if best is not None and best not in top:
             top = np.append(top, best)
@@ -238,7 +241,7 @@ class CsqmiPlanner(Planner):
         return Decision(
             self.name, request.robot, tuple(request.robot_xy), goal, path, float(reward[best]),
             float(cost[best]), records, *counts, None, seconds, o.cost_unit, phase,
-            float(threshold[best]),
+            float(threshold[best]), lift=lift,
         )  # fmt: skip
 
     def _poorly_imaged(self, request: PlanRequest, reward, exploring, excluded) -> float | None:
@@ -251,6 +254,21 @@ class CsqmiPlanner(Planner):
         if not (~exploring & ~excluded & (reward >= o.refine_poor_reward)).any():
             return None
         return request.poorly_imaged()
+
+    def _most_lifting(
+        self, request: PlanRequest, x, y, cost, exploring, ranked, best: int
+    ) -> tuple[int, int | None]:
+        """The refining candidate, among the refine_pool best eligible by reward / cost, that
+        lifts the most poorly imaged known wall per cost, and its lift; (best, None) if none
+        lifts any or the request cannot tell."""
+        if request.wall_gains is None:
+            return best, None
+        pool = ranked[~exploring[ranked]][: self.options.refine_pool]
+        gains = request.wall_gains(np.stack([x[pool], y[pool]], axis=1))
+        if gains is None or not np.any(gains > 0):
+            return best, None
+        k = int(np.argmax(gains / cost[pool]))
+        return int(pool[k]), int(gains[k])
 
     def _exploring(self, x: np.ndarray, y: np.ndarray, frontiers) -> np.ndarray:
         """bool (n,): candidates that explore, and so need only min_reward."""

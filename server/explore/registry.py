@@ -31,6 +31,8 @@ _CSQMI_OPTIONS = (
     "refine_reward",
     "refine_poor_reward",
     "refine_poor_share",
+    "refine_order",
+    "refine_pool",
     "refine_while_exploring",
     "explore_reward",
     "explore_first",
@@ -114,7 +116,8 @@ PLANNERS: dict[str, PlannerSpec] = {
             True,
             "CSQMI on the 4-layer angle grid per second of mission time: explores while "
             "frontiers remain, then refines views of known walls while one is worth "
-            "refine_reward, or refine_poor_reward while the known walls are poorly imaged",
+            "refine_reward, or refine_poor_reward while the known walls are poorly imaged, "
+            "taking the view that images the most poorly imaged known wall per second",
             CsqmiPlanner,
         ),
         PlannerSpec(
@@ -173,6 +176,7 @@ PLANNERS: dict[str, PlannerSpec] = {
                 ("cost", "path"),
                 ("refine_reward", 150.0),
                 ("refine_poor_reward", None),
+                ("refine_order", "csqmi"),
                 ("refine_while_exploring", False),
                 ("explore_first", False),
                 ("explore_collapsed", False),

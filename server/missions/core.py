@@ -149,6 +149,8 @@ class MissionCore:
     decisions: list[Decision] = field(default_factory=list)
     _poorly_imaged: tuple[int, float | None] | None = field(default=None, init=False, repr=False)
     """(captures, share) of the last poorly_imaged answer."""
+    _poor_walls: object = field(default=None, init=False, repr=False)
+    """The PoorWalls of the last wall_gains call (server/missions/quality_map.py)."""
 
     def __post_init__(self) -> None:
         if self.assignment not in ASSIGNMENTS:
@@ -306,7 +308,7 @@ class MissionCore:
         failed = tuple(g for g, _ in r.failed_goals)
         request = PlanRequest(
             self.grid, (r.x, r.y), self.goals_except(r.index), captures, r.index, failed,
-            self.poorly_imaged,
+            self.poorly_imaged, self.wall_gains,
         )  # fmt: skip
         return self.planner.plan(request)
 
@@ -341,6 +343,28 @@ class MissionCore:
                 share = poorly_imaged_share(self.grid, [(c.x, c.y) for c in self.captures])
             self._poorly_imaged = (n, share)
         return self._poorly_imaged[1]
+
+    def wall_gains(self, candidates_xy) -> np.ndarray | None:
+        """int (k,): how many known wall segments still under 20 px each candidate would
+        image at 20 px or more; None on a one-layer grid. The walls are found again once the
+        team has 4 % more panoramas (as poorly_imaged); in between, only the segments the
+        newer captures lift are dropped."""
+        if self.grid.layers != 4 or not self.captures:
+            return None
+        from server.missions.quality_map import PoorWalls
+
+        xy = [(c.x, c.y) for c in self.captures]
+        n = len(xy)
+        walls = self._poor_walls
+        if walls is None or n >= walls.found + max(1, n // 25):
+            walls = PoorWalls.of(self.grid, xy)
+            walls.found = n
+        else:
+            found = walls.found
+            walls = walls.lifted(xy)
+            walls.found = found
+        self._poor_walls = walls
+        return walls.gains(candidates_xy)
 
     def goals_except(self, robot: int) -> tuple[tuple[float, float], ...]:
         """Teammates' active goals, which the planner excludes."""

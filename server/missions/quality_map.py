@@ -29,6 +29,7 @@ from server.evaluation.metric import (
     WallSegments,
     quality_summary,
     segment_pixels,
+    segments_reaching,
     wall_segments,
 )
 from server.evaluation.visibility import reachable_from_any
@@ -150,6 +151,47 @@ def poorly_imaged_share(
     captures = np.asarray(captures_xy, dtype=float).reshape(-1, 2)
     _, pixels = _known_wall_pixels(grid, grid.collapsed(), captures, PAPER_WIDTH_PX)
     return quality_summary(pixels, threshold_px)["share_seen_under_threshold"]
+
+
+@dataclass
+class PoorWalls:
+    """The known wall segments no capture has yet imaged at threshold_px, and what blocks
+    a line of sight to them: what a refining view could still lift (MissionCore.wall_gains)."""
+
+    occupied: np.ndarray  # bool (rows, cols)
+    geometry: GridGeometry
+    segments: WallSegments
+    captures: int
+    """Captures these segments were scored from."""
+    threshold_px: float = DEFAULT_THRESHOLD_PX
+
+    @classmethod
+    def of(cls, grid: AngleGrid, captures_xy, threshold_px: float = DEFAULT_THRESHOLD_PX):
+        captures = np.asarray(captures_xy, dtype=float).reshape(-1, 2)
+        states = grid.collapsed()
+        segments, pixels = _known_wall_pixels(grid, states, captures, PAPER_WIDTH_PX)
+        poor = _subset(segments, pixels < threshold_px)
+        return cls(states == OCCUPIED, grid.geometry, poor, len(captures), threshold_px)
+
+    def lifted(self, captures_xy) -> PoorWalls:
+        """These walls less the segments the later captures image at the threshold."""
+        new = np.asarray(captures_xy, dtype=float).reshape(-1, 2)[self.captures :]
+        if not len(new) or not len(self.segments):
+            return self
+        px = segment_pixels(self.occupied, self.geometry, self.segments, new, PAPER_WIDTH_PX)
+        keep = _subset(self.segments, px < self.threshold_px)
+        return PoorWalls(self.occupied, self.geometry, keep, self.captures + len(new),
+                         self.threshold_px)  # fmt: skip
+
+    def gains(self, candidates_xy) -> np.ndarray:
+        """int (k,): how many of these segments each candidate would image at the threshold."""
+        return segments_reaching(
+            self.occupied, self.geometry, self.segments, candidates_xy, self.threshold_px
+        )
+
+
+def _subset(segments: WallSegments, keep: np.ndarray) -> WallSegments:
+    return WallSegments(segments.p0[keep], segments.p1[keep], segments.normal[keep])
 
 
 def compute_quality(

@@ -197,6 +197,29 @@ def test_the_quality_curve_equals_scoring_every_prefix_of_the_captures():
     assert np.all(np.diff(curve["all"]) <= 0), "more captures never leave more blind spots"
 
 
+def test_segments_reaching_counts_what_each_capture_alone_images_at_the_bar():
+    """segments_reaching equals scoring every point alone with segment_pixels and counting
+    the segments at the threshold or more (its range cut-off drops none that reach it)."""
+    from server.evaluation.metric import segments_reaching
+    from server.worlds.world import load_world
+
+    world = load_world("lab")
+    reachable = reachable_free(world.solid, world.geometry, world.starts[0])
+    segments = wall_segments(world.solid, world.geometry, reachable)
+    rng = np.random.default_rng(5)
+    free = np.argwhere(reachable)
+    cells = free[rng.choice(len(free), 15, replace=False)]
+    points = np.stack(world.geometry.world_from_cell(cells[:, 0], cells[:, 1]), axis=1)
+    for threshold in (5.0, 20.0, 60.0):
+        expected = [
+            np.count_nonzero(segment_pixels(world.solid, world.geometry, segments, [p]) >= threshold)
+            for p in points
+        ]
+        counts = segments_reaching(world.solid, world.geometry, segments, points, threshold)
+        assert counts.tolist() == expected
+    assert len(set(expected)) > 3  # the points differ, so a wrong count would show
+
+
 def test_reachable_from_any_is_the_union_over_its_points():
     """Two rooms split by a wall: each point adds its own room; a wall, an outside point or a
     second point in a room add nothing."""

@@ -390,3 +390,38 @@ def test_poorly_imaged_walls_lower_the_refine_bar_only_when_the_planner_would_st
     assert asked == [0.25, 0.05]
     with pytest.raises(ValueError, match="refine poor share"):
         PlannerOptions(refine_poor_share=1.5)
+
+
+def test_refining_by_pixels_takes_the_view_that_lifts_most_wall_per_second(lattice_only):
+    """refine_order "pixels": among the refine_pool best refining candidates by reward / cost,
+    the one whose view lifts the most poorly imaged known wall per cost; where none lifts any,
+    or nobody can tell, the reward / cost best, as with "csqmi"."""
+    grid = AngleGrid(ROOM, 4)
+    start = (1.5, 1.5)
+    _observe(grid, _room_solid(), start)
+    asked = []
+
+    def request(gains):
+        def wall_gains(xy):
+            asked.append(len(xy))
+            return None if gains is None else np.array([gains(x, y) for x, y in xy])
+
+        return PlanRequest(grid, start, captures=(start,), wall_gains=wall_gains)
+
+    refining = dict(candidate_stride=2, frontier_reach_m=0.0, refine_reward=1.0, refine_pool=25)
+    by_reward = CsqmiPlanner(PlannerOptions(**refining, refine_order="csqmi")).plan(request(None))
+    assert by_reward.phase == "refine" and asked == []  # "csqmi" never asks
+    pixels = PlannerOptions(**refining, refine_order="pixels")
+    for gains in (None, lambda x, y: 0):
+        assert CsqmiPlanner(pixels).plan(request(gains)).goal_xy == by_reward.goal_xy
+    assert asked == [25, 25]
+    # Lifting walls only far from the start: the view nearest the far corner among the pool.
+    far_corner = np.array([2.6, 2.6])
+    chosen = CsqmiPlanner(pixels).plan(request(lambda x, y: 100 - 10 * math.dist((x, y), far_corner)))
+    pool = sorted(chosen.candidates, key=lambda c: -c.ratio)
+    assert chosen.goal_xy != by_reward.goal_xy
+    best = max(
+        (c for c in pool if not c.excluded),
+        key=lambda c: (100 - 10 * math.dist((c.x_m, c.y_m), far_corner)) / c.cost,
+    )
+    assert chosen.goal_xy == (best.x_m, best.y_m)

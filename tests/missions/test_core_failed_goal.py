@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from server.missions.core import FAILED_GOAL_CAPTURES, MissionCore, Phase
 from server.robots.camera import Camera
 from server.robots.sensing import SimulatedSensor
@@ -80,3 +82,69 @@ def test_the_core_reports_its_known_walls_quality_and_only_from_the_angle_layers
     flat.assign(0)
     capture(flat, sensor)
     assert flat.poorly_imaged() is None
+
+
+def test_the_core_counts_the_poorly_imaged_wall_a_view_would_lift():
+    """MissionCore.wall_gains: for each candidate, the known wall segments that no capture
+    images at 20 px yet and that a panorama there would: the live quality map's segments
+    scored with and without that one more capture, on the angle layers only."""
+    from server.evaluation.metric import DEFAULT_THRESHOLD_PX, segment_pixels
+    from server.explore.geometry import FREE, OCCUPIED
+    from server.missions.quality_map import known_wall_segments, reachable_known_free
+
+    lab = load_world("lab")
+    sensor = SimulatedSensor(lab, Camera(), None)
+    (x, y) = lab.starts[0]
+    core = MissionCore.for_team(lab.geometry, "angle", [("a", x, y, 0.0)])
+    assert core.wall_gains([(x, y)]) is None  # no capture yet
+    core.assign(0)
+    capture(core, sensor)
+    r = core.robots[0]
+    r.x, r.y = core.assign(0).goal_xy
+    capture(core, sensor)
+    xy = [(c.x, c.y) for c in core.captures]
+    states = core.grid.collapsed()
+    segments = known_wall_segments(core.grid, reachable_known_free(states, lab.geometry, xy))
+    occupied = states == OCCUPIED
+    before = segment_pixels(occupied, lab.geometry, segments, xy)
+    rng = np.random.default_rng(1)
+    free = np.argwhere(states == FREE)
+    rows, cols = free[rng.choice(len(free), 12, replace=False)].T
+    candidates = np.stack(lab.geometry.world_from_cell(rows, cols), axis=1)
+    expected = [
+        int(np.count_nonzero(
+            (segment_pixels(occupied, lab.geometry, segments, [*xy, tuple(c)])
+             >= DEFAULT_THRESHOLD_PX) & (before < DEFAULT_THRESHOLD_PX)
+        ))
+        for c in candidates
+    ]  # fmt: skip
+    assert core.wall_gains(candidates).tolist() == expected
+    assert max(expected) > 0  # the check can tell a lifting view from one that lifts nothing
+    flat = MissionCore.for_team(lab.geometry, "occupancy", [("a", x, y, 0.0)])
+    flat.assign(0)
+    capture(flat, sensor)
+    assert flat.wall_gains(candidates) is None
+
+
+def test_poor_walls_lifted_by_later_captures_are_those_found_again():
+    """PoorWalls.lifted (between the core's full recomputations) drops exactly the segments
+    the newer captures image at 20 px: on an unchanged map it equals finding them anew."""
+    from server.missions.quality_map import PoorWalls
+
+    lab = load_world("lab")
+    sensor = SimulatedSensor(lab, Camera(), None)
+    (x, y) = lab.starts[0]
+    core = MissionCore.for_team(lab.geometry, "angle", [("a", x, y, 0.0)])
+    for _ in range(3):
+        r = core.robots[0]
+        r.x, r.y = core.assign(0).goal_xy
+        capture(core, sensor)
+    xy = [(c.x, c.y) for c in core.captures]
+    first = PoorWalls.of(core.grid, xy[:1])
+    lifted, again = first.lifted(xy), PoorWalls.of(core.grid, xy)
+
+    def key(walls):
+        return sorted(map(tuple, np.round(np.hstack([walls.segments.p0, walls.segments.p1]), 6)))
+
+    assert len(again.segments) < len(first.segments)  # the later captures lifted some
+    assert key(lifted) == key(again) and lifted.captures == again.captures == 3
