@@ -162,6 +162,11 @@ def test_operator_flow(page, server, client, house_map, tmp_path):
     if newest["goal"]:
         x, y = (_to_fixed(v) for v in newest["goal"])
         expect(first_row).to_contain_text(f"{x}, {y}")
+    # Its note says why: the stop with its numbers, or the goal's phase and bar.
+    if newest["termination"]:
+        expect(first_row).to_contain_text(newest["stop_detail"] or newest["termination"])
+    elif newest["phase"]:
+        expect(first_row).to_contain_text(f"{newest['phase']}, worth ≥ {newest['threshold']:.0f} nats")
     screenshot(page, "04-decision-log")
 
     page.click("#tab-reward")

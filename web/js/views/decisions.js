@@ -10,7 +10,7 @@ const COLUMNS = [
   "Robot",
   "Goal (m)",
   "Reward (nats)",
-  "Cost (m)",
+  "Cost",
   "Ratio",
   "Top candidates",
   "Note",
@@ -100,9 +100,23 @@ function row(decision) {
     h("td", {}, decision.robot),
     h("td", {}, goal),
     h("td", { class: "number" }, formatNumber(decision.reward, 1)),
-    h("td", { class: "number" }, formatNumber(decision.cost, 2)),
+    h("td", { class: "number" }, `${formatNumber(decision.cost, 2)} ${decision.cost_unit ?? "m"}`),
     h("td", { class: "number" }, formatNumber(decision.ratio, 1)),
     h("td", { class: "candidates" }, candidates ? `${candidates}${counted}` : counted || "–"),
-    h("td", { class: "note-cell" }, decision.termination ?? ""),
+    h("td", { class: "note-cell" }, note(decision)),
   );
+}
+
+/** Why the planner chose this goal, or why it stopped, with its numbers. */
+function note(decision) {
+  if (decision.termination) {
+    return decision.stop_detail
+      ? `${decision.termination}: ${decision.stop_detail}`
+      : decision.termination;
+  }
+  const parts = [];
+  if (decision.phase) parts.push(decision.phase);
+  if (decision.threshold != null) parts.push(`worth ≥ ${formatNumber(decision.threshold, 0)} nats`);
+  if (decision.lift != null) parts.push(`lifts ${decision.lift} poorly imaged wall segments to 20 px`);
+  return parts.join(", ");
 }
