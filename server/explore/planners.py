@@ -214,7 +214,10 @@ class CsqmiPlanner(Planner):
         top = order[: o.top_k]
         best = int(order[np.flatnonzero(eligible[order])[0]]) if eligible.any() else None
         lift = None
-        if best is not None and not exploring[best] and o.refine_order == "pixels":
+        if (
+            best is not None and not exploring[best] and o.refine_order == "pixels"
+            and not _team_exploring(request, frontiers, o)
+        ):  # fmt: skip
             best, lift = self._most_lifting(request, x, y, cost, exploring, order[eligible[order]], best)
         touring = o.tour_while_exploring or (best is not None and not exploring[best])
         if best is not None and o.tour_stops > 1 and touring and lift is None:
@@ -277,6 +280,17 @@ class CsqmiPlanner(Planner):
         if not o.refine_while_exploring:  # the paper code's rule: all or nothing
             return np.full(len(x), len(goals) > 0)
         return near_any(x, y, goals, o.frontier_reach_m)
+
+
+def _team_exploring(request: PlanRequest, frontiers, o: PlannerOptions) -> bool:
+    """Whether a teammate is headed for an open frontier (its goal within frontier_reach_m
+    of one's goal): the team is still exploring, and a refining view's CSQMI, which counts
+    the unknown space it maps too, ranks it better than its pixels on known walls."""
+    if not request.other_goals or not frontiers:
+        return False
+    goals = np.asarray(request.other_goals, dtype=np.float64).reshape(-1, 2)
+    points = np.array([(fx, fy) for _, fx, fy, _, _ in frontiers])
+    return bool(near_any(goals[:, 0], goals[:, 1], points, o.frontier_reach_m).any())
 
 
 def _nearer_to_robot(x: np.ndarray, y: np.ndarray, request: PlanRequest) -> np.ndarray:

@@ -425,3 +425,35 @@ def test_refining_by_pixels_takes_the_view_that_lifts_most_wall_per_second(latti
         key=lambda c: (100 - 10 * math.dist((c.x_m, c.y_m), far_corner)) / c.cost,
     )
     assert chosen.goal_xy == (best.x_m, best.y_m)
+
+
+def test_refining_by_pixels_waits_while_a_teammate_explores(lattice_only):
+    """While a teammate's goal is at an open frontier the team is still exploring: a refining
+    robot keeps CSQMI's order (which counts the unknown space a view maps), and asks for no
+    pixels."""
+    grid = AngleGrid(ROOM, 4)
+    start = (1.5, 1.5)
+    _observe(grid, _room_solid(), start)
+    asked = []
+
+    def wall_gains(xy):
+        asked.append(len(xy))
+        return np.arange(len(xy))[::-1]  # the pool's last-ranked would win
+
+    options = PlannerOptions(candidate_stride=2, frontier_reach_m=0.0, refine_reward=1.0)
+    alone = CsqmiPlanner(options).plan(
+        PlanRequest(grid, start, captures=(start,), wall_gains=wall_gains)
+    )
+    assert alone.lift is not None and asked
+    # A teammate at an open frontier's goal: one of the planner's own frontiers.
+    from server.explore.ground import open_frontiers, robot_ground
+
+    ground = robot_ground(grid, start, options)
+    open_ = open_frontiers(grid, ground, PlanRequest(grid, start), options)
+    assert open_
+    teammate = (open_[0][1], open_[0][2])
+    asked.clear()
+    team = CsqmiPlanner(options).plan(
+        PlanRequest(grid, start, other_goals=(teammate,), captures=(start,), wall_gains=wall_gains)
+    )
+    assert asked == [] and team.lift is None and team.phase == "refine"
