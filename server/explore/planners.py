@@ -218,7 +218,9 @@ class CsqmiPlanner(Planner):
             best is not None and not exploring[best] and o.refine_order == "pixels"
             and not _team_exploring(request, frontiers, o)
         ):  # fmt: skip
-            best, lift = self._most_lifting(request, x, y, cost, exploring, order[eligible[order]], best)
+            best, lift = self._most_lifting(
+                request, x, y, cost, exploring, order[eligible[order]], best
+            )
         touring = o.tour_while_exploring or (best is not None and not exploring[best])
         if best is not None and o.tour_stops > 1 and touring and lift is None:
             best = _tour_first_stop(ground, cells, reward, cost, order[eligible[order]], g, o)

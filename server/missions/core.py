@@ -17,6 +17,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -25,6 +26,9 @@ from server.explore.grid import AngleGrid, GridUpdate
 from server.explore.planners import Decision, PlannerOptions, PlanRequest
 from server.explore.registry import planner_spec
 from server.explore.reward import RewardSurface
+
+if TYPE_CHECKING:  # the quality map is imported when first asked for (it loads the metric)
+    from server.missions.quality_map import PoorWalls
 
 BUDGET_REACHED = "panorama budget reached"
 FAILED_GOAL_CAPTURES = 3
@@ -149,8 +153,8 @@ class MissionCore:
     decisions: list[Decision] = field(default_factory=list)
     _poorly_imaged: tuple[int, float | None] | None = field(default=None, init=False, repr=False)
     """(captures, share) of the last poorly_imaged answer."""
-    _poor_walls: object = field(default=None, init=False, repr=False)
-    """The PoorWalls of the last wall_gains call (server/missions/quality_map.py)."""
+    _poor_walls: tuple[int, PoorWalls] | None = field(default=None, init=False, repr=False)
+    """(captures when last found anew, the walls as of the last wall_gains call)."""
 
     def __post_init__(self) -> None:
         if self.assignment not in ASSIGNMENTS:
@@ -355,16 +359,12 @@ class MissionCore:
 
         xy = [(c.x, c.y) for c in self.captures]
         n = len(xy)
-        walls = self._poor_walls
-        if walls is None or n >= walls.found + max(1, n // 25):
-            walls = PoorWalls.of(self.grid, xy)
-            walls.found = n
+        if self._poor_walls is None or n >= self._poor_walls[0] + max(1, n // 25):
+            self._poor_walls = (n, PoorWalls.of(self.grid, xy))
         else:
-            found = walls.found
-            walls = walls.lifted(xy)
-            walls.found = found
-        self._poor_walls = walls
-        return walls.gains(candidates_xy)
+            found, walls = self._poor_walls
+            self._poor_walls = (found, walls.lifted(xy))
+        return self._poor_walls[1].gains(candidates_xy)
 
     def goals_except(self, robot: int) -> tuple[tuple[float, float], ...]:
         """Teammates' active goals, which the planner excludes."""

@@ -19,7 +19,7 @@ import math
 import threading
 import time
 from collections import OrderedDict
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -180,8 +180,7 @@ class PoorWalls:
             return self
         px = segment_pixels(self.occupied, self.geometry, self.segments, new, PAPER_WIDTH_PX)
         keep = _subset(self.segments, px < self.threshold_px)
-        return PoorWalls(self.occupied, self.geometry, keep, self.captures + len(new),
-                         self.threshold_px)  # fmt: skip
+        return replace(self, segments=keep, captures=self.captures + len(new))
 
     def gains(self, candidates_xy) -> np.ndarray:
         """int (k,): how many of these segments each candidate would image at the threshold."""

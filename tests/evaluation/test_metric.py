@@ -212,7 +212,9 @@ def test_segments_reaching_counts_what_each_capture_alone_images_at_the_bar():
     points = np.stack(world.geometry.world_from_cell(cells[:, 0], cells[:, 1]), axis=1)
     for threshold in (5.0, 20.0, 60.0):
         expected = [
-            np.count_nonzero(segment_pixels(world.solid, world.geometry, segments, [p]) >= threshold)
+            np.count_nonzero(
+                segment_pixels(world.solid, world.geometry, segments, [p]) >= threshold
+            )
             for p in points
         ]
         counts = segments_reaching(world.solid, world.geometry, segments, points, threshold)

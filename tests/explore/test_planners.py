@@ -417,7 +417,9 @@ def test_refining_by_pixels_takes_the_view_that_lifts_most_wall_per_second(latti
     assert asked == [25, 25]
     # Lifting walls only far from the start: the view nearest the far corner among the pool.
     far_corner = np.array([2.6, 2.6])
-    chosen = CsqmiPlanner(pixels).plan(request(lambda x, y: 100 - 10 * math.dist((x, y), far_corner)))
+    chosen = CsqmiPlanner(pixels).plan(
+        request(lambda x, y: 100 - 10 * math.dist((x, y), far_corner))
+    )
     pool = sorted(chosen.candidates, key=lambda c: -c.ratio)
     assert chosen.goal_xy != by_reward.goal_xy
     best = max(

@@ -166,7 +166,9 @@ def test_operator_flow(page, server, client, house_map, tmp_path):
     if newest["termination"]:
         expect(first_row).to_contain_text(newest["stop_detail"] or newest["termination"])
     elif newest["phase"]:
-        expect(first_row).to_contain_text(f"{newest['phase']}, worth ≥ {newest['threshold']:.0f} nats")
+        expect(first_row).to_contain_text(
+            f"{newest['phase']}, worth ≥ {newest['threshold']:.0f} nats"
+        )
     screenshot(page, "04-decision-log")
 
     page.click("#tab-reward")
