@@ -153,7 +153,7 @@ def poorly_imaged_share(
     return quality_summary(pixels, threshold_px)["share_seen_under_threshold"]
 
 
-@dataclass
+@dataclass(frozen=True)
 class PoorWalls:
     """The known wall segments no capture has yet imaged at threshold_px, and what blocks
     a line of sight to them: what a refining view could still lift (MissionCore.wall_gains)."""
@@ -167,6 +167,7 @@ class PoorWalls:
 
     @classmethod
     def of(cls, grid: AngleGrid, captures_xy, threshold_px: float = DEFAULT_THRESHOLD_PX):
+        """The known walls of a 4-layer grid that the captures ((n, 2) metres) leave poor."""
         captures = np.asarray(captures_xy, dtype=float).reshape(-1, 2)
         states = grid.collapsed()
         segments, pixels = _known_wall_pixels(grid, states, captures, PAPER_WIDTH_PX)
