@@ -1,4 +1,5 @@
-"""Session fixtures shared by the storage and API tests: a real PostgreSQL server."""
+"""Session fixtures: the engine's kernels compiled before any test, and a real PostgreSQL
+server for the storage and API tests."""
 
 from __future__ import annotations
 
@@ -11,6 +12,25 @@ from server.bench.postgres import LocalPostgres, PostgresUnavailableError
 
 BACKENDS = ("sqlite", "postgresql")
 """The databases the storage and API tests run on (SQLite: the embedded default)."""
+
+
+@pytest.fixture(scope="session", autouse=True)
+def compiled_kernels():
+    """Compile the numba kernels a mission uses once, before the first test. They are cached
+    on disk (cache=True), so the servers the API tests start load them rather than compile
+    them inside their first mission's time limit: in a fresh clone on a busy machine that
+    compile took longer than a test's 90 s wait for a two-panorama mission."""
+    from server.missions.quality_map import PoorWalls, compute_quality
+    from server.missions.simulation import SimOptions, SimulatedMission
+    from server.worlds.world import load_world
+
+    lab = load_world("lab")
+    for planner in ("frontier", "angle"):
+        options = SimOptions(planner=planner, max_panoramas=3, panorama_width=128)
+        result = SimulatedMission(lab, options).run()
+    xy = [(c.x, c.y) for c in result.captures]
+    compute_quality(0, result.team_grid, xy)
+    PoorWalls.of(result.team_grid, xy[:1]).lifted(xy).gains(xy)
 
 
 @pytest.fixture(scope="session")
