@@ -30,12 +30,14 @@ def vantage_server(tmp_path_factory):
 
 @pytest.fixture
 def standin(lab):
-    """A started stand-in at the lab's first start, facing +x; closed after the test."""
+    """A started stand-in at a world's first start (the lab's unless given), facing +x;
+    closed after the test."""
     made = []
 
-    def make(**kwargs) -> Nav2StandIn:
-        x, y = lab.starts[0]
-        s = Nav2StandIn(lab, kwargs.pop("port", None) or free_port(), (x, y, 0.0), **kwargs)
+    def make(world=None, **kwargs) -> Nav2StandIn:
+        world = world or lab
+        x, y = world.starts[0]
+        s = Nav2StandIn(world, kwargs.pop("port", None) or free_port(), (x, y, 0.0), **kwargs)
         made.append(s)
         return s.start()
 

@@ -22,6 +22,8 @@ import httpx
 import websockets
 from live_server import REPO, free_port, wait_status
 
+from server.worlds.world import load_world
+
 CONFIG = """\
 camera:
   frames: 8
@@ -58,20 +60,23 @@ def events_of(mission_url: str, kind: str) -> list[dict]:
     return asyncio.run(read())
 
 
-def test_ros2_robot_mission_through_zenoh(tmp_path, standin, lab, vantage_server):
+def test_ros2_robot_mission_through_zenoh(tmp_path, standin, vantage_server):
     server = vantage_server
     port = free_port()
-    s = standin(port=port, speed_mps=0.8)
+    # small_house, not the lab: one robot explores the lab in about 4 panoramas, and this
+    # mission needs a goal after the abort, the cut and its panorama to stop.
+    house = load_world("small_house")
+    s = standin(world=house, port=port, speed_mps=0.8)
     s.abort_goals = {2}
     (tmp_path / "robot.yaml").write_text(CONFIG)
     adapter = None
     stack = contextlib.ExitStack()
     try:
         client = stack.enter_context(httpx.Client(base_url=server.url, timeout=60))
-        start = list(lab.starts[0])
+        start = list(house.starts[0])
         body = {
             "name": "ros2",
-            "world": "lab",
+            "world": "small_house",
             "planner": "angle",
             "robots": [{"name": "tb4", "kind": "remote", "start": start}],
             "panorama_width": 128,
