@@ -339,7 +339,7 @@ class MissionCore:
         panoramas (every one, below 50): on willow the map takes most of a second, and a
         large team's robots ask at nearly every panorama near the end."""
         n = len(self.captures)
-        if self._poorly_imaged is None or n >= self._poorly_imaged[0] + max(1, n // 25):
+        if _stale(self._poorly_imaged, n):
             share = None
             if self.grid.layers == 4 and self.captures:
                 from server.missions.quality_map import poorly_imaged_share
@@ -359,7 +359,7 @@ class MissionCore:
 
         xy = [(c.x, c.y) for c in self.captures]
         n = len(xy)
-        if self._poor_walls is None or n >= self._poor_walls[0] + max(1, n // 25):
+        if _stale(self._poor_walls, n):
             self._poor_walls = (n, PoorWalls.of(self.grid, xy))
         else:
             found, walls = self._poor_walls
@@ -387,3 +387,9 @@ class MissionCore:
         """Known free area of the team map."""
         free = np.count_nonzero(self.grid.collapsed() == FREE)
         return round(free * self.geometry.resolution_m**2, 2)
+
+
+def _stale(cached: tuple | None, captures: int) -> bool:
+    """Whether a (captures, value) cache of the team's known walls is due again: none yet,
+    or the team has 4 % more panoramas (every one below 50)."""
+    return cached is None or captures >= cached[0] + max(1, captures // 25)

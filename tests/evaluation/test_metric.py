@@ -175,18 +175,25 @@ def test_quality_summary_with_nothing_seen():
     assert summary["share_all_unseen_or_under"] == 1.0
 
 
-def test_the_quality_curve_equals_scoring_every_prefix_of_the_captures():
-    """Entry k of the curve is the summary of the first k captures, scored from scratch."""
-    from server.evaluation.metric import quality_curve
+def _lab_walls_and_points(seed: int, count: int):
+    """The lab, its reachable walls' segments, and `count` random reachable free points
+    ((count, 2) metres) drawn with the seed."""
     from server.worlds.world import load_world
 
     world = load_world("lab")
     reachable = reachable_free(world.solid, world.geometry, world.starts[0])
     segments = wall_segments(world.solid, world.geometry, reachable)
-    rng = np.random.default_rng(4)
     free = np.argwhere(reachable)
-    cells = free[rng.choice(len(free), 9, replace=False)]
-    captures = np.stack(world.geometry.world_from_cell(cells[:, 0], cells[:, 1]), axis=1)
+    cells = free[np.random.default_rng(seed).choice(len(free), count, replace=False)]
+    points = np.stack(world.geometry.world_from_cell(cells[:, 0], cells[:, 1]), axis=1)
+    return world, segments, points
+
+
+def test_the_quality_curve_equals_scoring_every_prefix_of_the_captures():
+    """Entry k of the curve is the summary of the first k captures, scored from scratch."""
+    from server.evaluation.metric import quality_curve
+
+    world, segments, captures = _lab_walls_and_points(seed=4, count=9)
     curve = quality_curve(world.solid, world.geometry, segments, captures, width_px=W)
     assert curve["all"][0] == 1.0 and math.isnan(curve["seen"][0])
     for k in range(1, len(captures) + 1):
@@ -201,15 +208,8 @@ def test_segments_reaching_counts_what_each_capture_alone_images_at_the_bar():
     """segments_reaching equals scoring every point alone with segment_pixels and counting
     the segments at the threshold or more (its range cut-off drops none that reach it)."""
     from server.evaluation.metric import segments_reaching
-    from server.worlds.world import load_world
 
-    world = load_world("lab")
-    reachable = reachable_free(world.solid, world.geometry, world.starts[0])
-    segments = wall_segments(world.solid, world.geometry, reachable)
-    rng = np.random.default_rng(5)
-    free = np.argwhere(reachable)
-    cells = free[rng.choice(len(free), 15, replace=False)]
-    points = np.stack(world.geometry.world_from_cell(cells[:, 0], cells[:, 1]), axis=1)
+    world, segments, points = _lab_walls_and_points(seed=5, count=15)
     for threshold in (5.0, 20.0, 60.0):
         expected = [
             np.count_nonzero(
