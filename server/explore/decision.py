@@ -35,11 +35,17 @@ class PlannerOptions:
     """Candidate poses every this many cells along rows and columns."""
     cost: str = "time"
     """What a candidate costs. "time" (the default planner): the mission time it takes,
-    path / speed_mps + capture_s seconds; a panorama's own capture dominates a short hop, so
-    a nearby candidate is not preferred for its nearness alone and the robot does not creep.
-    "path" (the paper's eq. 8): path length + cost_offset_m metres."""
+    drive_weight x path / speed_mps + capture_s seconds; a panorama's own capture dominates
+    a short hop, so a nearby candidate is not preferred for its nearness alone and the robot
+    does not creep. "path" (the paper's eq. 8): path length + cost_offset_m metres."""
     speed_mps: float = 0.5
     """The team's driving speed, for the mission-time cost."""
+    drive_weight: float = 2.0
+    """How many times a second of driving counts in the mission-time cost. A goal beyond a
+    nearer view that is worth a panorama too leaves that view behind, to be driven back to
+    later, so the drive is counted there and back (2); 1 counts it once, as a greedy step
+    that never returns would. Counted once, the robot crosses the building for a slightly
+    larger view and pays the way back later: docs/results.md."""
     capture_s: float = 36.0
     """One panorama's capture (36 frames), for the mission-time cost."""
     cost_offset_m: float = 0.5
@@ -142,6 +148,8 @@ class PlannerOptions:
             raise ValueError(f"cost must be one of {', '.join(COSTS)}, got {self.cost!r}")
         if self.speed_mps <= 0 or self.capture_s <= 0:
             raise ValueError("speed and capture time must be positive")
+        if not self.drive_weight > 0:
+            raise ValueError(f"drive weight must be positive, got {self.drive_weight}")
         if self.refine_margin is not None and not self.refine_margin > 0:
             raise ValueError(f"refine margin must be positive, got {self.refine_margin}")
         if self.refine_poor_reward is not None and not self.refine_poor_reward > 0:
@@ -171,7 +179,7 @@ class PlannerOptions:
     def candidate_cost(self, path_m: np.ndarray) -> np.ndarray:
         """The cost of candidates `path_m` metres away, in cost_unit."""
         if self.cost == "time":
-            return path_m / self.speed_mps + self.capture_s
+            return self.drive_weight * path_m / self.speed_mps + self.capture_s
         return path_m + self.cost_offset_m
 
 

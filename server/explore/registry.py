@@ -23,6 +23,7 @@ _CSQMI_OPTIONS = (
     "candidate_stride",
     "cost",
     "speed_mps",
+    "drive_weight",
     "capture_s",
     "cost_offset_m",
     "exclusion_radius_m",

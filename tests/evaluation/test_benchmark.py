@@ -344,6 +344,7 @@ def test_the_command_runs_a_process_pool_end_to_end(tmp_path):
         (("--set", "explore_first=maybe"), "explore_first is true or false"),
         (("--set", "beam_subset=some"), "beam subset must be one of all, independent"),
         (("--set", "tour_stops=9"), "tour stops must be 1-5"),
+        (("--set", "drive_weight=0"), "drive weight must be positive"),
         (("--planners", "frontier", "--set", "refine_reward=75"), "none of the planners"),
     ],
 )

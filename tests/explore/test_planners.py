@@ -45,11 +45,13 @@ def test_angle_planner_goes_through_the_door_to_unseen_space():
     ratios = [c.ratio for c in decision.candidates[: planner.options.top_k]]
     assert ratios == sorted(ratios, reverse=True)
     assert any(math.isclose(c.ratio, decision.ratio) for c in decision.candidates)
-    # The cost is mission time: the drive at the robot's speed plus the capture itself.
+    # The cost is mission time: the drive at the robot's speed, there and back, plus the
+    # capture itself.
     assert decision.cost_unit == "s"
     drive_m = float(np.sum(np.hypot(*np.diff(decision.path_xy, axis=0).T)))
     o = planner.options
-    assert decision.cost == pytest.approx(drive_m / o.speed_mps + o.capture_s, rel=1e-6)
+    assert o.drive_weight == 2.0
+    assert decision.cost == pytest.approx(2 * drive_m / o.speed_mps + o.capture_s, rel=1e-6)
     # It goes through the door, a frontier: exploring, at the minimum threshold.
     assert decision.phase == "explore" and decision.threshold == o.min_reward
     # The path starts at the robot and ends at the goal, along traversable cells.
