@@ -40,12 +40,12 @@ class PlannerOptions:
     does not creep. "path" (the paper's eq. 8): path length + cost_offset_m metres."""
     speed_mps: float = 0.5
     """The team's driving speed, for the mission-time cost."""
-    drive_weight: float = 2.0
-    """How many times a second of driving counts in the mission-time cost. A goal beyond a
-    nearer view that is worth a panorama too leaves that view behind, to be driven back to
-    later, so the drive is counted there and back (2); 1 counts it once, as a greedy step
-    that never returns would. Counted once, the robot crosses the building for a slightly
-    larger view and pays the way back later: docs/results.md."""
+    drive_weight: float = 1.0
+    """How many times a second of driving counts in the mission-time cost; 1: the mission
+    time itself. 2 (the drive there and back, since a goal beyond a nearer worthwhile view
+    leaves that view to be driven back to later) was tried and not kept: on the benchmark
+    it met as many targets (76 of 86), with a mean share over the time curve 0.11 pp lower
+    and over the panorama curve 0.36 pp higher (docs/results.md)."""
     capture_s: float = 36.0
     """One panorama's capture (36 frames), for the mission-time cost."""
     cost_offset_m: float = 0.5

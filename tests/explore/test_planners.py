@@ -45,13 +45,12 @@ def test_angle_planner_goes_through_the_door_to_unseen_space():
     ratios = [c.ratio for c in decision.candidates[: planner.options.top_k]]
     assert ratios == sorted(ratios, reverse=True)
     assert any(math.isclose(c.ratio, decision.ratio) for c in decision.candidates)
-    # The cost is mission time: the drive at the robot's speed, there and back, plus the
-    # capture itself.
+    # The cost is mission time: the drive at the robot's speed plus the capture itself.
     assert decision.cost_unit == "s"
     drive_m = float(np.sum(np.hypot(*np.diff(decision.path_xy, axis=0).T)))
     o = planner.options
-    assert o.drive_weight == 2.0
-    assert decision.cost == pytest.approx(2 * drive_m / o.speed_mps + o.capture_s, rel=1e-6)
+    assert o.drive_weight == 1.0
+    assert decision.cost == pytest.approx(drive_m / o.speed_mps + o.capture_s, rel=1e-6)
     # It goes through the door, a frontier: exploring, at the minimum threshold.
     assert decision.phase == "explore" and decision.threshold == o.min_reward
     # The path starts at the robot and ends at the goal, along traversable cells.
@@ -392,6 +391,38 @@ def test_poorly_imaged_walls_lower_the_refine_bar_only_when_the_planner_would_st
     assert asked == [0.25, 0.05]
     with pytest.raises(ValueError, match="refine poor share"):
         PlannerOptions(refine_poor_share=1.5)
+
+
+def test_counting_the_drive_more_never_takes_a_farther_goal(lattice_only):
+    """drive_weight: the mission-time cost counts each second of driving this many times.
+    Under each weight the goal is the best reward / cost among the candidates worth a
+    panorama, with every candidate's drive the same, and a heavier drive never picks a
+    farther goal."""
+    grid = AngleGrid(ROOM, 4)
+    start = (1.5, 1.5)
+    _observe(grid, _room_solid(), start)
+    refining = dict(
+        candidate_stride=2, frontier_reach_m=0.0, refine_reward=1.0, refine_order="csqmi",
+        top_k=100_000,
+    )  # fmt: skip
+    drive_s, goal_drive_s = None, []
+    for weight in (1.0, 2.0, 8.0):
+        o = PlannerOptions(**refining, drive_weight=weight)
+        decision = CsqmiPlanner(o).plan(PlanRequest(grid, start, captures=(start,)))
+        rows = {(c.x_m, c.y_m): c for c in decision.candidates}
+        if drive_s is None:
+            drive_s = {xy: c.cost - o.capture_s for xy, c in rows.items()}
+        assert all(
+            c.cost == pytest.approx(weight * drive_s[xy] + o.capture_s) for xy, c in rows.items()
+        )
+        best = max(
+            (c for c in rows.values() if not c.excluded and c.reward >= o.refine_reward),
+            key=lambda c: c.reward / c.cost,
+        )
+        assert decision.goal_xy == (best.x_m, best.y_m)
+        goal_drive_s.append(drive_s[decision.goal_xy])
+    assert goal_drive_s == sorted(goal_drive_s, reverse=True)
+    assert goal_drive_s[-1] < goal_drive_s[0]
 
 
 def test_refining_by_pixels_takes_the_view_that_lifts_most_wall_per_second(lattice_only):
