@@ -175,11 +175,13 @@ ranges_st = st.one_of(
 )
 
 
-def _clip_length(x0, y0, x1, y1, col, row) -> float:
-    """Length (cell units) of the segment inside the unit cell (Liang-Barsky)."""
+def _clip_length(x0, y0, x1, y1, col, row, margin=0.0) -> float:
+    """Length (cell units) of the segment inside the unit cell grown by `margin` on every
+    side (shrunk if negative; Liang-Barsky)."""
     t0, t1 = 0.0, 1.0
     dx, dy = x1 - x0, y1 - y0
-    for p, q in ((-dx, x0 - col), (dx, col + 1 - x0), (-dy, y0 - row), (dy, row + 1 - y0)):
+    lo_x, hi_x, lo_y, hi_y = col - margin, col + 1 + margin, row - margin, row + 1 + margin
+    for p, q in ((-dx, x0 - lo_x), (dx, hi_x - x0), (-dy, y0 - lo_y), (dy, hi_y - y0)):
         if p == 0:
             if q < 0:
                 return 0.0
@@ -196,13 +198,36 @@ CLIP_TOL_CELLS = 1e-6
 """A beam that crosses a cell for less than this passed within rounding of its corner."""
 
 
+def _grazed_cells(gx, gy, ex, ey, geometry) -> list:
+    """(row, col) of the cells the segment passes within CLIP_TOL_CELLS of without going
+    deeper into them than that: along a grid line or past a corner, within rounding, where
+    crossed and not crossed are both right. The sensor's own cell is never among them."""
+    tol = CLIP_TOL_CELLS
+    own = (math.floor(gy), math.floor(gx))
+    rows = range(
+        max(0, math.floor(min(gy, ey)) - 1), min(geometry.rows, math.floor(max(gy, ey)) + 2)
+    )
+    cols = range(
+        max(0, math.floor(min(gx, ex)) - 1), min(geometry.cols, math.floor(max(gx, ex)) + 2)
+    )
+    return [
+        (row, col)
+        for row in rows
+        for col in cols
+        if (row, col) != own
+        and _clip_length(gx, gy, ex, ey, col, row, tol) > 0
+        and _clip_length(gx, gy, ex, ey, col, row, -tol) == 0
+    ]
+
+
 def oracle_codes(geometry, layers, x, y, angles, ranges, z_max):
     """(free, occupied) bool (L, rows, cols) by the SPEC 1.1 rules, one beam at a time.
 
     End rules of grid.py: a hit ends just behind the measured surface, a no-return just
     short of z_max, and a cell the beam only touches at a corner is not crossed (but the
     sensor's own cell always is). Also returns the cells a beam crosses for less than
-    CLIP_TOL_CELLS: within rounding of a corner touch, where either answer is right.
+    CLIP_TOL_CELLS, or passes within CLIP_TOL_CELLS of without going deeper (a beam along a
+    grid line): within rounding, where either answer is right.
     """
     free = np.zeros((layers, *geometry.shape), dtype=bool)
     occupied = np.zeros_like(free)
@@ -230,6 +255,8 @@ def oracle_codes(geometry, layers, x, y, angles, ranges, z_max):
         for k, (row, col) in enumerate(cells):
             if k > 0 and clips[k] < CLIP_TOL_CELLS:
                 grazed[row, col] = True
+        for row, col in _grazed_cells(gx, gy, ex, ey, geometry):
+            grazed[row, col] = True
     return free & ~occupied, occupied, grazed
 
 
@@ -241,6 +268,7 @@ def oracle_codes(geometry, layers, x, y, angles, ranges, z_max):
     st.sampled_from([1, 4]),
 )
 @example(x=0.0, y=1e-9, beams=[(4.0, 1.0)], layers=1)
+@example(x=0.0, y=0.0, beams=[(8.256406372024711e-11, 1.0)], layers=1)
 def test_scan_update_matches_the_per_beam_oracle(x, y, beams, layers):
     angles = np.array([a for a, _ in beams])
     ranges = np.array([r for _, r in beams])
@@ -256,6 +284,8 @@ def test_scan_update_matches_the_per_beam_oracle(x, y, beams, layers):
     np.testing.assert_array_equal(got_occ, occupied)
     # x = 0, y = 1e-9 (a sensor 2e-8 cells off a corner), one beam at 4 rad: it crosses the
     # neighbouring cell for 2.6e-8 cells, which the kernel counts and this oracle did not.
+    # x = y = 0, one beam at 8e-11 rad: it runs along a grid line, under 2e-9 cells inside
+    # the row above for 20 cells, which this oracle counted and the kernel did not.
     np.testing.assert_array_equal(got_free[:, ~grazed], free[:, ~grazed])
     assert update.free_count.max(initial=0) <= 1 and update.occupied_count.max(initial=0) <= 1
 
