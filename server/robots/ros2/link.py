@@ -86,8 +86,12 @@ class ZenohLink:
             self.session = None
 
     def connected(self) -> bool:
-        """The session reaches a router or a peer (the bridge)."""
-        info = self.session.info
+        """The session reaches a router or a peer (the bridge); False once closed (a query's
+        end may be reported on a Zenoh thread after close)."""
+        session = self.session
+        if session is None:
+            return False
+        info = session.info
         return bool(list(info.routers_zid()) or list(info.peers_zid()))
 
     # -- topics -------------------------------------------------------------------------
@@ -139,9 +143,10 @@ class ZenohLink:
 
         def on_end() -> None:
             why = "the router is lost" if not self.connected() else "is its server running?"
-            loop.call_soon_threadsafe(
-                settle, LinkError(f"no reply on {key} within {timeout_s:g} s ({why})")
-            )
+            if not loop.is_closed():
+                loop.call_soon_threadsafe(
+                    settle, LinkError(f"no reply on {key} within {timeout_s:g} s ({why})")
+                )
 
         self.session.get(
             key,

@@ -15,7 +15,7 @@ from server.robots.camera import SCAN_BEAMS, wrap_angle
 from server.robots.client import GoalFailedError
 from server.robots.ros2.config import Ros2Config
 from server.robots.ros2.driver import Nav2Driver
-from server.robots.ros2.link import ZenohLink
+from server.robots.ros2.link import LinkError, ZenohLink
 from server.robots.stitch import column_azimuths, render_panorama
 
 FAST = {"retry": {"initial_s": 0.05, "max_s": 0.4, "topic_timeout_s": 1.0}}
@@ -290,3 +290,25 @@ def test_unreadable_camera_frames_fail_the_goal_with_a_message(standin):
         d.link.close()
 
     run(main())
+
+
+def test_a_query_that_ends_after_the_link_closed_is_refused_quietly(standin, caplog):
+    """Closing the link while a query waits (an operator's stop while a goal is asked for):
+    the query fails with LinkError, and its end, reported on a Zenoh thread after close,
+    logs no traceback (it read the closed session)."""
+    s = standin()
+
+    async def main():
+        link = ZenohLink(f"tcp/127.0.0.1:{s.port}")
+        await link.open_with_retry(0.05, 0.4)
+        assert link.connected()
+        waiting = asyncio.create_task(link.call("nobody/answers/this", b"", timeout_s=0.5))
+        await asyncio.sleep(0.1)
+        link.close()
+        assert not link.connected()
+        with pytest.raises(LinkError, match="no reply on nobody/answers/this"):
+            await waiting
+
+    with caplog.at_level(logging.DEBUG):
+        run(main(), timeout_s=10)
+    assert not [r for r in caplog.records if r.exc_info or "callback error" in r.getMessage()]
