@@ -195,7 +195,8 @@ def _clip_length(x0, y0, x1, y1, col, row, margin=0.0) -> float:
 
 
 CLIP_TOL_CELLS = 1e-6
-"""A beam that crosses a cell for less than this passed within rounding of its corner."""
+"""A beam that goes no deeper than this into a cell passed within rounding of its edge or
+corner."""
 
 
 def _grazed_cells(gx, gy, ex, ey, geometry) -> list:
@@ -225,9 +226,9 @@ def oracle_codes(geometry, layers, x, y, angles, ranges, z_max):
 
     End rules of grid.py: a hit ends just behind the measured surface, a no-return just
     short of z_max, and a cell the beam only touches at a corner is not crossed (but the
-    sensor's own cell always is). Also returns the cells a beam crosses for less than
-    CLIP_TOL_CELLS, or passes within CLIP_TOL_CELLS of without going deeper (a beam along a
-    grid line): within rounding, where either answer is right.
+    sensor's own cell always is). Also returns the cells a beam passes within CLIP_TOL_CELLS
+    of without going deeper (past a corner or along a grid line): within rounding, where
+    either answer is right.
     """
     free = np.zeros((layers, *geometry.shape), dtype=bool)
     occupied = np.zeros_like(free)
@@ -252,9 +253,6 @@ def oracle_codes(geometry, layers, x, y, angles, ranges, z_max):
         crossed = [tuple(rc) for k, rc in enumerate(cells) if k == 0 or clips[k] > 1e-7]
         for row, col in crossed:
             free[:, row, col] = True
-        for k, (row, col) in enumerate(cells):
-            if k > 0 and clips[k] < CLIP_TOL_CELLS:
-                grazed[row, col] = True
         for row, col in _grazed_cells(gx, gy, ex, ey, geometry):
             grazed[row, col] = True
     return free & ~occupied, occupied, grazed
