@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from server.explore.csqmi import (
@@ -210,10 +210,13 @@ angles = st.floats(0.0, 2 * math.pi)
 
 @settings(deadline=None, max_examples=300)
 @given(unit, unit, angles, unit, unit)
+@example(x0=0.515625, y0=0.0, angle=1.0, u=0.9921875, v=0.9921875)
 def test_an_unknown_cell_never_decreases_information_on_realistic_beams(x0, y0, angle, u, v):
     """The realistic setting: known free (0.01) up to a known wall (0.99) or z_max, unknown
     behind the wall; the cell made unknown lies beyond z_min, where the sensor resolves it
-    from every other cell of the beam (no other cell within sigma / 10 of its distance).
+    from every other cell of the beam (no other cell within sigma / 10 of its distance) and
+    from a no-return, read at z_max (hypothesis found a free cell 0.08 mm short of z_max that
+    lost 1.4e-5 of the beam's information when made unknown).
 
     CSQMI is not monotone in general (see the next test); within z_min, or against another
     cell at the same range, the measurement cannot tell the cell's state apart.
@@ -227,7 +230,8 @@ def test_an_unknown_cell_never_decreases_information_on_realistic_beams(x0, y0, 
         occ[wall] = 0.99
     gaps = np.abs(dist[:, None] - dist[None, :])
     np.fill_diagonal(gaps, np.inf)
-    candidates = np.flatnonzero((occ != 0.5) & (dist > Z_MIN) & (gaps.min(axis=1) > SIGMA / 10))
+    resolved = (gaps.min(axis=1) > SIGMA / 10) & (Z_MAX - dist > SIGMA / 10)
+    candidates = np.flatnonzero((occ != 0.5) & (dist > Z_MIN) & resolved)
     if candidates.size == 0:
         return
     j = candidates[int(v * candidates.size)]
