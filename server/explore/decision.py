@@ -23,6 +23,8 @@ COSTS = {"time": "s", "path": "m"}
 """The candidate costs a planner can divide by, and their units."""
 REFINE_ORDERS = ("pixels", "csqmi")
 """How refining candidates can be ranked (PlannerOptions.refine_order)."""
+REFINE_WALLS = ("seen", "all")
+"""Which known wall faces refine_order "pixels" counts (PlannerOptions.refine_walls)."""
 
 
 @dataclass(frozen=True)
@@ -108,6 +110,15 @@ class PlannerOptions:
     A one-layer grid cannot tell which side of a wall was seen, so it keeps "csqmi"."""
     refine_pool: int = 40
     """How many refining candidates refine_order "pixels" scores."""
+    refine_walls: str = "seen"
+    """Which known wall faces refine_order "pixels" counts: "seen", the faces whose side a
+    robot has seen (the live quality map's walls); "all", every face between a known wall
+    and the known free space reachable from the captures, an unseen side included (the
+    metric counts it, as unseen). "all" with every eligible candidate scored (refine_pool
+    100000) was tried and not kept: on 44 plans, 3 more reached frontier's share in
+    frontier's time and one more met its panorama bound, but the mean shares over the curves
+    hardly moved (+0.08 pp by panoramas, -0.14 pp by time) and the corridor plans took more
+    panoramas (docs/results.md)."""
     tour_stops: int = 1
     """Look this many stops ahead (at most 5): the goal is the first stop of the ordered
     visit to up to tour_stops of the best eligible candidates (by reward / cost) with the
@@ -165,6 +176,10 @@ class PlannerOptions:
         if self.refine_order not in REFINE_ORDERS:
             raise ValueError(
                 f"refine order must be one of {', '.join(REFINE_ORDERS)}, got {self.refine_order!r}"
+            )
+        if self.refine_walls not in REFINE_WALLS:
+            raise ValueError(
+                f"refine walls must be one of {', '.join(REFINE_WALLS)}, got {self.refine_walls!r}"
             )
         if self.refine_pool < 1:
             raise ValueError(f"refine pool must be >= 1, got {self.refine_pool}")

@@ -34,6 +34,7 @@ _CSQMI_OPTIONS = (
     "refine_poor_share",
     "refine_order",
     "refine_pool",
+    "refine_walls",
     "refine_while_exploring",
     "explore_reward",
     "explore_first",

@@ -349,8 +349,9 @@ class MissionCore:
         return self._poorly_imaged[1]
 
     def wall_gains(self, candidates_xy) -> np.ndarray | None:
-        """int (k,): how many known wall segments still under 20 px each candidate would
-        image at 20 px or more; None on a one-layer grid. The walls are found again once the
+        """int (k,): how many known wall segments (the faces PlannerOptions.refine_walls
+        names) still under 20 px each candidate would image at 20 px or more; None on a
+        one-layer grid. The walls are found again once the
         team has 4 % more panoramas (as poorly_imaged); in between, only the segments the
         newer captures lift are dropped."""
         if self.grid.layers != 4 or not self.captures:
@@ -360,7 +361,8 @@ class MissionCore:
         xy = [(c.x, c.y) for c in self.captures]
         n = len(xy)
         if _stale(self._poor_walls, n):
-            self._poor_walls = (n, PoorWalls.of(self.grid, xy))
+            walls = PoorWalls.of(self.grid, xy, faces=self.options.refine_walls)
+            self._poor_walls = (n, walls)
         else:
             found, walls = self._poor_walls
             self._poor_walls = (found, walls.lifted(xy))

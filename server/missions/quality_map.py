@@ -166,11 +166,26 @@ class PoorWalls:
     threshold_px: float = DEFAULT_THRESHOLD_PX
 
     @classmethod
-    def of(cls, grid: AngleGrid, captures_xy, threshold_px: float = DEFAULT_THRESHOLD_PX):
-        """The known walls of a 4-layer grid that the captures ((n, 2) metres) leave poor."""
+    def of(
+        cls,
+        grid: AngleGrid,
+        captures_xy,
+        threshold_px: float = DEFAULT_THRESHOLD_PX,
+        faces: str = "seen",
+    ) -> PoorWalls:
+        """The known walls of a 4-layer grid that the captures ((n, 2) metres) leave poor.
+        faces "seen": the faces whose side a robot has seen (known_wall_segments); "all":
+        every face between a known wall and the reachable known free space."""
         captures = np.asarray(captures_xy, dtype=float).reshape(-1, 2)
         states = grid.collapsed()
-        segments, pixels = _known_wall_pixels(grid, states, captures, PAPER_WIDTH_PX)
+        if faces == "seen":
+            segments, pixels = _known_wall_pixels(grid, states, captures, PAPER_WIDTH_PX)
+        else:
+            reachable = reachable_known_free(states, grid.geometry, captures)
+            segments = wall_segments(states == OCCUPIED, grid.geometry, reachable)
+            pixels = segment_pixels(
+                states == OCCUPIED, grid.geometry, segments, captures, PAPER_WIDTH_PX
+            )
         poor = _subset(segments, pixels < threshold_px)
         return cls(states == OCCUPIED, grid.geometry, poor, len(captures), threshold_px)
 

@@ -345,6 +345,7 @@ def test_the_command_runs_a_process_pool_end_to_end(tmp_path):
         (("--set", "beam_subset=some"), "beam subset must be one of all, independent"),
         (("--set", "tour_stops=9"), "tour stops must be 1-5"),
         (("--set", "drive_weight=0"), "drive weight must be positive"),
+        (("--set", "refine_walls=some"), "refine walls must be one of seen, all"),
         (("--planners", "frontier", "--set", "refine_reward=75"), "none of the planners"),
     ],
 )

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from server.missions.core import FAILED_GOAL_CAPTURES, MissionCore, Phase
 from server.robots.camera import Camera
@@ -84,18 +85,23 @@ def test_the_core_reports_its_known_walls_quality_and_only_from_the_angle_layers
     assert flat.poorly_imaged() is None
 
 
-def test_the_core_counts_the_poorly_imaged_wall_a_view_would_lift():
+@pytest.mark.parametrize("walls", ["seen", "all"])
+def test_the_core_counts_the_poorly_imaged_wall_a_view_would_lift(walls):
     """MissionCore.wall_gains: for each candidate, the known wall segments that no capture
-    images at 20 px yet and that a panorama there would: the live quality map's segments
-    scored with and without that one more capture, on the angle layers only."""
-    from server.evaluation.metric import DEFAULT_THRESHOLD_PX, segment_pixels
+    images at 20 px yet and that a panorama there would, scored with and without that one
+    more capture, on the angle layers only. The segments: the live quality map's (faces whose
+    side was seen, refine_walls "seen") or every face between a known wall and the reachable
+    known free space ("all")."""
+    from server.evaluation.metric import DEFAULT_THRESHOLD_PX, segment_pixels, wall_segments
     from server.explore.geometry import FREE, OCCUPIED
+    from server.explore.registry import planner_spec
     from server.missions.quality_map import known_wall_segments, reachable_known_free
 
     lab = load_world("lab")
     sensor = SimulatedSensor(lab, Camera(), None)
     (x, y) = lab.starts[0]
-    core = MissionCore.for_team(lab.geometry, "angle", [("a", x, y, 0.0)])
+    options = planner_spec("angle").options(refine_walls=walls)
+    core = MissionCore.for_team(lab.geometry, "angle", [("a", x, y, 0.0)], options)
     assert core.wall_gains([(x, y)]) is None  # no capture yet
     core.assign(0)
     capture(core, sensor)
@@ -104,8 +110,12 @@ def test_the_core_counts_the_poorly_imaged_wall_a_view_would_lift():
     capture(core, sensor)
     xy = [(c.x, c.y) for c in core.captures]
     states = core.grid.collapsed()
-    segments = known_wall_segments(core.grid, reachable_known_free(states, lab.geometry, xy))
+    reachable = reachable_known_free(states, lab.geometry, xy)
     occupied = states == OCCUPIED
+    seen_sides = known_wall_segments(core.grid, reachable)
+    every_face = wall_segments(occupied, lab.geometry, reachable)
+    assert len(every_face) > len(seen_sides)  # some faces' sides are not yet seen
+    segments = seen_sides if walls == "seen" else every_face
     before = segment_pixels(occupied, lab.geometry, segments, xy)
     rng = np.random.default_rng(1)
     free = np.argwhere(states == FREE)
