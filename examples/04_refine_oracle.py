@@ -39,11 +39,9 @@ from server.evaluation.metric import (
     WallSegments,
     segment_pixels,
     segments_reaching,
-    wall_segments,
 )
-from server.evaluation.report import curve_fields
+from server.evaluation.report import curve_fields, score_captures
 from server.evaluation.runs import seeded_starts, world_of
-from server.evaluation.visibility import reachable_from_any
 from server.explore.decision import PlannerOptions
 from server.missions.outputs import captures_document
 from server.missions.parameters import parse_option
@@ -59,8 +57,8 @@ class TruthGains:
 
     def __init__(self, world, starts, captures: Callable[[], np.ndarray]):
         self.world = world
-        reachable = reachable_from_any(world.solid, world.geometry, starts)
-        self.segments = wall_segments(world.solid, world.geometry, reachable)
+        # The metric's segments: score_captures's rule for the reachable walls, no captures.
+        self.segments, *_ = score_captures(world, {"start": starts, "captures": []})
         self.captures = captures
         self._best = np.zeros(len(self.segments))
         self._scored = 0
@@ -140,7 +138,7 @@ def main() -> None:
         if not {r["planner"] for r in mine} >= {"angle", "frontier"}:
             parser.error(f"{args.bench} has no one-robot angle and frontier runs of {name}")
         oracle = [
-            {**r, "planner": "angle", **oracle_run(text, r["seed"], options)}
+            {**r, **oracle_run(text, r["seed"], options)}
             for r in mine
             if r["planner"] == "angle" and r["seed"] < args.seeds
         ]

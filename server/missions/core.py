@@ -351,9 +351,8 @@ class MissionCore:
     def wall_gains(self, candidates_xy) -> np.ndarray | None:
         """int (k,): how many known wall segments (the faces PlannerOptions.refine_walls
         names) still under 20 px each candidate would image at 20 px or more; None on a
-        one-layer grid. The walls are found again once the
-        team has 4 % more panoramas (as poorly_imaged); in between, only the segments the
-        newer captures lift are dropped."""
+        one-layer grid. The walls are found again once the team has 4 % more panoramas (as
+        poorly_imaged); in between, only the segments the newer captures lift are dropped."""
         if self.grid.layers != 4 or not self.captures:
             return None
         from server.missions.quality_map import PoorWalls

@@ -135,11 +135,18 @@ def segment_cells(segments: WallSegments, geometry: GridGeometry) -> tuple:
     return rows, cols, index
 
 
-def _known_wall_pixels(grid: AngleGrid, states: np.ndarray, captures: np.ndarray, width_px):
-    """(segments, each one's best pixels) of the known walls seen from the captures."""
+def _known_wall_pixels(
+    grid: AngleGrid, states: np.ndarray, captures: np.ndarray, width_px, faces: str = "seen"
+):
+    """(segments, each one's best pixels) of the known walls seen from the captures. faces
+    "seen": the faces whose side a robot has seen (known_wall_segments); "all": every face
+    between a known wall and the reachable known free space."""
     occupied = states == OCCUPIED  # what blocks a line of sight: every known wall
     reachable = reachable_known_free(states, grid.geometry, captures)
-    segments = known_wall_segments(grid, reachable)
+    if faces == "seen":
+        segments = known_wall_segments(grid, reachable)
+    else:
+        segments = wall_segments(occupied, grid.geometry, reachable)
     return segments, segment_pixels(occupied, grid.geometry, segments, captures, width_px)
 
 
@@ -173,19 +180,11 @@ class PoorWalls:
         threshold_px: float = DEFAULT_THRESHOLD_PX,
         faces: str = "seen",
     ) -> PoorWalls:
-        """The known walls of a 4-layer grid that the captures ((n, 2) metres) leave poor.
-        faces "seen": the faces whose side a robot has seen (known_wall_segments); "all":
-        every face between a known wall and the reachable known free space."""
+        """The known walls of a 4-layer grid that the captures ((n, 2) metres) leave poor;
+        faces as in _known_wall_pixels."""
         captures = np.asarray(captures_xy, dtype=float).reshape(-1, 2)
         states = grid.collapsed()
-        if faces == "seen":
-            segments, pixels = _known_wall_pixels(grid, states, captures, PAPER_WIDTH_PX)
-        else:
-            reachable = reachable_known_free(states, grid.geometry, captures)
-            segments = wall_segments(states == OCCUPIED, grid.geometry, reachable)
-            pixels = segment_pixels(
-                states == OCCUPIED, grid.geometry, segments, captures, PAPER_WIDTH_PX
-            )
+        segments, pixels = _known_wall_pixels(grid, states, captures, PAPER_WIDTH_PX, faces)
         poor = _subset(segments, pixels < threshold_px)
         return cls(states == OCCUPIED, grid.geometry, poor, len(captures), threshold_px)
 

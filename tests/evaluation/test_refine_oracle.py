@@ -1,7 +1,6 @@
 """examples/04_refine_oracle.py: its ground-truth wall gains against scoring every view from
 scratch, and the script end to end on a real benchmark folder."""
 
-import importlib.util
 import json
 import subprocess
 import sys
@@ -20,11 +19,8 @@ VANTAGE = Path(sys.executable).with_name("vantage")
 
 
 @pytest.fixture(scope="module")
-def oracle():
-    spec = importlib.util.spec_from_file_location("refine_oracle", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+def oracle(example):
+    return example(SCRIPT.name)
 
 
 def _points_in(mask: np.ndarray, world, count: int, seed: int) -> np.ndarray:
