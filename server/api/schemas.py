@@ -402,6 +402,9 @@ class DecisionPublic(Body):
     lift: int | None = None
     """Refining by pixels: the known wall segments under 20 px the goal's view would image at
     20 px or more (the goal has the most per cost among the best refining candidates)."""
+    retry: bool = False
+    """Whether every other candidate was excluded, so goals the robot failed to reach were
+    tried again (until one has failed twice)."""
     seconds: dict[str, float]
     """Wall time of the decision's steps (e.g. ground, reward, total), seconds."""
     time: str

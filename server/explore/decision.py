@@ -270,6 +270,9 @@ class Decision:
     lift: int | None = None
     """The known wall segments under 20 px the goal's view would image at 20 px or more,
     when refining candidates were ranked by it (refine_order "pixels")."""
+    retry: bool = False
+    """Whether goals this robot failed to reach were tried again because every other
+    candidate was excluded (the goal may lie near one of them)."""
 
     @property
     def ratio(self) -> float:
@@ -301,5 +304,6 @@ class Decision:
             "termination": self.termination,
             "stop_detail": self.stop_detail,
             "lift": self.lift,
+            "retry": self.retry,
             "seconds": self.seconds,
         }

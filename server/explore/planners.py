@@ -236,7 +236,7 @@ class CsqmiPlanner(Planner):
         seconds = {"ground": t1 - t0, "reward": t2 - t1}
         counts = (len(cells), int(excluded.sum()))
         if best is None:
-            reason, detail = _why_stopped(reward, threshold, excluded, o)
+            reason, detail = _why_stopped(reward, threshold, excluded, request, o)
             detail += _poor_note(poor, o)
             return _stop(self.name, request, reason, records, *counts, seconds, detail, o.cost_unit)
         path = path_xy(grid, ground, (int(cells[best, 0]), int(cells[best, 1])))
@@ -366,12 +366,17 @@ def _floor1(value: float) -> str:
     return f"{math.floor(value * 10) / 10:.1f}"
 
 
-def _why_stopped(reward, threshold, excluded, o: PlannerOptions) -> tuple[str, str]:
+def _why_stopped(
+    reward, threshold, excluded, request: PlanRequest, o: PlannerOptions
+) -> tuple[str, str]:
     """The stop reason and its numbers, when no candidate is eligible."""
     if excluded.all():
+        goals = "a teammate's goal"
+        if request.failed_goals:
+            goals += ", a goal it failed to reach"
         return NO_REACHABLE_CANDIDATE, (
-            f"all {len(reward)} candidates lie within {o.exclusion_radius_m} m of a "
-            f"teammate's goal or {o.capture_spacing_m} m of an earlier panorama"
+            f"all {len(reward)} candidates lie within {o.exclusion_radius_m} m of {goals} "
+            f"or {o.capture_spacing_m} m of an earlier panorama"
         )
     free = np.flatnonzero(~excluded)
     i = free[np.argmax(reward[free] - threshold[free])]

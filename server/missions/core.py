@@ -13,6 +13,7 @@ one grid and one planner (one reward cache) for the team.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -35,6 +36,10 @@ FAILED_GOAL_CAPTURES = 3
 """A goal a robot failed to reach stays excluded for it until the team has taken this many
 more panoramas: long enough not to be handed straight back, short enough for a door that
 was closed to be tried again."""
+FAILED_GOAL_TRIES = 2
+"""When a robot's every other candidate is excluded, it tries a goal it failed to reach
+again rather than stop, until that goal has failed this many times: one refusal (a person
+in a doorway) does not end a mission, a wall Nav2 cannot pass does."""
 ALL_IDLE = "every robot has stopped"
 
 GREEDY = "greedy"
@@ -65,6 +70,17 @@ ACTIVE = frozenset({Phase.IDLE, Phase.DRIVING, Phase.DONE})
 
 
 @dataclass
+class FailedGoal:
+    """A goal a robot could not reach."""
+
+    xy: tuple[float, float]
+    until: int
+    """The team capture count until which the robot keeps away from it."""
+    failures: int = 1
+    """How often the robot failed there (within the exclusion radius) while it was kept."""
+
+
+@dataclass
 class TeamRobot:
     """One robot as the policy sees it (map frame, metres, radians)."""
 
@@ -81,8 +97,8 @@ class TeamRobot:
     travelled_m: float = 0.0
     stop_reason: str | None = None
     """Its planner's reason with its numbers, while DONE."""
-    failed_goals: list[tuple[tuple[float, float], int]] = field(default_factory=list)
-    """Goals it could not reach, each with the team capture count until which it is excluded."""
+    failed_goals: list[FailedGoal] = field(default_factory=list)
+    """Goals it could not reach lately, one per place (the exclusion radius)."""
 
 
 @dataclass(frozen=True)
@@ -237,7 +253,13 @@ class MissionCore:
         robots that may now get a goal."""
         r = self.robots[robot]
         if r.goal is not None:
-            r.failed_goals.append((r.goal, len(self.captures) + FAILED_GOAL_CAPTURES))
+            until = len(self.captures) + FAILED_GOAL_CAPTURES
+            radius = self.options.exclusion_radius_m
+            same = [f for f in r.failed_goals if math.dist(f.xy, r.goal) <= radius]
+            if same:
+                same[0].until, same[0].failures = until, same[0].failures + 1
+            else:
+                r.failed_goals.append(FailedGoal(r.goal, until))
         return self.release(robot, Phase.IDLE)
 
     def stop(self) -> None:
@@ -307,11 +329,23 @@ class MissionCore:
         return True
 
     def _plan(self, r: TeamRobot) -> Decision:
-        captures = tuple((c.x, c.y) for c in self.captures)
-        r.failed_goals = [(g, until) for g, until in r.failed_goals if until > len(self.captures)]
-        failed = tuple(g for g, _ in r.failed_goals)
+        """The planner's decision for r, its failed goals excluded. When that leaves nothing,
+        the goals it failed fewer than FAILED_GOAL_TRIES times are tried again (the
+        decision says `retry`)."""
+        r.failed_goals = [f for f in r.failed_goals if f.until > len(self.captures)]
+        decision = self._plan_excluding(r, r.failed_goals)
+        kept = [f for f in r.failed_goals if f.failures >= FAILED_GOAL_TRIES]
+        if decision.goal_xy is not None or len(kept) == len(r.failed_goals):
+            return decision
+        retried = self._plan_excluding(r, kept)
+        if retried.goal_xy is None:
+            return decision
+        return dataclasses.replace(retried, retry=True)
+
+    def _plan_excluding(self, r: TeamRobot, failed: Sequence[FailedGoal]) -> Decision:
         request = PlanRequest(
-            self.grid, (r.x, r.y), self.goals_except(r.index), captures, r.index, failed,
+            self.grid, (r.x, r.y), self.goals_except(r.index),
+            tuple((c.x, c.y) for c in self.captures), r.index, tuple(f.xy for f in failed),
             self.poorly_imaged, self.wall_gains,
         )  # fmt: skip
         return self.planner.plan(request)

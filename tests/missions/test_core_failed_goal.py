@@ -2,12 +2,20 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
-from server.missions.core import FAILED_GOAL_CAPTURES, MissionCore, Phase
+from server.explore.registry import planner_spec
+from server.missions.core import (
+    FAILED_GOAL_CAPTURES,
+    FAILED_GOAL_TRIES,
+    FailedGoal,
+    MissionCore,
+    Phase,
+)
 from server.robots.camera import Camera
 from server.robots.sensing import SimulatedSensor
 from server.worlds.world import load_world
@@ -32,7 +40,7 @@ def test_failed_goal_is_released_and_excluded_for_a_few_panoramas():
     assert core.fail_goal(0) == ()
     r = core.robots[0]
     assert r.phase is Phase.IDLE and r.goal is None
-    assert r.failed_goals == [(failed, 1 + FAILED_GOAL_CAPTURES)]
+    assert r.failed_goals == [FailedGoal(failed, 1 + FAILED_GOAL_CAPTURES)]
 
     replanned = core.assign(0).goal_xy
     radius = core.options.exclusion_radius_m
@@ -42,6 +50,55 @@ def test_failed_goal_is_released_and_excluded_for_a_few_panoramas():
         capture(core, sensor)
     core.assign(0)
     assert r.failed_goals == []  # expired: the goal may be tried again
+
+
+def test_a_failed_goal_is_tried_again_when_nothing_else_is_left_and_not_after_twice():
+    """The lab's third goal is its last: excluding it after a failure would end the mission
+    at once, so the robot tries it again (the decision says retry); after it failed there
+    FAILED_GOAL_TRIES times the robot keeps away and stops, with the planner's reason."""
+    lab = load_world("lab")
+    sensor = SimulatedSensor(lab, Camera(), None)
+    core = MissionCore.for_team(lab.geometry, "angle", [("a", *lab.starts[0], 0.0)])
+    r = core.robots[0]
+    core.assign(0)
+    capture(core, sensor)
+    for _ in range(2):
+        r.x, r.y = core.assign(0).goal_xy
+        capture(core, sensor)
+    last = core.assign(0)
+    assert last.go and not last.decision.retry
+
+    for tries in range(1, FAILED_GOAL_TRIES):
+        core.fail_goal(0)
+        assert [(f.xy, f.failures) for f in r.failed_goals] == [(last.goal_xy, tries)]
+        again = core.assign(0)
+        assert again.decision.retry and again.goal_xy == last.goal_xy
+    core.fail_goal(0)
+    assert r.failed_goals[0].failures == FAILED_GOAL_TRIES
+    stopped = core.assign(0)
+    assert not stopped.go and r.phase is Phase.DONE
+    assert not stopped.decision.retry and stopped.decision.termination is not None
+
+
+def test_the_stop_names_a_failed_goal_when_every_candidate_is_excluded():
+    """With the robot's one failed goal at every candidate's side, the stop says so."""
+    lab = load_world("lab")
+    sensor = SimulatedSensor(lab, Camera(), None)
+    options = dataclasses.replace(planner_spec("angle").options(), exclusion_radius_m=50.0)
+    core = MissionCore.for_team(lab.geometry, "angle", [("a", *lab.starts[0], 0.0)], options)
+    core.assign(0)
+    capture(core, sensor)
+    goal = core.assign(0).goal_xy
+    for _ in range(FAILED_GOAL_TRIES - 1):
+        core.fail_goal(0)
+        assert core.assign(0).goal_xy == goal
+    core.fail_goal(0)
+    stopped = core.assign(0)
+    assert not stopped.go
+    assert stopped.hold_reason == (
+        f"no reachable candidate: all {stopped.decision.candidate_count} candidates lie within "
+        "50.0 m of a teammate's goal, a goal it failed to reach or 1.0 m of an earlier panorama"
+    )
 
 
 def test_fail_goal_frees_the_budget_slot_for_a_held_teammate():
