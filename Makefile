@@ -3,16 +3,23 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-# Every package of the runtime, the test and the distributed (Ray) extras, pinned with
-# the hashes of its files.
+TEST_STAMP := $(VENV)/.installed-test
+# What Vantage needs to run (make setup, make serve), and that with the test and the
+# distributed (Ray) extras (make test), each pinned with the hashes of its files. The
+# runtime lock is resolved within the full one, so the two pin the same versions.
 LOCK := requirements.lock
-# The lock's resolver, in a venv of its own so it is not part of the locked set.
+TEST_LOCK := requirements-test.lock
+# The locks' resolver, in a venv of its own so it is not part of the locked set.
 UV_VERSION := 0.13.15
 LOCK_TOOLS := $(VENV)/lock-tools
+UV_COMPILE = $(LOCK_TOOLS)/bin/uv pip compile pyproject.toml --universal --python-version 3.11 \
+	--generate-hashes --custom-compile-command 'make lock' --quiet
 
-.PHONY: setup lock test lint serve bench clean
+.PHONY: setup setup-test lock test lint serve bench clean
 
 setup: $(STAMP)
+
+setup-test: $(TEST_STAMP)
 
 # The pinned set, then Vantage itself without dependencies: the lock alone says what is
 # installed, and pip check fails when pyproject.toml needs a package the lock lacks (run
@@ -25,20 +32,25 @@ $(STAMP): pyproject.toml $(LOCK)
 	$(BIN)/pip check
 	touch $(STAMP)
 
-# Re-resolve the lock from pyproject.toml, keeping the pins that still fit; for the newest
-# releases: make lock LOCK_FLAGS=--upgrade
+# The test and Ray packages on top (the runtime's pins are the same in both locks).
+$(TEST_STAMP): $(STAMP) $(TEST_LOCK)
+	$(BIN)/pip install --quiet --require-hashes -r $(TEST_LOCK)
+	$(BIN)/pip check
+	touch $(TEST_STAMP)
+
+# Re-resolve both locks from pyproject.toml, keeping the pins that still fit; for the
+# newest releases: make lock LOCK_FLAGS=--upgrade
 lock:
 	test -x $(LOCK_TOOLS)/bin/uv || { $(PYTHON) -m venv $(LOCK_TOOLS) && \
 		$(LOCK_TOOLS)/bin/pip install --quiet uv==$(UV_VERSION); }
-	$(LOCK_TOOLS)/bin/uv pip compile pyproject.toml --extra test --extra distributed --universal \
-		--python-version 3.11 --generate-hashes --custom-compile-command 'make lock' \
-		--quiet $(LOCK_FLAGS) -o $(LOCK)
+	$(UV_COMPILE) --extra test --extra distributed $(LOCK_FLAGS) -o $(TEST_LOCK)
+	$(UV_COMPILE) --constraint $(TEST_LOCK) -o $(LOCK)
 
-lint: setup
+lint: setup-test
 	$(BIN)/ruff check server tests
 	$(BIN)/ruff format --check server tests
 
-test: setup
+test: setup-test
 	$(BIN)/ruff check server tests
 	$(BIN)/python -m pytest -q
 
