@@ -1,5 +1,6 @@
 """Schemathesis over the served /openapi.json against a real keyed server: no 5xx, and every
-status, content type, header and body as the schema declares (about two minutes).
+status, content type, header and body as the schema declares (about two minutes on SQLite,
+the default, and 40 s more on PostgreSQL, whose share is what differs: the storage).
 
 A completed mission is stored first, and path ids are drawn half the time from its real
 ids, so the fuzzer reaches the routes' code and not only their 404s.
@@ -24,7 +25,8 @@ CHECKS = (
     "response_schema_conformance",
     "allow_header_conformance",
 )
-MAX_TIME_S = int(os.environ.get("VANTAGE_FUZZ_SECONDS", "110"))
+FUZZ_SECONDS = {"sqlite": 110, "postgresql": 40}
+"""How long schemathesis runs per backend; VANTAGE_FUZZ_SECONDS sets both."""
 CONFIG = """
 [dictionaries.stored_ids]
 values = [{ids}]
@@ -42,7 +44,8 @@ def schemathesis() -> str:
     return str(path)
 
 
-def test_schemathesis_finds_no_server_error_and_no_schema_mismatch(start_server, tmp_path):
+def test_schemathesis_finds_no_server_error_and_no_schema_mismatch(start_server, tmp_path, backend):
+    max_time_s = int(os.environ.get("VANTAGE_FUZZ_SECONDS", FUZZ_SECONDS[backend]))
     server = start_server({"VANTAGE_API_KEY": KEY, "VANTAGE_ENABLE_VISER": "0"})
     auth = {"Authorization": f"Bearer {KEY}"}
     with httpx.Client(base_url=server.url, headers=auth, timeout=30) as client:
@@ -54,10 +57,10 @@ def test_schemathesis_finds_no_server_error_and_no_schema_mismatch(start_server,
     config.write_text(CONFIG.format(ids=", ".join(map(str, sorted({mid, *ids})))))
     cmd = [schemathesis(), "--no-color", "--config-file", str(config)]
     cmd += ["run", f"{server.url}/openapi.json"]
-    cmd += ["-H", f"Authorization: Bearer {KEY}", "--max-time", str(MAX_TIME_S)]
+    cmd += ["-H", f"Authorization: Bearer {KEY}", "--max-time", str(max_time_s)]
     cmd += ["--checks", ",".join(CHECKS), "--workers", "2", "--request-timeout", "30"]
     done = subprocess.run(
-        cmd, cwd=tmp_path, capture_output=True, text=True, timeout=MAX_TIME_S + 120
+        cmd, cwd=tmp_path, capture_output=True, text=True, timeout=max_time_s + 120
     )
     report = done.stdout + done.stderr
     assert done.returncode == 0, report[-6000:]

@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 import httpx
+import pytest
 import websockets
 import websockets.sync.client
 from live_server import REPO, free_port, lab_mission
@@ -129,6 +130,7 @@ def _wait(predicate, timeout_s: float, what: str):
     raise AssertionError(f"not within {timeout_s} s: {what}")
 
 
+@pytest.mark.parametrize("backend", ["sqlite"])  # the supervisor's, on either database
 def test_api_tokens_rejoin_and_lost_simulated_robots_are_restarted_a_bounded_number_of_times(
     start_server,
 ):
