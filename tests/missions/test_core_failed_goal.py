@@ -81,7 +81,7 @@ def test_a_failed_goal_is_tried_again_when_nothing_else_is_left_and_not_after_tw
 
 
 def test_the_stop_names_a_failed_goal_when_every_candidate_is_excluded():
-    """With the robot's one failed goal at every candidate's side, the stop says so."""
+    """A 50 m exclusion radius puts every candidate near the failed goal: the stop says so."""
     lab = load_world("lab")
     sensor = SimulatedSensor(lab, Camera(), None)
     options = dataclasses.replace(planner_spec("angle").options(), exclusion_radius_m=50.0)
