@@ -403,8 +403,9 @@ class DecisionPublic(Body):
     """Refining by pixels: the known wall segments under 20 px the goal's view would image at
     20 px or more (the goal has the most per cost among the best refining candidates)."""
     retry: bool = False
-    """Whether every other candidate was excluded, so goals the robot failed to reach were
-    tried again (until one has failed twice)."""
+    """Whether the planner would have stopped with the robot's failed goals kept from it (no
+    other candidate left, or none worth a panorama), so they were tried again (until one
+    has failed twice)."""
     seconds: dict[str, float]
     """Wall time of the decision's steps (e.g. ground, reward, total), seconds."""
     time: str

@@ -271,8 +271,8 @@ class Decision:
     """The known wall segments under 20 px the goal's view would image at 20 px or more,
     when refining candidates were ranked by it (refine_order "pixels")."""
     retry: bool = False
-    """Whether goals this robot failed to reach were tried again because every other
-    candidate was excluded (the goal may lie near one of them)."""
+    """Whether goals this robot failed to reach were tried again because the planner stopped
+    without them (the goal may lie near one of them)."""
 
     @property
     def ratio(self) -> float:

@@ -37,8 +37,9 @@ FAILED_GOAL_CAPTURES = 3
 more panoramas: long enough not to be handed straight back, short enough for a door that
 was closed to be tried again."""
 FAILED_GOAL_TRIES = 2
-"""When a robot's every other candidate is excluded, it tries a goal it failed to reach
-again rather than stop, until that goal has failed this many times: one refusal (a person
+"""When the planner would stop with a robot's failed goals kept from it (no other
+candidate left, or none worth a panorama), the robot tries a failed goal again rather than
+stop, until that goal has failed this many times: one refusal (a person
 in a doorway) does not end a mission, a wall Nav2 cannot pass does."""
 ALL_IDLE = "every robot has stopped"
 
@@ -255,9 +256,9 @@ class MissionCore:
         if r.goal is not None:
             until = len(self.captures) + FAILED_GOAL_CAPTURES
             radius = self.options.exclusion_radius_m
-            same = [f for f in r.failed_goals if math.dist(f.xy, r.goal) <= radius]
-            if same:
-                same[0].until, same[0].failures = until, same[0].failures + 1
+            same = next((f for f in r.failed_goals if math.dist(f.xy, r.goal) <= radius), None)
+            if same is not None:
+                same.until, same.failures = until, same.failures + 1
             else:
                 r.failed_goals.append(FailedGoal(r.goal, until))
         return self.release(robot, Phase.IDLE)
@@ -329,8 +330,8 @@ class MissionCore:
         return True
 
     def _plan(self, r: TeamRobot) -> Decision:
-        """The planner's decision for r, its failed goals excluded. When that leaves nothing,
-        the goals it failed fewer than FAILED_GOAL_TRIES times are tried again (the
+        """The planner's decision for r, its failed goals excluded. When the planner stops
+        so, the goals it failed fewer than FAILED_GOAL_TRIES times are tried again (the
         decision says `retry`)."""
         r.failed_goals = [f for f in r.failed_goals if f.until > len(self.captures)]
         decision = self._plan_excluding(r, r.failed_goals)

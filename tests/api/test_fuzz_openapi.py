@@ -1,6 +1,6 @@
 """Schemathesis over the served /openapi.json against a real keyed server: no 5xx, and every
-status, content type, header and body as the schema declares (about two minutes on SQLite,
-the default, and 40 s more on PostgreSQL, whose share is what differs: the storage).
+status, content type, header and body as the schema declares (110 s on SQLite, the default,
+and 40 s on PostgreSQL, where only the storage differs).
 
 A completed mission is stored first, and path ids are drawn half the time from its real
 ids, so the fuzzer reaches the routes' code and not only their 404s.

@@ -110,15 +110,15 @@ def test_ros2_robot_mission_through_zenoh(tmp_path, standin, vantage_server):
         def nav_events(what):
             return [e for e in s.events if e[1] == what]
 
-        # Goal 2 is aborted at once; the next goal is planned away from it.
+        # Goal 2 is aborted at once.
         wait_for(lambda: len(nav_events("navigate")) >= 3, 90, "the goal after the abort")
         results = nav_events("navigate_result")
         aborted = next(e for e in results if e[2] == "aborted")
         failed_xy = [float(v) for v in nav_events("navigate")[1][2].split(",")]
         next_xy = [float(v) for v in nav_events("navigate")[2][2].split(",")]
         replan_s = nav_events("navigate")[2][0] - aborted[0]
-        # The failed goal is excluded for a while, unless nothing else is left: then the
-        # decision says it tries the goal again (the stand-in aborts goal 2 only).
+        # The next goal is planned away from it (excluded for a while), unless nothing else is
+        # left: then the decision says it tries the goal again (the stand-in aborts goal 2 only).
         replanned = client.get(f"/api/missions/{mission_id}/decisions").json()[2]
         assert math.dist(failed_xy, next_xy) > 0.9 or replanned["retry"], replanned
         succeeded = next(e for e in results if e[2] == "succeeded")

@@ -118,6 +118,6 @@ function note(decision) {
   if (decision.phase) parts.push(decision.phase);
   if (decision.threshold != null) parts.push(`worth ≥ ${formatNumber(decision.threshold, 0)} nats`);
   if (decision.lift != null) parts.push(`lifts ${decision.lift} poorly imaged wall segments to 20 px`);
-  if (decision.retry) parts.push("tries a goal it failed to reach again: every other candidate is excluded");
+  if (decision.retry) parts.push("tries a goal it failed to reach again: nothing else is worth a panorama");
   return parts.join(", ");
 }
