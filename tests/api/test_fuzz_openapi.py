@@ -4,6 +4,10 @@ and 40 s on PostgreSQL, where only the storage differs).
 
 A completed mission is stored first, and path ids are drawn half the time from its real
 ids, so the fuzzer reaches the routes' code and not only their 404s.
+
+Schemathesis runs one worker: with two threads, Python 3.11's ast.parse (which hypothesis
+calls to describe a filter) can fail with "AST constructor recursion depth mismatch"
+(CPython gh-106905), a crash of the fuzzer itself that CI once reported as our failure.
 """
 
 from __future__ import annotations
@@ -58,7 +62,7 @@ def test_schemathesis_finds_no_server_error_and_no_schema_mismatch(start_server,
     cmd = [schemathesis(), "--no-color", "--config-file", str(config)]
     cmd += ["run", f"{server.url}/openapi.json"]
     cmd += ["-H", f"Authorization: Bearer {KEY}", "--max-time", str(max_time_s)]
-    cmd += ["--checks", ",".join(CHECKS), "--workers", "2", "--request-timeout", "30"]
+    cmd += ["--checks", ",".join(CHECKS), "--workers", "1", "--request-timeout", "30"]
     done = subprocess.run(
         cmd, cwd=tmp_path, capture_output=True, text=True, timeout=max_time_s + 120
     )
