@@ -24,6 +24,7 @@ COSTS = {"time": "s", "path": "m"}
 REFINE_ORDERS = ("pixels", "csqmi")
 """How refining candidates can be ranked (PlannerOptions.refine_order)."""
 REFINE_WALLS = ("seen", "all")
+CANDIDATE_SETS = ("grid", "skeleton")
 """Which known wall faces refine_order "pixels" counts (PlannerOptions.refine_walls)."""
 
 
@@ -35,6 +36,12 @@ class PlannerOptions:
     """The robot's clearance: candidates and paths keep it from known walls."""
     candidate_stride: int = 4
     """Candidate poses every this many cells along rows and columns."""
+    candidates: str = "grid"
+    """Where candidate poses lie, besides every open frontier's goal: "grid", every
+    candidate_stride-th traversable cell; "skeleton", the traversable space's centre lines
+    (server/explore/planning.py: skeleton_cells), one per candidate_stride square. Tried
+    on the benchmark and the held-out plans: the curves did not move and frontier's share
+    in frontier's time was met on fewer plans (docs/results.md), so the grid stays."""
     cost: str = "time"
     """What a candidate costs. "time" (the default planner): the mission time it takes,
     drive_weight x path / speed_mps + capture_s seconds; a panorama's own capture dominates
@@ -180,6 +187,10 @@ class PlannerOptions:
         if self.refine_walls not in REFINE_WALLS:
             raise ValueError(
                 f"refine walls must be one of {', '.join(REFINE_WALLS)}, got {self.refine_walls!r}"
+            )
+        if self.candidates not in CANDIDATE_SETS:
+            raise ValueError(
+                f"candidates must be one of {', '.join(CANDIDATE_SETS)}, got {self.candidates!r}"
             )
         if self.refine_pool < 1:
             raise ValueError(f"refine pool must be >= 1, got {self.refine_pool}")

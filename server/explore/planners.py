@@ -36,7 +36,7 @@ from server.explore.ground import (
     path_xy,
     robot_ground,
 )
-from server.explore.planning import candidate_cells, path_costs
+from server.explore.planning import candidate_cells, path_costs, skeleton_cells
 from server.explore.reward import RewardSurface
 
 __all__ = [
@@ -179,8 +179,10 @@ class CsqmiPlanner(Planner):
         grid = request.grid
         g = grid.geometry
         frontiers = open_frontiers(grid, ground, request, o)
-        cells = candidate_cells(ground.traversable, o.candidate_stride)
-        cells = _with_frontier_goals(cells, frontiers, o.candidate_stride)
+        lattice = o.candidates == "grid"
+        sample = candidate_cells if lattice else skeleton_cells
+        cells = sample(ground.traversable, o.candidate_stride)
+        cells = _with_frontier_goals(cells, frontiers, o.candidate_stride, lattice)
         path_m = ground.costs[cells[:, 0], cells[:, 1]] if len(cells) else np.zeros(0)
         reachable = np.isfinite(path_m)
         cells, cost = cells[reachable], o.candidate_cost(path_m[reachable])
@@ -304,16 +306,21 @@ def _nearer_to_robot(x: np.ndarray, y: np.ndarray, request: PlanRequest) -> np.n
     return own <= others
 
 
-def _with_frontier_goals(cells: np.ndarray, frontiers, stride: int) -> np.ndarray:
-    """The sampled candidates (every stride-th traversable cell) and every open frontier's
-    goal cell off that lattice. A frontier seen down a gap narrower than the stride would
-    otherwise have no candidate near its goal, and the mission would end with it unexplored."""
+def _with_frontier_goals(cells: np.ndarray, frontiers, stride: int, lattice: bool) -> np.ndarray:
+    """The sampled candidates and every open frontier's goal cell not among them: off the
+    lattice (every stride-th traversable cell) when the sample is that lattice, else not
+    sampled. A frontier seen down a gap narrower than the stride would otherwise have no
+    candidate near its goal, and the mission would end with it unexplored."""
     goals = np.array([goal.goal_cell for goal, *_, taken in frontiers if not taken], np.int64)
     goals = goals.reshape(-1, 2)
-    off_lattice = goals[(goals[:, 0] % stride != 0) | (goals[:, 1] % stride != 0)]
-    if len(off_lattice) == 0:
+    if lattice:
+        missing = (goals[:, 0] % stride != 0) | (goals[:, 1] % stride != 0)
+    else:
+        sampled = {(int(r), int(c)) for r, c in cells}
+        missing = np.array([(int(r), int(c)) not in sampled for r, c in goals], np.bool_)
+    if not missing.any():
         return cells
-    return np.concatenate([cells, np.unique(off_lattice, axis=0)])
+    return np.concatenate([cells, np.unique(goals[missing], axis=0)])
 
 
 def _tour_stops(x: np.ndarray, y: np.ndarray, ranked: np.ndarray, o: PlannerOptions) -> list:

@@ -7,6 +7,7 @@ import math
 import numpy as np
 from numba import njit, uint64
 
+from server.explore.distance import squared_distance_to_mask
 from server.explore.geometry import FREE
 
 # The move model of every search here: 8-connected, octile step costs of 1 and
@@ -470,3 +471,37 @@ def candidate_cells(traversable: np.ndarray, stride: int) -> np.ndarray:
         raise ValueError(f"stride must be >= 1, got {stride}")
     traversable = _as_traversable(traversable)
     return (np.argwhere(traversable[::stride, ::stride]) * stride).astype(np.int64)
+
+
+def skeleton_cells(traversable: np.ndarray, stride: int) -> np.ndarray:
+    """Cells on the skeleton of the traversable space, at most one per stride x stride block
+    (the one farthest from untraversable cells), row-major by block.
+
+    A traversable cell is on the skeleton when its clearance (its distance to the nearest
+    untraversable cell, outside the grid included) is a ridge: along its row, its column
+    or a diagonal it is at least both neighbours' and above one of them. A corridor's
+    skeleton is its centre line; a room's runs from its middle to its corners.
+    traversable: (rows, cols) bool; stride >= 1. Returns (n, 2) int64 (row, col).
+    """
+    if stride < 1:
+        raise ValueError(f"stride must be >= 1, got {stride}")
+    traversable = np.asarray(traversable, dtype=np.bool_)
+    if not traversable.any():
+        return np.zeros((0, 2), np.int64)
+    clearance = squared_distance_to_mask(~np.pad(traversable, 1))
+    rows, cols = traversable.shape
+    centre = clearance[1:-1, 1:-1]
+    ridge = np.zeros(traversable.shape, np.bool_)
+    for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        before = clearance[1 - dr : rows + 1 - dr, 1 - dc : cols + 1 - dc]
+        after = clearance[1 + dr : rows + 1 + dr, 1 + dc : cols + 1 + dc]
+        ridge |= (centre >= before) & (centre >= after) & ((centre > before) | (centre > after))
+    ridge &= traversable
+    r, c = np.nonzero(ridge)
+    block = (r // stride) * -(-cols // stride) + c // stride
+    # Per block, the cell of greatest clearance: sort by block, then clearance descending.
+    order = np.lexsort((-centre[r, c], block))
+    first = np.ones(len(order), np.bool_)
+    first[1:] = block[order][1:] != block[order][:-1]
+    keep = order[first]
+    return np.stack([r[keep], c[keep]], axis=1).astype(np.int64)

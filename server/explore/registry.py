@@ -21,6 +21,7 @@ from server.explore.reward import RewardSurface
 _CSQMI_OPTIONS = (
     "robot_radius_m",
     "candidate_stride",
+    "candidates",
     "cost",
     "speed_mps",
     "drive_weight",

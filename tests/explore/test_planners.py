@@ -11,6 +11,7 @@ from rooms import room_solid as _room_solid
 from server.explore.geometry import GridGeometry
 from server.explore.grid import AngleGrid
 from server.explore.ground import excluded_mask as _excluded
+from server.explore.ground import open_frontiers, robot_ground
 from server.explore.planners import (
     EXPLORED,
     NO_FRONTIER,
@@ -21,6 +22,7 @@ from server.explore.planners import (
     PlanRequest,
     evenly_spaced_points,
 )
+from server.explore.planning import skeleton_cells
 from server.explore.registry import grid_layers, make_planner, planner_spec
 from server.robots.lidar import ground_truth_scan
 
@@ -312,6 +314,28 @@ def test_a_frontier_off_the_candidate_lattice_is_still_explored():
     assert decision.goal_xy[0] > 3.1  # beyond the dividing wall, in the unseen room
     row, col = ROOM.cell_of_point(*decision.goal_xy)
     assert row % 40 or col % 40  # off the lattice
+
+
+def test_skeleton_candidates_lie_on_centre_lines_or_frontier_goals_and_still_explore():
+    """candidates="skeleton" scores the traversable space's centre lines (and every open
+    frontier's goal) instead of the lattice: fewer candidates, none off those, and the robot
+    still goes through the door."""
+    options = PlannerOptions(candidate_stride=2, candidates="skeleton")
+    _, lattice = _first_plan(PlannerOptions(candidate_stride=2))
+    grid = AngleGrid(ROOM, 4)
+    start = (1.5, 1.5)
+    planner = CsqmiPlanner(options)
+    planner.observe(_observe(grid, _room_solid(), start))
+    request = PlanRequest(grid, start, captures=(start,))
+    decision = planner.plan(request)
+    assert decision.phase == "explore" and decision.goal_xy[0] > 3.1
+    assert 0 < decision.candidate_count < lattice.candidate_count
+    ground = robot_ground(grid, start, options)
+    allowed = {tuple(cell) for cell in skeleton_cells(ground.traversable, 2).tolist()}
+    allowed |= {f[0].goal_cell for f in open_frontiers(grid, ground, request, options)}
+    assert {ROOM.cell_of_point(c.x_m, c.y_m) for c in decision.candidates} <= allowed
+    with pytest.raises(ValueError, match="candidates must be one of grid, skeleton"):
+        PlannerOptions(candidates="voronoi")
 
 
 def test_team_regions_keep_a_robot_on_its_side_of_a_teammates_goal():

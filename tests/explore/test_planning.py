@@ -25,6 +25,7 @@ from server.explore.planning import (
     nearest_traversable,
     path_costs,
     path_length_m,
+    skeleton_cells,
     traversable_mask,
 )
 
@@ -461,3 +462,58 @@ def test_candidate_cells_on_a_stride():
     with pytest.raises(ValueError, match="stride"):
         candidate_cells(traversable, 0)
     assert candidate_cells(np.zeros((3, 3), dtype=bool), 1).shape == (0, 2)
+
+
+def skeleton_oracle(traversable: np.ndarray, stride: int) -> list[list[int]]:
+    """skeleton_cells by its definition, cell by cell: clearance to every untraversable cell
+    (a ring outside the grid included), the ridge along four lines, the best cell per block."""
+    rows, cols = traversable.shape
+    blocked = [(r, c) for r in range(-1, rows + 1) for c in range(-1, cols + 1)
+               if not (0 <= r < rows and 0 <= c < cols and traversable[r, c])]  # fmt: skip
+
+    def clearance(r, c):
+        if not (0 <= r < rows and 0 <= c < cols and traversable[r, c]):
+            return 0
+        return min((r - br) ** 2 + (c - bc) ** 2 for br, bc in blocked)
+
+    best = {}
+    for r, c in itertools.product(range(rows), range(cols)):
+        if not traversable[r, c]:
+            continue
+        d = clearance(r, c)
+        on_ridge = False
+        for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+            a, b = clearance(r - dr, c - dc), clearance(r + dr, c + dc)
+            on_ridge |= d >= a and d >= b and (d > a or d > b)
+        key = (r // stride, c // stride)
+        if on_ridge and (key not in best or d > best[key][0]):
+            best[key] = (d, [r, c])
+    return [best[key][1] for key in sorted(best)]
+
+
+@settings(max_examples=150, deadline=None)
+@given(arrays(np.bool_, st.tuples(st.integers(1, 12), st.integers(1, 12))), st.integers(1, 4))
+def test_skeleton_cells_against_the_definition(traversable, stride):
+    got = skeleton_cells(traversable, stride)
+    assert got.dtype == np.int64 and got.shape[1:] == (2,)
+    assert got.tolist() == skeleton_oracle(traversable, stride)
+
+
+def test_a_corridors_skeleton_is_its_centre_line():
+    traversable = traversable_of(
+        """
+        ...............
+        ...............
+        ...............
+        ...............
+        ...............
+        """
+    )
+    got = skeleton_cells(traversable, 3)
+    # Row 2 is the centre; the ends' blocks add the corners' diagonals (rows 1 and 3 within
+    # three columns of an end), never the rows along the walls.
+    assert {r for r, c in got if 3 <= c <= 11} == {2}
+    assert all(1 <= r <= 3 for r, _ in got)
+    with pytest.raises(ValueError, match="stride"):
+        skeleton_cells(traversable, 0)
+    assert skeleton_cells(np.zeros((3, 3), dtype=bool), 2).shape == (0, 2)
