@@ -33,14 +33,16 @@ _CacheFile = caching.IndexDataCacheFile
 @contextlib.contextmanager
 def _index_lock(cache_file: _CacheFile, mode: int):
     """Hold `mode` (fcntl.LOCK_EX or LOCK_SH) on the index's lock file; no lock, and no
-    error, where the cache folder cannot hold one (numba then reports what it reports)."""
+    error, where the cache folder cannot hold one or its file system cannot lock (numba
+    then behaves as it ships)."""
     try:
         fd = os.open(f"{cache_file._index_path}.lock", os.O_CREAT | os.O_RDWR, 0o644)
     except OSError:
         yield
         return
     try:
-        fcntl.flock(fd, mode)
+        with contextlib.suppress(OSError):
+            fcntl.flock(fd, mode)
         yield
     finally:
         os.close(fd)  # closing the descriptor releases the lock
