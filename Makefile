@@ -24,17 +24,18 @@ setup-test: $(TEST_STAMP)
 # The pinned set, then Vantage itself without dependencies: the lock alone says what is
 # installed, and pip check fails when pyproject.toml needs a package the lock lacks (run
 # make lock). Runs again only when pyproject.toml or the lock changes (`make clean setup`
-# also drops packages the lock no longer names).
+# also drops packages the lock no longer names). --no-compile: Python byte-compiles a
+# module when it is first imported, not all 537 MB at install (a bare setup 41 s -> 33 s).
 $(STAMP): pyproject.toml $(LOCK)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --require-hashes -r $(LOCK)
+	$(BIN)/pip install --quiet --no-compile --require-hashes -r $(LOCK)
 	$(BIN)/pip install --quiet --no-deps -e .
 	$(BIN)/pip check
 	touch $(STAMP)
 
 # The test and Ray packages on top (the runtime's pins are the same in both locks).
 $(TEST_STAMP): $(STAMP) $(TEST_LOCK)
-	$(BIN)/pip install --quiet --require-hashes -r $(TEST_LOCK)
+	$(BIN)/pip install --quiet --no-compile --require-hashes -r $(TEST_LOCK)
 	$(BIN)/pip check
 	touch $(TEST_STAMP)
 
