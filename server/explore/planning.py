@@ -485,7 +485,7 @@ def skeleton_cells(traversable: np.ndarray, stride: int) -> np.ndarray:
     """
     if stride < 1:
         raise ValueError(f"stride must be >= 1, got {stride}")
-    traversable = np.asarray(traversable, dtype=np.bool_)
+    traversable = _as_traversable(traversable)
     if not traversable.any():
         return np.zeros((0, 2), np.int64)
     clearance = squared_distance_to_mask(~np.pad(traversable, 1))
@@ -498,7 +498,8 @@ def skeleton_cells(traversable: np.ndarray, stride: int) -> np.ndarray:
         ridge |= (centre >= before) & (centre >= after) & ((centre > before) | (centre > after))
     ridge &= traversable
     r, c = np.nonzero(ridge)
-    block = (r // stride) * -(-cols // stride) + c // stride
+    blocks_per_row = math.ceil(cols / stride)
+    block = (r // stride) * blocks_per_row + c // stride
     # Per block, the cell of greatest clearance: sort by block, then clearance descending.
     order = np.lexsort((-centre[r, c], block))
     first = np.ones(len(order), np.bool_)
