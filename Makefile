@@ -51,9 +51,13 @@ lint: setup-test
 	$(BIN)/ruff check server tests
 	$(BIN)/ruff format --check server tests
 
+# The suite on TEST_WORKERS pytest-xdist workers, each test file on one worker (its module's
+# server and database start once); TEST_WORKERS=0 runs it in this process, one test at a time.
+TEST_WORKERS ?= 2
+
 test: setup-test
 	$(BIN)/ruff check server tests
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 serve: setup
 	$(BIN)/vantage serve
