@@ -15,6 +15,7 @@ from server.explore.grid import AngleGrid
 # Termination reasons a planner can give; the mission layer adds its own (budget, stop).
 NO_REACHABLE_CANDIDATE = "no reachable candidate"
 EXPLORED = "best reward below threshold"
+LIFTS_LITTLE = "refining views lift little"
 NO_FRONTIER = "no reachable frontier"
 ROBOT_BLOCKED = "robot is not on traversable ground"
 
@@ -117,6 +118,12 @@ class PlannerOptions:
     A one-layer grid cannot tell which side of a wall was seen, so it keeps "csqmi"."""
     refine_pool: int = 40
     """How many refining candidates refine_order "pixels" scores."""
+    refine_min_lift: int | None = None
+    """With refine_order "pixels", refining stops once no candidate of the pool would lift
+    this many known wall segments to 20 px; None: CSQMI alone decides when it stops. A
+    stop rule changes no decision before it, so it was checked on the one-robot plans by
+    cutting the default's runs (examples/05_refine_lift_bar.py), then on the benchmark
+    (docs/results.md)."""
     refine_walls: str = "seen"
     """Which known wall faces refine_order "pixels" counts: "seen", the faces whose side a
     robot has seen (the live quality map's walls); "all", every face between a known wall
@@ -194,6 +201,8 @@ class PlannerOptions:
             )
         if self.refine_pool < 1:
             raise ValueError(f"refine pool must be >= 1, got {self.refine_pool}")
+        if self.refine_min_lift is not None and self.refine_min_lift < 1:
+            raise ValueError(f"refine min lift must be >= 1, got {self.refine_min_lift}")
         if not 1 <= self.tour_stops <= 5:
             raise ValueError(f"tour stops must be 1-5, got {self.tour_stops}")
 

@@ -18,6 +18,7 @@ import numpy as np
 
 from server.explore.decision import (
     EXPLORED,
+    LIFTS_LITTLE,
     NO_FRONTIER,
     NO_REACHABLE_CANDIDATE,
     ROBOT_BLOCKED,
@@ -237,6 +238,14 @@ class CsqmiPlanner(Planner):
         )  # fmt: skip
         seconds = {"ground": t1 - t0, "reward": t2 - t1}
         counts = (len(cells), int(excluded.sum()))
+        if best is None and lift is not None:
+            detail = (
+                f"the best refining view lifts {lift} poorly imaged wall segments "
+                f"< lift bar {o.refine_min_lift}"
+            )
+            return _stop(
+                self.name, request, LIFTS_LITTLE, records, *counts, seconds, detail, o.cost_unit
+            )
         if best is None:
             reason, detail = _why_stopped(reward, threshold, excluded, request, o)
             detail += _poor_note(poor, o)
@@ -267,12 +276,18 @@ class CsqmiPlanner(Planner):
     ) -> tuple[int, int | None]:
         """The refining candidate, among the refine_pool best eligible by reward / cost, that
         lifts the most poorly imaged known wall per cost, and its lift; (best, None) if none
-        lifts any or the request cannot tell."""
+        lifts any or the request cannot tell; (None, the pool's best lift) if that is under
+        refine_min_lift."""
         if request.wall_gains is None:
             return best, None
         pool = ranked[~exploring[ranked]][: self.options.refine_pool]
         gains = request.wall_gains(np.stack([x[pool], y[pool]], axis=1))
-        if gains is None or not np.any(gains > 0):
+        if gains is None:
+            return best, None
+        bar = self.options.refine_min_lift
+        if bar is not None and gains.max(initial=0) < bar:
+            return None, int(gains.max(initial=0))
+        if not np.any(gains > 0):
             return best, None
         k = int(np.argmax(gains / cost[pool]))
         return int(pool[k]), int(gains[k])

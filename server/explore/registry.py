@@ -35,6 +35,7 @@ _CSQMI_OPTIONS = (
     "refine_poor_share",
     "refine_order",
     "refine_pool",
+    "refine_min_lift",
     "refine_walls",
     "refine_while_exploring",
     "explore_reward",

@@ -10,7 +10,7 @@ from server.explore.registry import planner_spec
 STORED_OPTIONS = tuple(
     f.name
     for f in fields(PlannerOptions)
-    if f.type in ("int", "float", "str", "bool", "float | None")
+    if f.type in ("int", "float", "str", "bool", "float | None", "int | None")
 )
 """The scalar options (None for an optional threshold that is off), which a mission keeps;
 the beam model keeps its defaults."""
@@ -44,13 +44,13 @@ def parse_option(text: str) -> tuple[str, object]:
     kind = _OPTION_TYPES.get(name)
     if kind is None:
         raise ValueError(f"no planner option {name!r}; options: {', '.join(STORED_OPTIONS)}")
-    if kind == "float | None" and value.lower() == "none":
+    if kind.endswith(" | None") and value.lower() == "none":
         return name, None
     if kind == "bool":
         if value.lower() not in ("true", "false", "1", "0", "yes", "no"):
             raise ValueError(f"{name} is true or false, got {value!r}")
         return name, value.lower() in ("true", "1", "yes")
-    convert = {"int": int, "float": float, "float | None": float, "str": str}[kind]
+    convert = {"int": int, "float": float, "str": str}[kind.removesuffix(" | None")]
     try:
         return name, convert(value)
     except ValueError:

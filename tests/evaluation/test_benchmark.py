@@ -29,6 +29,7 @@ from server.evaluation.runs import (
     run_one,
     seeded_starts,
 )
+from server.missions.parameters import parse_option
 from server.worlds.world import check_starts, load_world
 
 VANTAGE = Path(sys.executable).with_name("vantage")
@@ -346,6 +347,7 @@ def test_the_command_runs_a_process_pool_end_to_end(tmp_path):
         (("--set", "tour_stops=9"), "tour stops must be 1-5"),
         (("--set", "drive_weight=0"), "drive weight must be positive"),
         (("--set", "refine_walls=some"), "refine walls must be one of seen, all"),
+        (("--set", "refine_min_lift=0"), "refine min lift must be >= 1"),
         (("--planners", "frontier", "--set", "refine_reward=75"), "none of the planners"),
     ],
 )
@@ -355,6 +357,13 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, args, names):
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("vantage: error:") and names in lines[0]
     assert not (tmp_path / "out").exists()
+
+
+def test_an_optional_whole_number_option_parses_and_turns_off():
+    assert parse_option("refine_min_lift=3") == ("refine_min_lift", 3)
+    assert parse_option("refine_min_lift=None") == ("refine_min_lift", None)
+    with pytest.raises(ValueError, match=r"refine_min_lift takes a number, got '2\.5'"):
+        parse_option("refine_min_lift=2.5")
 
 
 def test_quick_is_hallway_one_seed_with_a_panorama_budget(tmp_path):

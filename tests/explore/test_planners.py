@@ -14,6 +14,7 @@ from server.explore.ground import excluded_mask as _excluded
 from server.explore.ground import open_frontiers, robot_ground
 from server.explore.planners import (
     EXPLORED,
+    LIFTS_LITTLE,
     NO_FRONTIER,
     ROBOT_BLOCKED,
     CsqmiPlanner,
@@ -484,6 +485,44 @@ def test_refining_by_pixels_takes_the_view_that_lifts_most_wall_per_second(latti
         key=lambda c: (100 - 10 * math.dist((c.x_m, c.y_m), far_corner)) / c.cost,
     )
     assert chosen.goal_xy == (best.x_m, best.y_m)
+
+
+def test_a_lift_bar_stops_refining_once_no_pooled_view_lifts_enough(lattice_only):
+    """refine_min_lift: with refine_order "pixels", the robot stops, with the numbers, once
+    the best lift in the pool is under the bar, however much CSQMI a view is worth; at or
+    over the bar it takes the goal it takes without one."""
+    grid = AngleGrid(ROOM, 4)
+    start = (1.5, 1.5)
+    _observe(grid, _room_solid(), start)
+
+    def request(best_lift):
+        def wall_gains(xy):
+            gains = np.zeros(len(xy), dtype=np.int64)
+            gains[len(xy) // 2] = best_lift  # one view in the pool lifts; the others nothing
+            return gains
+
+        return PlanRequest(grid, start, captures=(start,), wall_gains=wall_gains)
+
+    refining = dict(candidate_stride=2, frontier_reach_m=0.0, refine_reward=1.0)
+    for best_lift in (0, 2):
+        stopped = CsqmiPlanner(PlannerOptions(**refining, refine_min_lift=3)).plan(
+            request(best_lift)
+        )
+        assert stopped.goal_xy is None and stopped.termination == LIFTS_LITTLE
+        assert stopped.stop_detail == (
+            f"the best refining view lifts {best_lift} poorly imaged wall segments < lift bar 3"
+        )
+        assert stopped.candidates  # the decision record still shows what was scored
+    for best_lift in (3, 7):
+        barred = CsqmiPlanner(PlannerOptions(**refining, refine_min_lift=3)).plan(
+            request(best_lift)
+        )
+        free = CsqmiPlanner(PlannerOptions(**refining)).plan(request(best_lift))
+        assert barred.goal_xy == free.goal_xy is not None and barred.lift == best_lift
+    # Without the option a pool that lifts nothing keeps refining by reward / cost.
+    assert CsqmiPlanner(PlannerOptions(**refining)).plan(request(0)).goal_xy is not None
+    with pytest.raises(ValueError, match="refine min lift"):
+        PlannerOptions(refine_min_lift=0)
 
 
 def test_refining_by_pixels_waits_while_a_teammate_explores(lattice_only):
