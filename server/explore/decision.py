@@ -120,10 +120,10 @@ class PlannerOptions:
     """How many refining candidates refine_order "pixels" scores."""
     refine_min_lift: int | None = None
     """With refine_order "pixels", refining stops once no candidate of the pool would lift
-    this many known wall segments to 20 px; None: CSQMI alone decides when it stops. A
-    stop rule changes no decision before it, so it was checked on the one-robot plans by
-    cutting the default's runs (examples/05_refine_lift_bar.py), then on the benchmark
-    (docs/results.md)."""
+    this many known wall segments to 20 px; None: CSQMI alone decides when it stops. Tried
+    at 3 on the benchmark and the held-out plans: it gained three end targets (two of them
+    corridor panorama bounds) and lost three, with the curves a little worse
+    (docs/results.md; examples/05_refine_lift_bar.py checks bars offline), so it is off."""
     refine_walls: str = "seen"
     """Which known wall faces refine_order "pixels" counts: "seen", the faces whose side a
     robot has seen (the live quality map's walls); "all", every face between a known wall
