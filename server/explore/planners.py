@@ -273,7 +273,7 @@ class CsqmiPlanner(Planner):
 
     def _most_lifting(
         self, request: PlanRequest, x, y, cost, exploring, ranked, best: int
-    ) -> tuple[int, int | None]:
+    ) -> tuple[int | None, int | None]:
         """The refining candidate, among the refine_pool best eligible by reward / cost, that
         lifts the most poorly imaged known wall per cost, and its lift; (best, None) if none
         lifts any or the request cannot tell; (None, the pool's best lift) if that is under
