@@ -20,9 +20,10 @@ matched to the angle run's panoramas, so the benchmark would run it again.
     python examples/05_refine_lift_bar.py --bench out/full out/held \\
         --worlds hallway small_house out/full/worlds/*.yaml out/gen3/*.yaml out/gen5/*.yaml
 
-One JSON line per world, lift and bar whose targets differ from the default's, then one
-line per lift and bar with the counts over all worlds. One-robot worlds only; nothing is
-written to disk.
+A first JSON line with the default's counts; then, per lift and bar, a line for each world
+whose targets differ from the default's and one with the counts over all worlds (targets
+met, the worlds over the panorama bound, the mean panoramas and seen share). One-robot
+worlds only; nothing is written to disk.
 """
 
 from __future__ import annotations
