@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import logging
 import os
 
 from numba.core import caching
@@ -28,24 +29,40 @@ except ImportError:  # Windows: no advisory locks; numba's cache stays as numba 
     fcntl = None
 
 _CacheFile = caching.IndexDataCacheFile
+_log = logging.getLogger(__name__)
 
 
 @contextlib.contextmanager
 def _index_lock(cache_file: _CacheFile, mode: int):
     """Hold `mode` (fcntl.LOCK_EX or LOCK_SH) on the index's lock file; no lock, and no
     error, where the cache folder cannot hold one or its file system cannot lock (numba
-    then behaves as it ships)."""
+    then behaves as it ships, and the log says so once per folder)."""
+    path = f"{cache_file._index_path}.lock"
     try:
-        fd = os.open(f"{cache_file._index_path}.lock", os.O_CREAT | os.O_RDWR, 0o644)
-    except OSError:
+        fd = os.open(path, os.O_CREAT | os.O_RDWR, 0o644)
+    except OSError as exc:
+        _unlocked(path, exc)
         yield
         return
     try:
-        with contextlib.suppress(OSError):
+        try:
             fcntl.flock(fd, mode)
+        except OSError as exc:
+            _unlocked(path, exc)
         yield
     finally:
         os.close(fd)  # closing the descriptor releases the lock
+
+
+_UNLOCKED: set[str] = set()
+"""Cache folders whose saves and loads went unlocked, each logged once."""
+
+
+def _unlocked(path: str, exc: OSError) -> None:
+    folder = os.path.dirname(path)
+    if folder not in _UNLOCKED:
+        _UNLOCKED.add(folder)
+        _log.warning("numba cache in %s is not locked between processes: %s", folder, exc)
 
 
 def _locked(method, mode: int):

@@ -119,3 +119,23 @@ def test_two_processes_saving_into_one_index_each_keep_their_own_kernel(tmp_path
     values, hits = loaded.stdout.split("\n")[:2]
     assert values == "31 32"
     assert hits == "2"  # both came from the cache, not compiled again
+
+
+def test_a_folder_that_cannot_hold_the_lock_is_used_unlocked_and_logged_once(tmp_path, caplog):
+    """Where the lock file cannot be made, numba's save still runs, and the log names the
+    folder once, however many saves follow."""
+    import fcntl
+    from types import SimpleNamespace
+
+    from server import numba_cache
+
+    missing = tmp_path / "gone"
+    cache_file = SimpleNamespace(_index_path=str(missing / "kernel.nbi"))
+    ran = []
+    with caplog.at_level("WARNING", logger="server.numba_cache"):
+        for _ in range(3):
+            with numba_cache._index_lock(cache_file, fcntl.LOCK_EX):
+                ran.append(True)
+    assert ran == [True, True, True]
+    logged = [r.getMessage() for r in caplog.records if r.name == "server.numba_cache"]
+    assert len(logged) == 1 and str(missing) in logged[0] and "not locked" in logged[0]

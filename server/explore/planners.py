@@ -284,10 +284,11 @@ class CsqmiPlanner(Planner):
         gains = request.wall_gains(np.stack([x[pool], y[pool]], axis=1))
         if gains is None:
             return best, None
+        most = int(gains.max(initial=0))
         bar = self.options.refine_min_lift
-        if bar is not None and gains.max(initial=0) < bar:
-            return None, int(gains.max(initial=0))
-        if not np.any(gains > 0):
+        if bar is not None and most < bar:
+            return None, most
+        if most == 0:
             return best, None
         k = int(np.argmax(gains / cost[pool]))
         return int(pool[k]), int(gains[k])

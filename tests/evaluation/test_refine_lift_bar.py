@@ -13,7 +13,6 @@ from server.evaluation.metric import WallSegments
 
 ROOT = Path(__file__).parents[2]
 SCRIPT = ROOT / "examples" / "05_refine_lift_bar.py"
-VANTAGE = Path(sys.executable).with_name("vantage")
 
 
 @pytest.fixture(scope="module")
@@ -44,14 +43,10 @@ def test_the_cut_keeps_the_captures_before_the_first_refining_decision_under_the
     assert lift_bar.cut(run, 1, 5) == 3
 
 
-def test_the_script_scores_every_bar_and_a_higher_bar_never_keeps_more(tmp_path):
+def test_the_script_scores_every_bar_and_a_higher_bar_never_keeps_more(quick_benchmark):
     """A --quick benchmark (hallway, one seed) as the folder: its frontier and occupancy
     runs are finished missions; the script's own angle run is a full one."""
-    bench = tmp_path / "bench"
-    subprocess.run(
-        [str(VANTAGE), "benchmark", "--quick", "--quiet", "--out", str(bench)],
-        check=True, cwd=ROOT, capture_output=True,
-    )  # fmt: skip
+    bench = quick_benchmark
     out = subprocess.run(
         [sys.executable, str(SCRIPT), "--bench", str(bench), "--worlds", "hallway",
          "--seeds", "1", "--bars", "1", "4", "40", "--workers", "1"],

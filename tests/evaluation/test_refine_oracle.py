@@ -15,7 +15,6 @@ from server.evaluation.visibility import reachable_from_any
 
 ROOT = Path(__file__).parents[2]
 SCRIPT = ROOT / "examples" / "04_refine_oracle.py"
-VANTAGE = Path(sys.executable).with_name("vantage")
 
 
 @pytest.fixture(scope="module")
@@ -59,14 +58,10 @@ def test_truth_gains_count_what_each_view_would_lift_as_scoring_from_scratch_doe
     assert sum(want) < sum(before_any_capture)  # the captures lifted some of the walls
 
 
-def test_the_script_reads_a_benchmark_folder_and_prints_both_lines(tmp_path):
+def test_the_script_reads_a_benchmark_folder_and_prints_both_lines(quick_benchmark):
     """A --quick benchmark (hallway, one seed, at most 24 panoramas) as the folder; the
     oracle's run is a full mission, so it reaches frontier's share in its own time."""
-    bench = tmp_path / "bench"
-    subprocess.run(
-        [str(VANTAGE), "benchmark", "--quick", "--quiet", "--out", str(bench)],
-        check=True, cwd=ROOT, capture_output=True,
-    )  # fmt: skip
+    bench = quick_benchmark
     out = subprocess.run(
         [sys.executable, str(SCRIPT), "--bench", str(bench), "--worlds", "hallway", "--seeds", "1"],
         check=True, cwd=ROOT, capture_output=True, text=True,
