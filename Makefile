@@ -53,7 +53,8 @@ lint: setup-test
 
 # The suite on TEST_WORKERS pytest-xdist workers, each test file on one worker (its module's
 # server and database start once); TEST_WORKERS=0 runs it in this process, one test at a time.
-TEST_WORKERS ?= 2
+# Three on two cores: the live tests spend much of their time waiting on servers and robots.
+TEST_WORKERS ?= 3
 
 test: setup-test
 	$(BIN)/ruff check server tests

@@ -17,8 +17,10 @@ from server.bench.load import LoadOptions, demote_robots, run_load
 def test_three_missions_of_two_robots_on_postgresql(postgres):
     options = LoadOptions(
         missions=3, robots=2, world="lab", max_panoramas=2, panorama_width=128,
-        clients=2, timeout_s=240, database=postgres.new_database("load"),
+        clients=2, timeout_s=600, database=postgres.new_database("load"),
     )  # fmt: skip
+    # The robots run at idle priority (demote_robots), so while the suite's other workers
+    # keep both cores busy they wait: 38 s on two workers, 170 s on three.
     result = run_load(options)
     assert result["completed"] == 3 and result["statuses"] == ["completed"], result
     assert result["panoramas"] == 3 * 2
