@@ -145,6 +145,15 @@ class PlannerOptions:
     a one-layer grid would score them; the angle layers score the refining candidates. Scored
     on the layers, a pose that sees known walls from new sides outranks one that sees a new
     room, which images fewer new walls; on a one-layer grid this changes nothing."""
+    opaque_walls: bool = False
+    """Refining candidates are scored on the grid's opaque_probabilities: a predicted beam
+    stops at a known wall even on a side a grazing beam once crossed as free, instead of
+    counting the unknown space behind the wall (a wall's inside, the building's outside),
+    which no view can map. Off: the layers as they are (SPEC 1.1)."""
+    explore_range_m: float | None = None
+    """Exploring candidates are scored as if the sensor reached only this far (metres; z_max
+    of their beam model), so a view counts only the unknown space it would map near enough
+    to image its walls well; None: the model's z_max. Refining candidates keep the model."""
     team_regions: float | None = None
     """A robot takes the best of its eligible candidates nearer to itself than to any
     teammate's goal (a Voronoi split of the building by where the team is headed) when that
@@ -181,6 +190,13 @@ class PlannerOptions:
             raise ValueError(f"refine poor reward must be positive, got {self.refine_poor_reward}")
         if not 0 <= self.refine_poor_share <= 1:
             raise ValueError(f"refine poor share must be 0-1, got {self.refine_poor_share}")
+        if self.explore_range_m is not None and not (
+            self.model.z_min_m < self.explore_range_m <= self.model.z_max_m
+        ):
+            raise ValueError(
+                f"explore range must lie in ({self.model.z_min_m:g}, {self.model.z_max_m:g}] m, "
+                f"got {self.explore_range_m}"
+            )
         if self.team_regions is not None and not 0 <= self.team_regions <= 1:
             raise ValueError(f"team regions must be a share of 0-1, got {self.team_regions}")
         if self.beam_subset not in BEAM_SUBSETS:

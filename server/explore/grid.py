@@ -258,6 +258,22 @@ class AngleGrid:
         """float32 (L, rows, cols): p(occupied) per layer."""
         return (1.0 / (1.0 + np.exp(-self.log_odds))).astype(np.float32)
 
+    def opaque_probabilities(self) -> np.ndarray:
+        """float32 (L, rows, cols): probabilities(), except that on a known wall cell
+        (collapsed occupied) a layer reading free takes the cell's largest probability.
+
+        Free updates reach every layer (SPEC 1.1), so a beam that grazed past a wall cell
+        leaves it free from that side; a beam predicted from that side would then pass the
+        wall and count the never-observable space behind it as information."""
+        m = self.model
+        dtype = self.log_odds.dtype.type  # compared as collapsed() compares
+        occupied = dtype(math.log(m.p_occupied / (1.0 - m.p_occupied)))
+        free = dtype(math.log(m.p_free / (1.0 - m.p_free)))
+        top = self.log_odds.max(axis=0)
+        leak = (self.log_odds < free) & (top > occupied)[None]
+        log_odds = np.where(leak, top[None], self.log_odds)
+        return (1.0 / (1.0 + np.exp(-log_odds))).astype(np.float32)
+
     def max_probability(self) -> np.ndarray:
         """float32 (rows, cols): p(cell) = max over layers (SPEC 1.1)."""
         return (1.0 / (1.0 + np.exp(-self.log_odds.max(axis=0)))).astype(np.float32)

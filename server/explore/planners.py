@@ -13,6 +13,7 @@ import itertools
 import math
 import time
 from abc import ABC, abstractmethod
+from dataclasses import replace
 
 import numpy as np
 
@@ -137,14 +138,16 @@ class CsqmiPlanner(Planner):
         return self._surface
 
     def collapsed_surface(self, grid: AngleGrid) -> RewardSurface:
-        """The reward cache of the grid's collapsed one-layer view (p = max over layers)."""
+        """The reward cache of the grid's collapsed one-layer view (p = max over layers), with
+        exploring candidates' beam model (explore_range_m)."""
         if self._collapsed is None or self._collapsed.geometry != grid.geometry:
-            self._collapsed = self._new_surface(grid)
+            self._collapsed = self._new_surface(grid, self.options.explore_range_m)
         return self._collapsed
 
-    def _new_surface(self, grid: AngleGrid) -> RewardSurface:
+    def _new_surface(self, grid: AngleGrid, range_m: float | None = None) -> RewardSurface:
         o = self.options
-        return RewardSurface.for_grid(grid.geometry, o.beams, o.model, o.beam_subset)
+        model = o.model if range_m is None else replace(o.model, z_max_m=range_m)
+        return RewardSurface.for_grid(grid.geometry, o.beams, model, o.beam_subset)
 
     def observe(self, changed: np.ndarray) -> None:
         for surface in (self._surface, self._collapsed):
@@ -153,21 +156,25 @@ class CsqmiPlanner(Planner):
 
     def _rewards(self, grid: AngleGrid, cells: np.ndarray, exploring: np.ndarray) -> np.ndarray:
         """CSQMI at the candidates: on the grid's layers, or for exploring candidates (with
-        explore_collapsed) on its collapsed view, as a one-layer grid would score them."""
-        if not (self.options.explore_collapsed and grid.layers > 1 and exploring.any()):
-            return self.surface(grid).evaluate(grid.probabilities, cells)
+        explore_collapsed, or explore_range_m) on its collapsed view, as a one-layer grid
+        would score them."""
+        o = self.options
+        layers = grid.opaque_probabilities if o.opaque_walls else grid.probabilities
+        apart = (o.explore_collapsed and grid.layers > 1) or o.explore_range_m is not None
+        if not (apart and exploring.any()):
+            return self.surface(grid).evaluate(layers, cells)
         reward = np.empty(len(cells))
         collapsed = self.collapsed_surface(grid)
         reward[exploring] = collapsed.evaluate(
             lambda: grid.max_probability()[None], cells[exploring]
         )
         if (~exploring).any():
-            reward[~exploring] = self.surface(grid).evaluate(grid.probabilities, cells[~exploring])
+            reward[~exploring] = self.surface(grid).evaluate(layers, cells[~exploring])
         return reward
 
     def _collapsed_rewards(self, grid: AngleGrid, cells: np.ndarray) -> np.ndarray:
         """CSQMI at the candidates on the grid's collapsed one-layer view."""
-        if grid.layers == 1:
+        if grid.layers == 1 and self.options.explore_range_m is None:
             return self.surface(grid).evaluate(grid.probabilities, cells)
         return self.collapsed_surface(grid).evaluate(lambda: grid.max_probability()[None], cells)
 

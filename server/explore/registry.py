@@ -45,6 +45,8 @@ _CSQMI_OPTIONS = (
     "tour_stops",
     "tour_while_exploring",
     "explore_collapsed",
+    "explore_range_m",
+    "opaque_walls",
     "frontier_reach_m",
     "beams",
     "beam_subset",

@@ -356,3 +356,36 @@ def test_invalid_models_and_grids_are_rejected():
             LogOddsModel(**kwargs)
     with pytest.raises(ValueError):
         AngleGrid(UNIT, layers=0)
+
+
+@settings(deadline=None, max_examples=100)
+@given(st.integers(1, 4), st.integers(1, 6), st.integers(1, 6), st.integers(0, 2**32 - 1))
+def test_opaque_probabilities_block_only_the_free_sides_of_known_walls(layers, rows, cols, seed):
+    """The oracle, cell by cell and layer by layer: on a cell the collapsed view calls
+    occupied, a layer under the free threshold reads the cell's largest probability; every
+    other layer, and every other cell, reads its own."""
+    rng = np.random.default_rng(seed)
+    at = [np.float32(logit(p)) for p in (0.65, 0.35)]
+    edges = [np.nextafter(t, d) for t in at for d in (-np.inf, np.inf)] + at
+    values = np.concatenate([edges, rng.uniform(-5, 5, 8).astype(np.float32), [0.0, 5.0, -5.0]])
+    grid = AngleGrid(GridGeometry(0.0, 0.0, 1.0, rows=rows, cols=cols), layers)
+    grid.log_odds[:] = rng.choice(values.astype(np.float32), size=grid.log_odds.shape)
+    plain, opaque, states = grid.probabilities(), grid.opaque_probabilities(), grid.collapsed()
+    for r in range(rows):
+        for c in range(cols):
+            top = plain[:, r, c].max()
+            for k in range(layers):
+                leaks = states[r, c] == OCCUPIED and grid.log_odds[k, r, c] < at[1]
+                assert opaque[k, r, c] == (top if leaks else plain[k, r, c])
+    assert opaque.dtype == np.float32
+
+
+def test_a_wall_crossed_by_a_grazing_beam_still_stops_a_beam_from_that_side():
+    grid = AngleGrid(GridGeometry(0.0, 0.0, 1.0, rows=1, cols=3))
+    grid.log_odds[:, 0, 0] = -5.0  # free space
+    grid.log_odds[:, 0, 1] = [-5.0, -5.0, -5.0, 5.0]  # a wall seen from the south only
+    # From the west it read free (a grazing beam crossed it); the cell behind is unknown.
+    opaque = grid.opaque_probabilities()
+    assert opaque[W, 0, 1] == pytest.approx(1.0 / (1.0 + math.exp(-5.0)))
+    assert opaque[S, 0, 1] == opaque[W, 0, 1]
+    np.testing.assert_array_equal(opaque[:, 0, [0, 2]], grid.probabilities()[:, 0, [0, 2]])

@@ -8,7 +8,7 @@ from rooms import ANGLES, RES, ROOM
 from rooms import observe as _observe
 from rooms import room_solid as _room_solid
 
-from server.explore.geometry import GridGeometry
+from server.explore.geometry import OCCUPIED, GridGeometry
 from server.explore.grid import AngleGrid
 from server.explore.ground import excluded_mask as _excluded
 from server.explore.ground import open_frontiers, robot_ground
@@ -153,6 +153,74 @@ def test_a_candidate_that_maps_enough_unknown_space_explores_away_from_frontier_
     # Nothing is worth an unreachable explore_reward: back to stopping.
     unreachable = CsqmiPlanner(PlannerOptions(**far, explore_reward=1e9))
     assert unreachable.plan(request).goal_xy is None
+
+
+@pytest.mark.parametrize("layers", [4, 1])
+def test_an_explore_range_scores_exploring_candidates_with_the_shorter_sensor(layers):
+    """explore_range_m: an exploring candidate's reward is CSQMI on the collapsed view with
+    z_max cut to the range, computed here by a reward surface of its own; refining
+    candidates keep the model's range."""
+    from dataclasses import replace
+
+    from server.explore.reward import RewardSurface
+
+    solid = _room_solid()
+    grid = AngleGrid(ROOM, layers)
+    start = (1.5, 1.5)
+    _observe(grid, solid, start)
+    request = PlanRequest(grid, start, captures=(start,))
+    options = PlannerOptions(candidate_stride=2, explore_range_m=2.0)
+    going = CsqmiPlanner(options).plan(request)
+    assert going.phase == "explore"
+    goal = np.array([ROOM.cell_of_point(*going.goal_xy)])
+    short = replace(options.model, z_max_m=2.0)
+    collapsed = grid.max_probability()[None]
+    expected = RewardSurface.for_grid(ROOM, options.beams, short).evaluate(collapsed, goal)
+    assert going.reward == pytest.approx(expected[0], rel=1e-9)
+    full = RewardSurface.for_grid(ROOM, options.beams, options.model).evaluate(collapsed, goal)
+    assert 0 < going.reward < full[0]
+    # Refining candidates (exploring ones priced out by min_reward) keep 4.5 m.
+    refining = PlannerOptions(
+        candidate_stride=2, explore_range_m=2.0, min_reward=1e9, refine_reward=1.0,
+        refine_order="csqmi",
+    )  # fmt: skip
+    refined = CsqmiPlanner(refining).plan(request)
+    assert refined.phase == "refine"
+    cell = np.array([ROOM.cell_of_point(*refined.goal_xy)])
+    layered = RewardSurface.for_grid(ROOM, options.beams, options.model)
+    assert refined.reward == pytest.approx(layered.evaluate(grid.probabilities, cell)[0], rel=1e-9)
+
+
+def test_opaque_walls_score_refining_candidates_on_the_opaque_layers():
+    """opaque_walls: a refining candidate's reward is CSQMI on opaque_probabilities, which
+    never exceeds the plain layers' where a grazing beam left a known wall free."""
+    from server.explore.reward import RewardSurface
+
+    solid = _room_solid()
+    grid = AngleGrid(ROOM, 4)
+    start = (1.5, 1.5)
+    _observe(grid, solid, start)
+    # Every known wall read free from one unseen side, as a grazing beam would leave it.
+    walls = grid.collapsed() == OCCUPIED
+    unseen = walls & (grid.log_odds[0] == 0.0)
+    grid.log_odds[0][unseen] = -5.0
+    assert unseen.sum() > 20
+    request = PlanRequest(grid, start, captures=(start,))
+    refining = dict(candidate_stride=2, min_reward=1e9, refine_reward=1.0, refine_order="csqmi")
+    opaque = CsqmiPlanner(PlannerOptions(**refining, opaque_walls=True)).plan(request)
+    assert opaque.phase == "refine"
+    cell = np.array([ROOM.cell_of_point(*opaque.goal_xy)])
+    options = PlannerOptions()
+    surface = RewardSurface.for_grid(ROOM, options.beams, options.model)
+    expected = surface.evaluate(grid.opaque_probabilities(), cell)[0]
+    assert opaque.reward == pytest.approx(expected, rel=1e-9)
+    plain = RewardSurface.for_grid(ROOM, options.beams, options.model)
+    assert opaque.reward < plain.evaluate(grid.probabilities(), cell)[0]
+
+
+def test_an_explore_range_outside_the_beam_model_is_a_clear_error():
+    with pytest.raises(ValueError, match=r"explore range must lie in \(0.5, 4.5\] m, got 6"):
+        PlannerOptions(explore_range_m=6.0)
 
 
 def test_a_missions_parameters_keep_the_explore_threshold_on_or_off():

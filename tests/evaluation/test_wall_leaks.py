@@ -1,0 +1,38 @@
+"""examples/06_wall_leaks.py: its report against the grid it reads, and the script end to end."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+from server.explore.geometry import OCCUPIED
+from server.missions.simulation import SimOptions, SimulatedMission
+from server.worlds.world import load_world
+
+ROOT = Path(__file__).parents[2]
+SCRIPT = ROOT / "examples" / "06_wall_leaks.py"
+
+
+def test_the_report_counts_the_free_layers_of_known_walls_and_opaque_never_pays_more(example):
+    leaks = example(SCRIPT.name)
+    world = load_world("hallway")
+    report = leaks.leak_report(world, seed=0, budget=8)
+    grid = SimulatedMission(world, SimOptions(seed=0, max_panoramas=8)).run().team_grid
+    walls = grid.collapsed() == OCCUPIED
+    free_sides = (grid.probabilities() < grid.model.p_free) & walls[None]
+    assert report["wall_layers"] == 4 * int(walls.sum())
+    assert report["wall_layers_reading_free"] == int(free_sides.sum()) > 0
+    plain, opaque = report["plain"], report["opaque"]
+    assert opaque["max_nats"] < plain["max_nats"]
+    assert opaque["median_nats"] <= plain["median_nats"]
+    assert opaque["at_refine_bar"] <= plain["at_refine_bar"]
+
+
+def test_the_script_prints_one_line_per_budget():
+    done = subprocess.run(
+        [sys.executable, str(SCRIPT), "--world", "hallway", "--budgets", "2", "4"],
+        capture_output=True, text=True, timeout=600, cwd=ROOT, check=False,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.strip().splitlines()
+    assert [line.split(" ")[0] for line in lines] == ["2", "4"]
+    assert all("known wall layers read free" in line for line in lines)
