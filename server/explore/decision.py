@@ -149,11 +149,16 @@ class PlannerOptions:
     """Refining candidates are scored on the grid's opaque_probabilities: a predicted beam
     stops at a known wall even on a side a grazing beam once crossed as free, instead of
     counting the unknown space behind the wall (a wall's inside, the building's outside),
-    which no view can map. Off: the layers as they are (SPEC 1.1)."""
+    which no view can map. Off: the layers as they are (SPEC 1.1). A third of the known
+    wall layers read free on the plans traced, so the refine bars must fall with it: tried
+    at 40 / 33 nats on 34 worlds, it met every corridor's panorama bound and lost seen
+    shares, time targets and 0.2 pp over the curves (docs/results.md)."""
     explore_range_m: float | None = None
     """Exploring candidates are scored as if the sensor reached only this far (metres; z_max
     of their beam model), so a view counts only the unknown space it would map near enough
-    to image its walls well; None: the model's z_max. Refining candidates keep the model."""
+    to image its walls well; None: the model's z_max. Refining candidates keep the model.
+    Tried at 3 and 3.75 m on the held-out plans: which plans reached frontier's share in its
+    time moved (9 and 6 of 20, against 10), the curves hardly did (docs/results.md)."""
     team_regions: float | None = None
     """A robot takes the best of its eligible candidates nearer to itself than to any
     teammate's goal (a Voronoi split of the building by where the team is headed) when that
