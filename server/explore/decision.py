@@ -150,9 +150,9 @@ class PlannerOptions:
     stops at a known wall even on a side a grazing beam once crossed as free, instead of
     counting the unknown space behind the wall (a wall's inside, the building's outside),
     which no view can map. Off: the layers as they are (SPEC 1.1). A third of the known
-    wall layers read free on the plans traced, so the refine bars must fall with it: tried
-    at 40 / 33 nats on 34 worlds, it met every corridor's panorama bound and lost seen
-    shares, time targets and 0.2 pp over the curves (docs/results.md)."""
+    wall layers read free on the plans traced, so the refine bars must fall with it: at
+    35 / 29 nats, on 44 plans, 4 more end targets and 2 fewer time targets, the curves
+    within 0.1 pp (docs/results.md)."""
     explore_range_m: float | None = None
     """Exploring candidates are scored as if the sensor reached only this far (metres; z_max
     of their beam model), so a view counts only the unknown space it would map near enough
