@@ -13,27 +13,84 @@ free cell on the plain layers and on the opaque ones (largest, median, and how m
 the 90 nats refine bar):
 
     python examples/06_wall_leaks.py --world out/gen3/corridors-4.yaml --budgets 20 25 33
+
+`--view X Y` also traces one view (metres) at the last budget, beam by beam: its reward on
+both, and for its most valuable beams each one's nats and the log-odds (east / north /
+west / south) of the first known wall cell it crosses.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 
 import numpy as np
 
 from server.explore.beams import beam_templates
+from server.explore.csqmi import BeamModel, beam_csqmi_banded
 from server.explore.geometry import FREE, OCCUPIED
+from server.explore.grid import incidence_layer
 from server.explore.planning import candidate_cells
-from server.explore.reward import reward_at_cells
+from server.explore.raycast import max_cells_on_segment, traverse_segment
+from server.explore.reward import UNKNOWN_PROBABILITY, reward_at_cells
 from server.missions.simulation import SimOptions, SimulatedMission
 from server.worlds.world import load_world
 
 REFINE_BAR = 90.0
 
 
-def leak_report(world, seed: int, budget: int) -> dict:
+def capped_grid(world, seed: int, budget: int):
+    """The team grid of the default planner's mission capped at `budget` panoramas."""
+    return SimulatedMission(world, SimOptions(seed=seed, max_panoramas=budget)).run().team_grid
+
+
+def beam_values(prob: np.ndarray, grid, x_m: float, y_m: float, beams: int = 360):
+    """Per beam of a panorama at (x_m, y_m): its CSQMI (nats) on `prob` (L, rows, cols), and
+    the first cell it crosses that the collapsed view calls occupied ((row, col) or None)."""
+    g, model = grid.geometry, BeamModel()
+    gx, gy = (x_m - g.origin_x_m) / g.resolution_m, (y_m - g.origin_y_m) / g.resolution_m
+    angles = 2.0 * math.pi * np.arange(beams) / beams
+    layers = incidence_layer(angles, prob.shape[0])
+    reach = model.z_max_m / g.resolution_m
+    walls = grid.collapsed() == OCCUPIED
+    rows, cols = walls.shape
+    values, first_walls = np.empty(beams), []
+    for b, angle in enumerate(angles):
+        ex, ey = gx + reach * math.cos(angle), gy + reach * math.sin(angle)
+        size = max_cells_on_segment(gx, gy, ex, ey) + 2
+        out_r, out_c = np.empty(size, np.int64), np.empty(size, np.int64)
+        n = traverse_segment(gx, gy, ex, ey, -1, -1, out_r, out_c)
+        inside = (out_r[:n] >= 0) & (out_r[:n] < rows) & (out_c[:n] >= 0) & (out_c[:n] < cols)
+        occ = np.full(n, UNKNOWN_PROBABILITY)
+        occ[inside] = prob[layers[b], out_r[:n][inside], out_c[:n][inside]]
+        dist = g.resolution_m * np.hypot(out_c[:n] + 0.5 - gx, out_r[:n] + 0.5 - gy)
+        values[b] = beam_csqmi_banded(
+            occ, dist, model.sigma_m, model.z_min_m, model.z_max_m, model.kernel_tol,
+            model.stop_tol,
+        )[0]  # fmt: skip
+        hits = [i for i in np.flatnonzero(inside) if walls[out_r[i], out_c[i]]]
+        first_walls.append((int(out_r[hits[0]]), int(out_c[hits[0]])) if hits else None)
+    return values, first_walls
+
+
+def view_trace(grid, x_m: float, y_m: float, top: int = 5) -> list[str]:
+    """Lines tracing one view: its reward plain and opaque, and its `top` beams."""
+    plain, cells = beam_values(grid.probabilities(), grid, x_m, y_m)
+    opaque, _ = beam_values(grid.opaque_probabilities(), grid, x_m, y_m)
+    lines = [f"view ({x_m:g}, {y_m:g}): {plain.sum():.1f} nats plain, {opaque.sum():.1f} opaque"]
+    for b in np.argsort(-plain, kind="stable")[:top]:
+        cell = cells[b]
+        wall = "no known wall"
+        if cell is not None:
+            lo = "/".join(f"{v:+.0f}" for v in grid.log_odds[:, cell[0], cell[1]])
+            wall = f"first known wall {cell} log-odds E/N/W/S {lo}"
+        lines.append(f"  beam {b} deg: {plain[b]:.2f} nats plain, {opaque[b]:.2f} opaque; {wall}")
+    return lines
+
+
+def leak_report(world, seed: int, budget: int, grid=None) -> dict:
     """The capped mission's wall layers and view rewards, plain and opaque."""
-    grid = SimulatedMission(world, SimOptions(seed=seed, max_panoramas=budget)).run().team_grid
+    grid = grid if grid is not None else capped_grid(world, seed, budget)
     states = grid.collapsed()
     walls = states == OCCUPIED
     plain, opaque = grid.probabilities(), grid.opaque_probabilities()
@@ -60,10 +117,12 @@ def main(argv=None) -> None:
     parser.add_argument("--world", required=True, help="a built-in world's name or a map YAML")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--budgets", type=int, nargs="+", required=True, metavar="K")
+    parser.add_argument("--view", type=float, nargs=2, metavar=("X", "Y"))
     args = parser.parse_args(argv)
     world = load_world(args.world)
     for budget in args.budgets:
-        r = leak_report(world, args.seed, budget)
+        grid = capped_grid(world, args.seed, budget)
+        r = leak_report(world, args.seed, budget, grid)
         p, o = r["plain"], r["opaque"]
         print(
             f"{budget} panoramas: {r['wall_layers_reading_free']} of {r['wall_layers']} known "
@@ -71,6 +130,8 @@ def main(argv=None) -> None:
             f"{o['max_nats']} nats, median {p['median_nats']} -> {o['median_nats']}, "
             f"at {REFINE_BAR:g} nats {p['at_refine_bar']} -> {o['at_refine_bar']}"
         )
+    if args.view:
+        print("\n".join(view_trace(grid, *args.view)))
 
 
 if __name__ == "__main__":

@@ -4,6 +4,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from server.explore.geometry import OCCUPIED
 from server.missions.simulation import SimOptions, SimulatedMission
 from server.worlds.world import load_world
@@ -36,3 +38,18 @@ def test_the_script_prints_one_line_per_budget():
     lines = done.stdout.strip().splitlines()
     assert [line.split(" ")[0] for line in lines] == ["2", "4"]
     assert all("known wall layers read free" in line for line in lines)
+
+
+def test_a_traced_views_beams_sum_to_the_direct_reward_on_both_layers(example):
+    from server.explore.reward import pose_reward
+
+    leaks = example(SCRIPT.name)
+    grid = leaks.capped_grid(load_world("hallway"), seed=0, budget=8)
+    x, y = 1.325, 5.125
+    for prob in (grid.probabilities(), grid.opaque_probabilities()):
+        values, walls = leaks.beam_values(prob, grid, x, y)
+        assert values.sum() == pytest.approx(pose_reward(prob, grid.geometry, x, y)[0], rel=1e-9)
+        states = grid.collapsed()
+        assert all(cell is None or states[cell] == OCCUPIED for cell in walls)
+    lines = leaks.view_trace(grid, x, y, top=3)
+    assert lines[0].startswith("view (1.325, 5.125): ") and len(lines) == 4
