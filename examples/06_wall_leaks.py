@@ -88,16 +88,14 @@ def view_trace(grid, x_m: float, y_m: float, top: int = 5) -> list[str]:
     return lines
 
 
-def leak_report(world, seed: int, budget: int, grid=None) -> dict:
-    """The capped mission's wall layers and view rewards, plain and opaque."""
-    grid = grid if grid is not None else capped_grid(world, seed, budget)
+def leak_report(grid) -> dict:
+    """A grid's known wall layers and its view rewards, plain and opaque."""
     states = grid.collapsed()
     walls = states == OCCUPIED
     plain, opaque = grid.probabilities(), grid.opaque_probabilities()
     cells = candidate_cells(states == FREE, 4)
     templates = beam_templates(360, grid.geometry.resolution_m)
     report = {
-        "budget": budget,
         "wall_layers": int(walls.sum()) * grid.layers,
         "wall_layers_reading_free": int((opaque != plain).sum()),
         "views": len(cells),
@@ -122,7 +120,7 @@ def main(argv=None) -> None:
     world = load_world(args.world)
     for budget in args.budgets:
         grid = capped_grid(world, args.seed, budget)
-        r = leak_report(world, args.seed, budget, grid)
+        r = leak_report(grid)
         p, o = r["plain"], r["opaque"]
         print(
             f"{budget} panoramas: {r['wall_layers_reading_free']} of {r['wall_layers']} known "

@@ -7,7 +7,6 @@ from pathlib import Path
 import pytest
 
 from server.explore.geometry import OCCUPIED
-from server.missions.simulation import SimOptions, SimulatedMission
 from server.worlds.world import load_world
 
 ROOT = Path(__file__).parents[2]
@@ -16,9 +15,8 @@ SCRIPT = ROOT / "examples" / "06_wall_leaks.py"
 
 def test_the_report_counts_the_free_layers_of_known_walls_and_opaque_never_pays_more(example):
     leaks = example(SCRIPT.name)
-    world = load_world("hallway")
-    report = leaks.leak_report(world, seed=0, budget=8)
-    grid = SimulatedMission(world, SimOptions(seed=0, max_panoramas=8)).run().team_grid
+    grid = leaks.capped_grid(load_world("hallway"), seed=0, budget=8)
+    report = leaks.leak_report(grid)
     walls = grid.collapsed() == OCCUPIED
     free_sides = (grid.probabilities() < grid.model.p_free) & walls[None]
     assert report["wall_layers"] == 4 * int(walls.sum())
