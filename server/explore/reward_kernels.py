@@ -47,9 +47,16 @@ def _band_pass(width: int):
     """A pass over `width` neighbouring diagonals of a beam's band, width a compile-time
     constant: the loop over diagonals unrolls, and the loop over elements l vectorizes with
     each diagonal's k p and k r accumulated in registers (u, v) rather than one product per
-    pair. Returns (sum k p_l p_j, sum k (r_l p_j + p_l r_j)) over the pass's pairs (l, j)."""
+    pair. Returns (sum k p_l p_j, sum k (r_l p_j + p_l r_j)) over the pass's pairs (l, j).
 
-    @njit(cache=True, fastmath=FAST_SUMS)
+    Each width gets a name of its own before it is compiled. numba names a compiled
+    function's symbol by its qualified name and a counter of the process that compiled it,
+    so two widths compiled in two processes (a test suite's workers, a benchmark's) can
+    share a symbol; `band_sums`, which calls several widths, then links one of them in the
+    other's place and reads past the band (a fresh-clone run on three workers caught it:
+    width 4 ran another width's code). The name also gives each width its own cache index.
+    """
+
     def band_pass(p, r, band, n_elem, near, n, m0):
         s2 = 0.0
         c2 = 0.0
@@ -69,7 +76,8 @@ def _band_pass(width: int):
             c2 += r[l] * u + p[l] * v
         return s2, c2
 
-    return band_pass
+    band_pass.__name__ = band_pass.__qualname__ = f"band_pass_{width}"
+    return njit(cache=True, fastmath=FAST_SUMS)(band_pass)
 
 
 _BAND_8, _BAND_4, _BAND_2, _BAND_1 = (_band_pass(w) for w in (8, 4, 2, 1))

@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -59,3 +64,67 @@ def test_the_work_queue_computes_every_block_once():
         np.testing.assert_array_equal(bounds[first : first + POSE_BLOCK], expected_bounds)
     surface = RewardSurface(GridGeometry(0.0, 0.0, 0.05, 40, 50), templates)
     np.testing.assert_array_equal(surface.evaluate(prob, cells), rewards)
+
+
+COMPILE_ONE_PASS = """
+import sys
+import os
+
+import numpy as np
+from server.explore import reward_kernels as rk
+
+width = int(sys.argv[1])
+z = np.zeros(64)
+getattr(rk, f"_BAND_{width}")(z, z, np.zeros(width * 16), 16, 0, 8, 0)
+"""
+
+LOAD_AND_CHECK = """
+import json
+import os
+
+import numpy as np
+from server.explore import reward_kernels as rk
+
+z = np.zeros(64)
+names = {}
+for width in (8, 4):
+    kernel = getattr(rk, f"_BAND_{width}")
+    kernel(z, z, np.zeros(width * 16), 16, 0, 8, 0)
+    names[width] = [c.fndesc.mangled_name for c in kernel.overloads.values()]
+rng = np.random.default_rng(12)
+n_elem, n, near, width = 40, 30, 2, 12
+band = rng.random(width * n_elem)
+p = np.zeros(n + width + 8)
+r = np.zeros(n + width + 8)
+p[n + width :] = np.nan
+r[n + width :] = np.nan
+p[:n], r[:n] = rng.random(n), rng.random(n)
+got = rk.band_sums(p, r, band, n_elem, near, n, width)
+print(json.dumps({"names": names, "got": list(got), "p": list(p[:n]), "r": list(r[:n]),
+                  "band": list(band)}))
+"""
+
+
+def test_band_passes_compiled_in_two_processes_keep_their_own_symbols(tmp_path):
+    """Two processes each compile one width first into an empty cache, so each takes the
+    first number of its process's counter; a third loads both and calls band_sums on a
+    width that needs both (12 = 8 + 4). Named by width, their symbols differ, and the sums
+    equal the pairs one by one (with one shared symbol, width 4 ran width 8's code)."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    for width in ("8", "4"):
+        subprocess.run(
+            [sys.executable, "-c", COMPILE_ONE_PASS, width], env=env, check=True, timeout=300
+        )
+    done = subprocess.run(
+        [sys.executable, "-c", LOAD_AND_CHECK], env=env, capture_output=True, text=True,
+        check=True, timeout=300,
+    )  # fmt: skip
+    out = json.loads(done.stdout)
+    (eight,), (four,) = out["names"]["8"], out["names"]["4"]
+    assert eight != four
+    n = len(out["p"])
+    p = np.zeros(n + 12 + 8)
+    r = np.zeros(n + 12 + 8)
+    p[:n], r[:n] = out["p"], out["r"]
+    expected = band_pairs(p, r, np.array(out["band"]), 40, 2, n, 12)
+    np.testing.assert_allclose(out["got"], expected, rtol=1e-12)
