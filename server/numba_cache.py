@@ -12,6 +12,12 @@ per band width under one index, were caught that way: CSQMI off by 0.1 %.
 Importing `server` wraps numba's cache file in an advisory lock per index (fcntl, so
 Linux and macOS): a save holds it exclusively from reading the index to writing the data,
 a load holds it shared. numba's own behaviour is unchanged otherwise.
+
+The lock does not cover a second hazard of closures: numba names a compiled function's
+symbol by its qualified name and a counter of the compiling process, so closures of one
+factory compiled in two processes can share a symbol, and a kernel calling both links one
+in the other's place. A factory must name each closure before compiling it, as
+`reward_kernels._band_pass` does.
 """
 
 from __future__ import annotations
