@@ -27,12 +27,11 @@ import math
 import numpy as np
 
 from server.explore.beams import beam_templates
-from server.explore.csqmi import BeamModel, beam_csqmi_banded
+from server.explore.csqmi import BeamModel
 from server.explore.geometry import FREE, OCCUPIED
-from server.explore.grid import incidence_layer
 from server.explore.planning import candidate_cells
-from server.explore.raycast import max_cells_on_segment, traverse_segment
-from server.explore.reward import UNKNOWN_PROBABILITY, reward_at_cells
+from server.explore.raycast import segment_cells
+from server.explore.reward import pose_beam_rewards, reward_at_cells
 from server.missions.simulation import SimOptions, SimulatedMission
 from server.worlds.world import load_world
 
@@ -44,39 +43,27 @@ def capped_grid(world, seed: int, budget: int):
     return SimulatedMission(world, SimOptions(seed=seed, max_panoramas=budget)).run().team_grid
 
 
-def beam_values(prob: np.ndarray, grid, x_m: float, y_m: float, beams: int = 360):
-    """Per beam of a panorama at (x_m, y_m): its CSQMI (nats) on `prob` (L, rows, cols), and
-    the first cell it crosses that the collapsed view calls occupied ((row, col) or None)."""
-    g, model = grid.geometry, BeamModel()
+def first_walls(grid, x_m: float, y_m: float, beams: int = 360) -> list:
+    """Per beam of a panorama at (x_m, y_m): the first cell within the sensor's range that
+    the collapsed view calls occupied, (row, col), or None."""
+    g, reach = grid.geometry, BeamModel().z_max_m / grid.geometry.resolution_m
     gx, gy = (x_m - g.origin_x_m) / g.resolution_m, (y_m - g.origin_y_m) / g.resolution_m
-    angles = 2.0 * math.pi * np.arange(beams) / beams
-    layers = incidence_layer(angles, prob.shape[0])
-    reach = model.z_max_m / g.resolution_m
     walls = grid.collapsed() == OCCUPIED
-    rows, cols = walls.shape
-    values, first_walls = np.empty(beams), []
-    for b, angle in enumerate(angles):
-        ex, ey = gx + reach * math.cos(angle), gy + reach * math.sin(angle)
-        size = max_cells_on_segment(gx, gy, ex, ey) + 2
-        out_r, out_c = np.empty(size, np.int64), np.empty(size, np.int64)
-        n = traverse_segment(gx, gy, ex, ey, -1, -1, out_r, out_c)
-        inside = (out_r[:n] >= 0) & (out_r[:n] < rows) & (out_c[:n] >= 0) & (out_c[:n] < cols)
-        occ = np.full(n, UNKNOWN_PROBABILITY)
-        occ[inside] = prob[layers[b], out_r[:n][inside], out_c[:n][inside]]
-        dist = g.resolution_m * np.hypot(out_c[:n] + 0.5 - gx, out_r[:n] + 0.5 - gy)
-        values[b] = beam_csqmi_banded(
-            occ, dist, model.sigma_m, model.z_min_m, model.z_max_m, model.kernel_tol,
-            model.stop_tol,
-        )[0]  # fmt: skip
-        hits = [i for i in np.flatnonzero(inside) if walls[out_r[i], out_c[i]]]
-        first_walls.append((int(out_r[hits[0]]), int(out_c[hits[0]])) if hits else None)
-    return values, first_walls
+    out = []
+    for angle in 2.0 * math.pi * np.arange(beams) / beams:
+        cells = segment_cells(gx, gy, gx + reach * math.cos(angle), gy + reach * math.sin(angle),
+                              *walls.shape)  # fmt: skip
+        hit = np.flatnonzero(walls[cells[:, 0], cells[:, 1]])
+        out.append(tuple(int(v) for v in cells[hit[0]]) if len(hit) else None)
+    return out
 
 
 def view_trace(grid, x_m: float, y_m: float, top: int = 5) -> list[str]:
     """Lines tracing one view: its reward plain and opaque, and its `top` beams."""
-    plain, cells = beam_values(grid.probabilities(), grid, x_m, y_m)
-    opaque, _ = beam_values(grid.opaque_probabilities(), grid, x_m, y_m)
+    g = grid.geometry
+    plain, _ = pose_beam_rewards(grid.probabilities(), g, x_m, y_m)
+    opaque, _ = pose_beam_rewards(grid.opaque_probabilities(), g, x_m, y_m)
+    cells = first_walls(grid, x_m, y_m)
     lines = [f"view ({x_m:g}, {y_m:g}): {plain.sum():.1f} nats plain, {opaque.sum():.1f} opaque"]
     for b in np.argsort(-plain, kind="stable")[:top]:
         cell = cells[b]

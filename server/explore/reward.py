@@ -138,12 +138,12 @@ class PaddedFrame:
 
 
 @njit(cache=True)
-def _pose_reward(
-    prob, gx, gy, res, angles, layer_of_beam, reach_cells, sigma, z_min, z_max, kernel_tol, stop_tol
-):
+def _pose_beams(
+    prob, gx, gy, res, angles, layer_of_beam, reach_cells, sigma, z_min, z_max, kernel_tol,
+    stop_tol, values, bounds,
+):  # fmt: skip
+    """values[b], bounds[b]: beam b's reward and error bound, by direct traversal."""
     rows, cols = prob.shape[1], prob.shape[2]
-    total = 0.0
-    bound = 0.0
     for b in range(angles.shape[0]):
         ex = gx + reach_cells * math.cos(angles[b])
         ey = gy + reach_cells * math.sin(angles[b])
@@ -158,25 +158,27 @@ def _pose_reward(
             inside = 0 <= rr < rows and 0 <= cc < cols
             occ[i] = prob[layer_of_beam[b], rr, cc] if inside else UNKNOWN_PROBABILITY
             dist[i] = res * math.hypot(cc + 0.5 - gx, rr + 0.5 - gy)
-        value, err = beam_csqmi_banded(occ, dist, sigma, z_min, z_max, kernel_tol, stop_tol)
-        total += value
-        bound += err
-    return total, bound
+        values[b], bounds[b] = beam_csqmi_banded(
+            occ, dist, sigma, z_min, z_max, kernel_tol, stop_tol
+        )
 
 
-def pose_reward(
+def pose_beam_rewards(
     prob,
     geometry: GridGeometry,
     x_m: float,
     y_m: float,
     beams: int = 360,
     model: BeamModel | None = None,
-) -> tuple[float, float]:
-    """Panorama reward (nats) at any point, by direct traversal; (reward, error bound)."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each beam's reward (nats) of a panorama at any point, by direct traversal, and its
+    error bound; float64 (beams,) each, beam b at angle 2 pi b / beams."""
     model = model or BeamModel()
     angles = 2.0 * math.pi * np.arange(beams) / beams
     g = geometry
-    return _pose_reward(
+    values = np.empty(beams)
+    bounds = np.empty(beams)
+    _pose_beams(
         prob,
         (x_m - g.origin_x_m) / g.resolution_m,
         (y_m - g.origin_y_m) / g.resolution_m,
@@ -189,7 +191,23 @@ def pose_reward(
         model.z_max_m,
         model.kernel_tol,
         model.stop_tol,
+        values,
+        bounds,
     )
+    return values, bounds
+
+
+def pose_reward(
+    prob,
+    geometry: GridGeometry,
+    x_m: float,
+    y_m: float,
+    beams: int = 360,
+    model: BeamModel | None = None,
+) -> tuple[float, float]:
+    """Panorama reward (nats) at any point, by direct traversal; (reward, error bound)."""
+    values, bounds = pose_beam_rewards(prob, geometry, x_m, y_m, beams, model)
+    return sum(values.tolist()), sum(bounds.tolist())  # in beam order, as the kernels sum
 
 
 class RewardSurface:

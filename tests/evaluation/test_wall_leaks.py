@@ -1,10 +1,9 @@
 """examples/06_wall_leaks.py: its report against the grid it reads, and the script end to end."""
 
+import math
 import subprocess
 import sys
 from pathlib import Path
-
-import pytest
 
 from server.explore.geometry import OCCUPIED
 from server.worlds.world import load_world
@@ -38,16 +37,28 @@ def test_the_script_prints_one_line_per_budget():
     assert all("known wall layers read free" in line for line in lines)
 
 
-def test_a_traced_views_beams_sum_to_the_direct_reward_on_both_layers(example):
+def test_a_traced_view_names_each_beams_first_known_wall(example):
+    """first_walls: along each beam, the first cell the collapsed view calls occupied, and
+    no occupied cell before it; the trace's reward lines are the direct rewards' sums."""
+    from server.explore.raycast import segment_cells
     from server.explore.reward import pose_reward
 
     leaks = example(SCRIPT.name)
     grid = leaks.capped_grid(load_world("hallway"), seed=0, budget=8)
     x, y = 1.325, 5.125
-    for prob in (grid.probabilities(), grid.opaque_probabilities()):
-        values, walls = leaks.beam_values(prob, grid, x, y)
-        assert values.sum() == pytest.approx(pose_reward(prob, grid.geometry, x, y)[0], rel=1e-9)
-        states = grid.collapsed()
-        assert all(cell is None or states[cell] == OCCUPIED for cell in walls)
+    walls = grid.collapsed() == OCCUPIED
+    firsts = leaks.first_walls(grid, x, y)
+    g = grid.geometry
+    gx, gy = (x - g.origin_x_m) / g.resolution_m, (y - g.origin_y_m) / g.resolution_m
+    reach = 4.5 / g.resolution_m
+    for b, first in enumerate(firsts[::30]):
+        a = math.radians(30 * b)
+        ex, ey = gx + reach * math.cos(a), gy + reach * math.sin(a)
+        hits = [tuple(c) for c in segment_cells(gx, gy, ex, ey, *walls.shape) if walls[tuple(c)]]
+        assert first == (hits[0] if hits else None)
+    assert sum(f is not None for f in firsts) > 300  # a hallway's walls are in range
     lines = leaks.view_trace(grid, x, y, top=3)
-    assert lines[0].startswith("view (1.325, 5.125): ") and len(lines) == 4
+    plain = pose_reward(grid.probabilities(), g, x, y)[0]
+    opaque = pose_reward(grid.opaque_probabilities(), g, x, y)[0]
+    assert lines[0] == f"view (1.325, 5.125): {plain:.1f} nats plain, {opaque:.1f} opaque"
+    assert len(lines) == 4

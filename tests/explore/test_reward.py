@@ -13,7 +13,13 @@ from server.explore.csqmi import BeamModel, beam_csqmi
 from server.explore.geometry import GridGeometry
 from server.explore.grid import AngleGrid, incidence_layer
 from server.explore.raycast import segment_cells
-from server.explore.reward import RewardSurface, near_ranges, pose_reward, reward_at_cells
+from server.explore.reward import (
+    RewardSurface,
+    near_ranges,
+    pose_beam_rewards,
+    pose_reward,
+    reward_at_cells,
+)
 
 RES = 0.05
 MODEL = BeamModel()
@@ -106,19 +112,24 @@ def template_oracle(prob, row, col, templates) -> float:
     return total
 
 
-def traversal_oracle(prob, geometry, x, y, beams) -> float:
-    """Sum of exact CSQMI over each beam's own traversal from the (off-centre) point."""
+def traversal_oracle_beams(prob, geometry, x, y, beams) -> list[float]:
+    """Exact CSQMI of each beam over its own traversal from the (off-centre) point."""
     res = geometry.resolution_m
     gx, gy = (x - geometry.origin_x_m) / res, (y - geometry.origin_y_m) / res
     reach = MODEL.z_max_m / res
     angles = 2.0 * math.pi * np.arange(beams) / beams
-    total = 0.0
+    values = []
     for a, layer in zip(angles, incidence_layer(angles, prob.shape[0]), strict=True):
         cells = segment_cells(gx, gy, gx + reach * math.cos(a), gy + reach * math.sin(a))
         occ = occupancy_along(prob, layer, cells[:, 0], cells[:, 1])
         dist = res * np.hypot(cells[:, 1] + 0.5 - gx, cells[:, 0] + 0.5 - gy)
-        total += beam_csqmi(occ, dist, *MODEL_ARGS)
-    return total
+        values.append(beam_csqmi(occ, dist, *MODEL_ARGS))
+    return values
+
+
+def traversal_oracle(prob, geometry, x, y, beams) -> float:
+    """Sum of exact CSQMI over each beam's own traversal from the (off-centre) point."""
+    return sum(traversal_oracle_beams(prob, geometry, x, y, beams))
 
 
 # --- templates and rewards at cell centres ----------------------------------------------------
@@ -167,6 +178,14 @@ def test_pose_reward_off_centre_equals_exact_csqmi_per_traversal(prob, x, y):
     expected = traversal_oracle(prob, GEOMETRY, x, y, beams=90)
     assert reward == pytest.approx(expected, rel=1e-9)
     assert abs(reward - expected) <= bound + 1e-12
+
+
+def test_pose_beam_rewards_equal_exact_csqmi_beam_by_beam(prob):
+    values, bounds = pose_beam_rewards(prob, GEOMETRY, 3.1234, 4.5678, beams=90)
+    expected = np.array(traversal_oracle_beams(prob, GEOMETRY, 3.1234, 4.5678, beams=90))
+    assert values.shape == bounds.shape == (90,) and expected.max() > 0.1
+    np.testing.assert_allclose(values, expected, rtol=1e-9, atol=1e-12)
+    assert np.all(np.abs(values - expected) <= bounds + 1e-12)
 
 
 def test_pose_reward_at_a_cell_centre_agrees_with_the_templates(prob):
