@@ -265,10 +265,7 @@ class AngleGrid:
         Free updates reach every layer (SPEC 1.1), so a beam that grazed past a wall cell
         leaves it free from that side; a beam predicted from that side would then pass the
         wall and count the never-observable space behind it as information."""
-        m = self.model
-        dtype = self.log_odds.dtype.type  # compared as collapsed() compares
-        occupied = dtype(math.log(m.p_occupied / (1.0 - m.p_occupied)))
-        free = dtype(math.log(m.p_free / (1.0 - m.p_free)))
+        occupied, free = self._collapse_thresholds()
         top = self.log_odds.max(axis=0)
         leak = (self.log_odds < free) & (top > occupied)[None]
         log_odds = np.where(leak, top[None], self.log_odds)
@@ -278,16 +275,21 @@ class AngleGrid:
         """float32 (rows, cols): p(cell) = max over layers (SPEC 1.1)."""
         return (1.0 / (1.0 + np.exp(-self.log_odds.max(axis=0)))).astype(np.float32)
 
+    def _collapse_thresholds(self):
+        """The collapse's occupied and free thresholds in log-odds, in the grid's dtype, as
+        numpy compares an array with a Python float."""
+        m = self.model
+        dtype = self.log_odds.dtype.type
+        occupied = dtype(math.log(m.p_occupied / (1.0 - m.p_occupied)))
+        free = dtype(math.log(m.p_free / (1.0 - m.p_free)))
+        return occupied, free
+
     def collapsed(self) -> np.ndarray:
         """int8 (rows, cols) of FREE / OCCUPIED / UNKNOWN.
 
         p = max over layers, thresholded; compared in log-odds (the logistic is monotone).
         """
-        m = self.model
-        # In the grid's dtype, as numpy compares an array with a Python float.
-        dtype = self.log_odds.dtype.type
-        occupied = dtype(math.log(m.p_occupied / (1.0 - m.p_occupied)))
-        free = dtype(math.log(m.p_free / (1.0 - m.p_free)))
+        occupied, free = self._collapse_thresholds()
         out = np.empty(self.geometry.shape, dtype=np.int8)
         _collapse(self.log_odds, occupied, free, out)
         return out
