@@ -6,6 +6,8 @@ import sys
 from pathlib import Path
 
 from server.explore.geometry import OCCUPIED
+from server.explore.raycast import segment_cells
+from server.explore.reward import pose_reward
 from server.worlds.world import load_world
 
 ROOT = Path(__file__).parents[2]
@@ -40,9 +42,6 @@ def test_the_script_prints_one_line_per_budget():
 def test_a_traced_view_names_each_beams_first_known_wall(example):
     """first_walls: along each beam, the first cell the collapsed view calls occupied, and
     no occupied cell before it; the trace's reward lines are the direct rewards' sums."""
-    from server.explore.raycast import segment_cells
-    from server.explore.reward import pose_reward
-
     leaks = example(SCRIPT.name)
     grid = leaks.capped_grid(load_world("hallway"), seed=0, budget=8)
     x, y = 1.325, 5.125

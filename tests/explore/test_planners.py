@@ -1,6 +1,7 @@
 """Goal selection and the baselines on tiny hand-drawn worlds."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -25,6 +26,7 @@ from server.explore.planners import (
 )
 from server.explore.planning import skeleton_cells
 from server.explore.registry import grid_layers, make_planner, planner_spec
+from server.explore.reward import RewardSurface
 from server.robots.lidar import ground_truth_scan
 
 
@@ -160,10 +162,6 @@ def test_an_explore_range_scores_exploring_candidates_with_the_shorter_sensor(la
     """explore_range_m: an exploring candidate's reward is CSQMI on the collapsed view with
     z_max cut to the range, computed here by a reward surface of its own; refining
     candidates keep the model's range."""
-    from dataclasses import replace
-
-    from server.explore.reward import RewardSurface
-
     solid = _room_solid()
     grid = AngleGrid(ROOM, layers)
     start = (1.5, 1.5)
@@ -194,8 +192,6 @@ def test_an_explore_range_scores_exploring_candidates_with_the_shorter_sensor(la
 def test_opaque_walls_score_refining_candidates_on_the_opaque_layers():
     """opaque_walls: a refining candidate's reward is CSQMI on opaque_probabilities, which
     never exceeds the plain layers' where a grazing beam left a known wall free."""
-    from server.explore.reward import RewardSurface
-
     solid = _room_solid()
     grid = AngleGrid(ROOM, 4)
     start = (1.5, 1.5)
