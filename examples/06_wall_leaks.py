@@ -4,13 +4,14 @@ Free updates reach every layer of a cell (SPEC 1.1), so a beam that grazes past 
 leaves that cell free from its side. A beam predicted from that side then passes the wall
 and counts the unknown space behind it (a wall's inside, the building's outside) as
 information, which no view can map. `AngleGrid.opaque_probabilities` reads such a layer as
-the cell's largest probability instead; `--set opaque_walls=true` scores refining
-candidates on it.
+the cell's largest probability instead; the default planner scores refining candidates on
+it (`opaque_walls`, since 2026-12-24).
 
-For each budget k this runs the default planner's mission capped at k panoramas, then
+For each budget k this runs the mission of the planner as it was before (the plain layers,
+refine bars 90 / 75 nats, which is what docs/results.md traced) capped at k panoramas, then
 prints how many known wall layers read free, and the CSQMI of panoramas at every 4th known
 free cell on the plain layers and on the opaque ones (largest, median, and how many reach
-the 90 nats refine bar):
+the plain layers' 90 nats refine bar):
 
     python examples/06_wall_leaks.py --world out/gen3/corridors-4.yaml --budgets 20 25 33
 
@@ -28,6 +29,7 @@ import numpy as np
 
 from server.explore.beams import beam_templates
 from server.explore.csqmi import BeamModel
+from server.explore.decision import PlannerOptions
 from server.explore.geometry import FREE, OCCUPIED
 from server.explore.planning import candidate_cells
 from server.explore.raycast import segment_cells
@@ -36,11 +38,14 @@ from server.missions.simulation import SimOptions, SimulatedMission
 from server.worlds.world import load_world
 
 REFINE_BAR = 90.0
+PLAIN = PlannerOptions(opaque_walls=False, refine_reward=REFINE_BAR, refine_poor_reward=75.0)
+"""The angle planner before 2026-12-24, whose missions the doc's figures trace."""
 
 
 def capped_grid(world, seed: int, budget: int):
-    """The team grid of the default planner's mission capped at `budget` panoramas."""
-    return SimulatedMission(world, SimOptions(seed=seed, max_panoramas=budget)).run().team_grid
+    """The team grid of the plain-layer planner's mission capped at `budget` panoramas."""
+    options = SimOptions(seed=seed, max_panoramas=budget, planner_options=PLAIN)
+    return SimulatedMission(world, options).run().team_grid
 
 
 def first_walls(grid, x_m: float, y_m: float, beams: int = 360) -> list:

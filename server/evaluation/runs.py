@@ -77,9 +77,18 @@ class RunSpec:
             "starts": [list(s) for s in self.starts],
             "max_panoramas": self.world.max_panoramas,
             "match_panoramas": self.match_panoramas,
-            # Only when set, so runs made with the defaults before --set existed are reused.
-            **({"options": dict(self.options)} if self.options else {}),
+            "planner_options": self.planner_options(),
         }
+
+    def planner_options(self) -> dict:
+        """The scalar options the planner ran with (its defaults and `options`), so a run
+        made before a default changed is made again."""
+        from server.explore.registry import planner_spec
+        from server.missions.parameters import STORED_OPTIONS
+
+        spec = planner_spec(self.planner)
+        options = spec.options(**dict(self.options))
+        return {n: getattr(options, n) for n in spec.option_names if n in STORED_OPTIONS}
 
 
 def seeded_starts(world, robots: int, seed: int, jitter_m: float = START_JITTER_M):

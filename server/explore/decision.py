@@ -72,17 +72,19 @@ class PlannerOptions:
     """A candidate within frontier_reach_m of an open frontier's goal (exploring) is worth a
     panorama at this reward (about 15 beams that each end in unseen space or an unseen side
     of a wall)."""
-    refine_reward: float = 90.0
+    refine_reward: float = 35.0
     """Every other candidate (refining: new perspectives on known walls) must be worth this
-    much. 90 nats holds a mission to about twice frontier's panoramas on most plans (60
-    refined further, to 2.4x, for a few points fewer blind spots: docs/results.md)."""
-    refine_poor_reward: float | None = 75.0
+    much, scored with opaque_walls. 35 nats holds a mission to about 1.5x frontier's
+    panoramas (docs/results.md); without opaque_walls the bar was 90, since most of such a
+    view's reward was then the unknown space behind the known walls."""
+    refine_poor_reward: float | None = 29.0
     """When no candidate is worth refine_reward, refining candidates worth this much are
     still taken while at least refine_poor_share of the team's known wall is imaged under
     20 px (its live quality map: server/missions/quality_map.py, read from the angle
     layers, so a one-layer grid never lowers the bar); None: stop at refine_reward. Open
     halls end with many walls seen only askew and refine on; corridors, whose walls are
-    seen well, stop at refine_reward and keep their panorama count (docs/results.md)."""
+    seen well, stop at refine_reward and keep their panorama count (docs/results.md).
+    Without opaque_walls the bar was 75."""
     refine_poor_share: float = 0.14
     """The share of known wall segments seen under 20 px above which refine_poor_reward
     applies (chosen on the generated plans, checked on the held-out ones)."""
@@ -145,14 +147,15 @@ class PlannerOptions:
     a one-layer grid would score them; the angle layers score the refining candidates. Scored
     on the layers, a pose that sees known walls from new sides outranks one that sees a new
     room, which images fewer new walls; on a one-layer grid this changes nothing."""
-    opaque_walls: bool = False
+    opaque_walls: bool = True
     """Refining candidates are scored on the grid's opaque_probabilities: a predicted beam
     stops at a known wall even on a side a grazing beam once crossed as free, instead of
     counting the unknown space behind the wall (a wall's inside, the building's outside),
-    which no view can map. Off: the layers as they are (SPEC 1.1). A third of the known
-    wall layers read free on the plans traced, so the refine bars must fall with it: at
-    35 / 29 nats, on 44 plans, 4 more end targets and 2 fewer time targets, the curves
-    within 0.1 pp (docs/results.md)."""
+    which no view can map. False: the layers as they are (SPEC 1.1), with the refine bars
+    at 90 / 75 nats, as before 2026-12-24. A third of the known wall layers read free on
+    the plans traced. At equal panoramas (the plain layers' bars raised to 100 / 83) the
+    opaque layers leave fewer blind spots, with more end targets met and fewer time
+    targets (docs/results.md, "This round (2026-12-24)")."""
     explore_range_m: float | None = None
     """Exploring candidates are scored as if the sensor reached only this far (metres; z_max
     of their beam model), so a view counts only the unknown space it would map near enough

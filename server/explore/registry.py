@@ -121,7 +121,8 @@ PLANNERS: dict[str, PlannerSpec] = {
             _CSQMI_OPTIONS,
             True,
             "CSQMI on the 4-layer angle grid per second of mission time: explores while "
-            "frontiers remain, then refines views of known walls while one is worth "
+            "frontiers remain, then refines views of known walls (known walls stopping its "
+            "beams) while one is worth "
             "refine_reward, or refine_poor_reward while the known walls are poorly imaged, "
             "taking the view that images the most poorly imaged known wall per second",
             CsqmiPlanner,
@@ -186,6 +187,7 @@ PLANNERS: dict[str, PlannerSpec] = {
                 ("refine_while_exploring", False),
                 ("explore_first", False),
                 ("explore_collapsed", False),
+                ("opaque_walls", False),
             ),
             in_benchmark=False,
         ),

@@ -16,6 +16,13 @@ STORED_OPTIONS = tuple(
 the beam model keeps its defaults."""
 
 
+PREDATED = {"opaque_walls": False}
+"""What a stored document that does not name an option ran with, where that differs from
+the option's default today: opaque_walls became the default on 2026-12-24, and a mission
+stored before it existed also stored the refine bars (90 / 75 nats) set for the plain
+layers."""
+
+
 def options_document(options: PlannerOptions) -> dict:
     """{"robot_radius_m": ..., "min_reward": ..., "refine_reward": ...}: every scalar option,
     thresholds included, so a mission's parameters say how its planner was set."""
@@ -27,6 +34,8 @@ def planner_options(parameters: dict | None, planner: str) -> PlannerOptions:
     name (missions stored before an option existed)."""
     stored = (parameters or {}).get("planner_options", {})
     known = {k: v for k, v in stored.items() if k in STORED_OPTIONS}
+    if stored:
+        known = {**{k: v for k, v in PREDATED.items() if k not in stored}, **known}
     return replace(planner_spec(planner).options(), **known)
 
 

@@ -218,17 +218,36 @@ def test_set_options_reach_only_the_planners_that_read_them(lab_benchmark, tmp_p
     redone = run_benchmark([WorldSpec("lab", "lab", 1)], seeds=1, root=copy, jobs=1, options=never)
     by_planner = {s["planner"]: s for s in redone}
     for planner in ("angle", "occupancy"):
-        assert by_planner[planner]["settings"]["options"] == never
+        assert by_planner[planner]["settings"]["planner_options"]["refine_reward"] == 1e9
         assert not by_planner[planner]["reused"]
     assert "refine threshold 1e+09 nats" in by_planner["angle"]["termination"]
-    assert "options" not in by_planner["frontier"]["settings"]  # frontier reads no such option
+    # frontier reads no such option
+    assert "refine_reward" not in by_planner["frontier"]["settings"]["planner_options"]
     assert by_planner["frontier"]["reused"]
     default = next(s for s in runs if s["planner"] == "angle")
-    assert "refine threshold 90 nats" in default["termination"]
+    assert "refine threshold 35 nats" in default["termination"]
     # The defaults again: the folders now hold the --set runs, so the CSQMI runs are redone.
     again = {s["planner"]: s for s in run_benchmark([WorldSpec("lab", "lab", 1)], seeds=1,
                                                     root=copy, jobs=1)}  # fmt: skip
-    assert not again["angle"]["reused"] and "options" not in again["angle"]["settings"]
+    assert not again["angle"]["reused"]
+    assert again["angle"]["settings"]["planner_options"]["refine_reward"] == 35.0
+
+
+def test_a_run_made_before_its_planners_defaults_changed_is_made_again(lab_benchmark, tmp_path):
+    """A summary whose settings do not record the planner's options was made with the
+    defaults of its day (before 2026-12-24: plain layers, refine bar 90), so it is not reused."""
+    root, _ = lab_benchmark
+    copy = tmp_path / "old"
+    shutil.copytree(root, copy)
+    summary = copy / "runs" / "lab-1r" / "angle" / "seed0" / "summary.json"
+    doc = json.loads(summary.read_text())
+    del doc["settings"]["planner_options"]
+    summary.write_text(json.dumps(doc))
+    again = {s["planner"]: s for s in run_benchmark([WorldSpec("lab", "lab", 1)], seeds=1,
+                                                    root=copy, jobs=1)}  # fmt: skip
+    assert not again["angle"]["reused"]
+    assert again["frontier"]["reused"] and again["occupancy"]["reused"]
+    assert again["angle"]["settings"]["planner_options"]["opaque_walls"] is True
 
 
 def test_augmented_from_the_saved_drive_equals_driving_again(lab_benchmark, tmp_path):

@@ -92,7 +92,7 @@ def test_planner_stops_with_a_reason_when_everything_is_seen():
     # The reason carries its numbers: the best candidate and the threshold it missed.
     best = max(c.reward for c in decision.candidates if not c.excluded)
     shown = f"{math.floor(best * 10) / 10:.1f}"  # rounded down: never shown as the threshold
-    assert decision.stop_detail == f"best candidate {shown} nats < refine threshold 90 nats"
+    assert decision.stop_detail == f"best candidate {shown} nats < refine threshold 35 nats"
     assert decision.stop_reason == f"{EXPLORED}: {decision.stop_detail}"
 
 
@@ -107,6 +107,7 @@ def test_the_papers_planner_divides_by_path_length_plus_the_offset():
     assert decision.cost_unit == "m"
     assert decision.cost == pytest.approx(drive_m + planner.options.cost_offset_m, rel=1e-6)
     assert planner.options.refine_reward == 150 and not planner.options.refine_while_exploring
+    assert not planner.options.opaque_walls  # the layers as the paper's code read them
 
 
 @pytest.fixture
@@ -219,11 +220,27 @@ def test_an_explore_range_outside_the_beam_model_is_a_clear_error():
         PlannerOptions(explore_range_m=6.0)
 
 
+def test_a_mission_stored_before_opaque_walls_keeps_the_plain_layers():
+    """A mission stored before opaque_walls existed stored the 90 / 75 nats bars set for
+    the plain layers: it plans on them again. One that names the option keeps it, and a
+    mission with nothing stored gets today's defaults."""
+    from server.missions.parameters import options_document, planner_options
+
+    old = options_document(planner_spec("angle").options(refine_reward=90.0))
+    del old["opaque_walls"]
+    kept = planner_options({"planner_options": old}, "angle")
+    assert kept.opaque_walls is False and kept.refine_reward == 90.0
+    named = {**old, "opaque_walls": True}
+    assert planner_options({"planner_options": named}, "angle").opaque_walls is True
+    fresh = planner_options({}, "angle")
+    assert fresh.opaque_walls is True and fresh.refine_reward == 35.0
+
+
 def test_a_missions_parameters_keep_the_explore_threshold_on_or_off():
     from server.missions.parameters import options_document, planner_options
 
     off = options_document(planner_spec("angle").options())
-    assert off["explore_reward"] is None and off["refine_reward"] == 90.0
+    assert off["explore_reward"] is None and off["refine_reward"] == 35.0
     on = options_document(planner_spec("angle").options(explore_reward=120.0))
     assert planner_options({"planner_options": on}, "angle").explore_reward == 120.0
     assert planner_options({"planner_options": off}, "angle").explore_reward is None
