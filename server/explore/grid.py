@@ -266,10 +266,14 @@ class AngleGrid:
         leaves it free from that side; a beam predicted from that side would then pass the
         wall and count the never-observable space behind it as information."""
         occupied, free = self._collapse_thresholds()
+        probabilities = self.probabilities()
         top = self.log_odds.max(axis=0)
-        leak = (self.log_odds < free) & (top > occupied)[None]
-        log_odds = np.where(leak, top[None], self.log_odds)
-        return (1.0 / (1.0 + np.exp(-log_odds))).astype(np.float32)
+        rows, cols = np.nonzero(top > occupied)  # known walls: a small share of the grid
+        wall = self.log_odds[:, rows, cols]
+        top_p = (1.0 / (1.0 + np.exp(-top[rows, cols]))).astype(np.float32)
+        leak = wall < free
+        probabilities[:, rows, cols] = np.where(leak, top_p[None], probabilities[:, rows, cols])
+        return probabilities
 
     def max_probability(self) -> np.ndarray:
         """float32 (rows, cols): p(cell) = max over layers (SPEC 1.1)."""
