@@ -398,7 +398,7 @@ class DecisionPublic(Body):
     termination: str | None
     """Why the planner stopped; none when it chose a goal."""
     stop_detail: str | None = None
-    """The stop's numbers, e.g. "best candidate 41.2 nats < refine threshold 90 nats"."""
+    """The stop's numbers, e.g. "best candidate 31.2 nats < refine threshold 35 nats"."""
     lift: int | None = None
     """Refining by pixels: the known wall segments under 20 px the goal's view would image at
     20 px or more (the goal has the most per cost among the best refining candidates)."""

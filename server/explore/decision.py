@@ -310,7 +310,7 @@ class Decision:
     threshold: float | None = None
     """The reward the goal had to reach (nats)."""
     stop_detail: str | None = None
-    """The stop's numbers, e.g. "best candidate 41.2 nats < refine threshold 90 nats"."""
+    """The stop's numbers, e.g. "best candidate 31.2 nats < refine threshold 35 nats"."""
     lift: int | None = None
     """The known wall segments under 20 px the goal's view would image at 20 px or more,
     when refining candidates were ranked by it (refine_order "pixels")."""
