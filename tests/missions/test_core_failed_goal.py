@@ -53,12 +53,17 @@ def test_failed_goal_is_released_and_excluded_for_a_few_panoramas():
 
 
 def test_a_failed_goal_is_tried_again_when_nothing_else_is_left_and_not_after_twice():
-    """The lab's third goal is its last: excluding it after a failure would end the mission
-    at once, so the robot tries it again (the decision says retry); after it failed there
-    FAILED_GOAL_TRIES times the robot keeps away and stops, with the planner's reason."""
+    """The lab's third goal is its last (with the plain layers at the 90 nats refine bar,
+    the default before 2026-12-24; today's refines on there): excluding it after a failure
+    would end the mission at once, so the robot tries it again (the decision says retry);
+    after it failed there FAILED_GOAL_TRIES times the robot keeps away and stops, with the
+    planner's reason."""
     lab = load_world("lab")
     sensor = SimulatedSensor(lab, Camera(), None)
-    core = MissionCore.for_team(lab.geometry, "angle", [("a", *lab.starts[0], 0.0)])
+    plain = planner_spec("angle").options(
+        opaque_walls=False, refine_reward=90.0, refine_poor_reward=75.0
+    )
+    core = MissionCore.for_team(lab.geometry, "angle", [("a", *lab.starts[0], 0.0)], plain)
     r = core.robots[0]
     core.assign(0)
     capture(core, sensor)
