@@ -29,7 +29,7 @@ import numpy as np
 
 from server.explore.beams import beam_templates
 from server.explore.csqmi import BeamModel
-from server.explore.decision import PlannerOptions
+from server.explore.decision import PLAIN_LAYERS, PlannerOptions
 from server.explore.geometry import FREE, OCCUPIED
 from server.explore.planning import candidate_cells
 from server.explore.raycast import segment_cells
@@ -37,9 +37,9 @@ from server.explore.reward import pose_beam_rewards, reward_at_cells
 from server.missions.simulation import SimOptions, SimulatedMission
 from server.worlds.world import load_world
 
-REFINE_BAR = 90.0
-PLAIN = PlannerOptions(opaque_walls=False, refine_reward=REFINE_BAR, refine_poor_reward=75.0)
+PLAIN = PlannerOptions(**PLAIN_LAYERS)
 """The angle planner before 2026-12-24, whose missions the doc's figures trace."""
+REFINE_BAR = PLAIN.refine_reward
 
 
 def capped_grid(world, seed: int, budget: int):

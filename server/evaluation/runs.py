@@ -84,11 +84,11 @@ class RunSpec:
         """The scalar options the planner ran with (its defaults and `options`), so a run
         made before a default changed is made again."""
         from server.explore.registry import planner_spec
-        from server.missions.parameters import STORED_OPTIONS
+        from server.missions.parameters import options_document
 
         spec = planner_spec(self.planner)
-        options = spec.options(**dict(self.options))
-        return {n: getattr(options, n) for n in spec.option_names if n in STORED_OPTIONS}
+        stored = options_document(spec.options(**dict(self.options)))
+        return {n: stored[n] for n in spec.option_names if n in stored}
 
 
 def seeded_starts(world, robots: int, seed: int, jitter_m: float = START_JITTER_M):

@@ -242,6 +242,12 @@ class PlannerOptions:
         return path_m + self.cost_offset_m
 
 
+PLAIN_LAYERS = {"opaque_walls": False, "refine_reward": 90.0, "refine_poor_reward": 75.0}
+"""The angle planner's refining before 2026-12-24, on the plain layers at their bars
+(`--set opaque_walls=false refine_reward=90 refine_poor_reward=75`): what the earlier
+rounds of docs/results.md measured."""
+
+
 @dataclass(frozen=True)
 class ScoredCandidate:
     """One candidate pose and why it ranked where it did."""

@@ -35,7 +35,7 @@ def planner_options(parameters: dict | None, planner: str) -> PlannerOptions:
     stored = (parameters or {}).get("planner_options", {})
     known = {k: v for k, v in stored.items() if k in STORED_OPTIONS}
     if stored:
-        known = {**{k: v for k, v in PREDATED.items() if k not in stored}, **known}
+        known = {**PREDATED, **known}
     return replace(planner_spec(planner).options(), **known)
 
 

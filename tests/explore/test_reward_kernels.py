@@ -68,7 +68,6 @@ def test_the_work_queue_computes_every_block_once():
 
 COMPILE_ONE_PASS = """
 import sys
-import os
 
 import numpy as np
 from server.explore import reward_kernels as rk
@@ -80,7 +79,6 @@ getattr(rk, f"_BAND_{width}")(z, z, np.zeros(width * 16), 16, 0, 8, 0)
 
 LOAD_AND_CHECK = """
 import json
-import os
 
 import numpy as np
 from server.explore import reward_kernels as rk

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from server.explore.decision import PLAIN_LAYERS
 from server.explore.registry import planner_spec
 from server.missions.core import (
     FAILED_GOAL_CAPTURES,
@@ -60,9 +61,7 @@ def test_a_failed_goal_is_tried_again_when_nothing_else_is_left_and_not_after_tw
     planner's reason."""
     lab = load_world("lab")
     sensor = SimulatedSensor(lab, Camera(), None)
-    plain = planner_spec("angle").options(
-        opaque_walls=False, refine_reward=90.0, refine_poor_reward=75.0
-    )
+    plain = planner_spec("angle").options(**PLAIN_LAYERS)
     core = MissionCore.for_team(lab.geometry, "angle", [("a", *lab.starts[0], 0.0)], plain)
     r = core.robots[0]
     core.assign(0)
