@@ -235,6 +235,15 @@ def _collapse(log_odds, occupied, free, out):
             out[r, c] = OCCUPIED if top[c] > occupied else (FREE if top[c] < free else UNKNOWN)
 
 
+def logistic(log_odds: np.ndarray) -> np.ndarray:
+    """float32 p = 1 / (1 + exp(-log_odds)), in one new array: the same float32 operations
+    as the expression, without its temporaries (half the time on a willow-sized grid)."""
+    out = np.negative(log_odds, dtype=np.float32)
+    np.exp(out, out=out)
+    out += 1.0
+    return np.divide(1.0, out, out=out)
+
+
 class AngleGrid:
     """An occupancy grid with `layers` log-odds values per cell (4: angle grid, 1: classic).
 
@@ -256,7 +265,7 @@ class AngleGrid:
 
     def probabilities(self) -> np.ndarray:
         """float32 (L, rows, cols): p(occupied) per layer."""
-        return (1.0 / (1.0 + np.exp(-self.log_odds))).astype(np.float32)
+        return logistic(self.log_odds)
 
     def opaque_probabilities(self) -> np.ndarray:
         """float32 (L, rows, cols): probabilities(), except that on a known wall cell
@@ -270,14 +279,14 @@ class AngleGrid:
         top = self.log_odds.max(axis=0)
         rows, cols = np.nonzero(top > occupied)  # known walls: a small share of the grid
         wall = self.log_odds[:, rows, cols]
-        top_p = (1.0 / (1.0 + np.exp(-top[rows, cols]))).astype(np.float32)
+        top_p = logistic(top[rows, cols])
         leak = wall < free
         probabilities[:, rows, cols] = np.where(leak, top_p[None], probabilities[:, rows, cols])
         return probabilities
 
     def max_probability(self) -> np.ndarray:
         """float32 (rows, cols): p(cell) = max over layers (SPEC 1.1)."""
-        return (1.0 / (1.0 + np.exp(-self.log_odds.max(axis=0)))).astype(np.float32)
+        return logistic(self.log_odds.max(axis=0))
 
     def _collapse_thresholds(self):
         """The collapse's occupied and free thresholds in log-odds, in the grid's dtype, as

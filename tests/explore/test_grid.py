@@ -16,6 +16,7 @@ from server.explore.grid import (
     LogOddsModel,
     incidence_layer,
     layer_from_direction,
+    logistic,
 )
 from server.explore.raycast import segment_cells
 
@@ -389,3 +390,20 @@ def test_a_wall_crossed_by_a_grazing_beam_still_stops_a_beam_from_that_side():
     assert opaque[W, 0, 1] == pytest.approx(1.0 / (1.0 + math.exp(-5.0)))
     assert opaque[S, 0, 1] == opaque[W, 0, 1]
     np.testing.assert_array_equal(opaque[:, 0, [0, 2]], grid.probabilities()[:, 0, [0, 2]])
+
+
+def test_the_grids_logistic_is_the_plain_expression_bit_for_bit():
+    """logistic() reuses one buffer; its float32 values are the expression's, on a grid's
+    shape and on a 1-D run whose length is no multiple of a SIMD width; both within a
+    float32 rounding of the float64 logistic."""
+    rng = np.random.default_rng(7)
+    extremes = np.array([0.0, -0.0, 1e-8, -88.0, 88.0, -20.0, 20.0], dtype=np.float32)
+    for shape in [(4, 37, 53), (1013,)]:
+        values = (rng.standard_normal(shape) * 6).astype(np.float32)
+        values.flat[: len(extremes)] = extremes
+        expected = (1.0 / (1.0 + np.exp(-values))).astype(np.float32)
+        got = logistic(values)
+        assert got.dtype == np.float32 and got.shape == values.shape
+        np.testing.assert_array_equal(got.view(np.uint32), expected.view(np.uint32))
+        exact = [1.0 / (1.0 + math.exp(-float(v))) for v in values.flat[:200]]
+        np.testing.assert_allclose(got.flat[:200], exact, rtol=2e-7, atol=1e-45)
