@@ -24,6 +24,8 @@ CURVE_FRACTIONS = (0.25, 0.5, 0.75, 1.0)
 TARGET_GAP_PP = 2.0
 """Issue 11: at every budget from 1 panorama to its own finish, angle-aware's "all" share
 is at most this many percentage points above the best other planner's at that budget."""
+SEED_BY_SEED = "{}, seed by seed (seeds, not plans)"
+"""The generated set's count of a curve target's single seeds."""
 GAP_TARGET = (
     "angle-aware within 2 pp of the best other planner at every budget from 1 panorama "
     "to its finish"
@@ -198,30 +200,65 @@ def generated_summary(rows: list[dict], curves: list[dict]) -> dict | None:
             for check in [*w["curve_targets"], *([w["gap_target"]] if w["gap_target"] else [])]:
                 met[check["target"]][0] += check["met"]
                 met[check["target"]][1] += 1
+                if "seeds_met" in check:
+                    met[SEED_BY_SEED.format(check["target"])][0] += check["seeds_met"]
+                    met[SEED_BY_SEED.format(check["target"])][1] += check["seeds_compared"]
     return {"plans": plans, "planners": planners, "targets_met": dict(met)}
 
 
-def curve_targets(world: str, doc: dict) -> list[dict]:
+def reached_at(summary: dict, share: float) -> float | None:
+    """The mission time (s) of the capture after which a run's "all" share is first at most
+    `share` (0 when it starts there); None when it never is."""
+    times = [0.0, *summary["curve_t"]]
+    return next((t for t, v in zip(times, summary["curve_all"], strict=True) if v <= share), None)
+
+
+def _time_seeds(runs: dict) -> tuple[int, int]:
+    """(seeds in which the angle run reaches that seed's frontier run's final share by that
+    run's finish, seeds both planners have)."""
+    frontier = {s["seed"]: s for s in runs["frontier"]}
+    pairs = [(a, frontier[a["seed"]]) for a in runs["angle"] if a["seed"] in frontier]
+    met = 0
+    for angle, front in pairs:
+        reached = reached_at(angle, front["curve_all"][-1])
+        met += reached is not None and reached <= front["curve_end_s"]
+    return met, len(pairs)
+
+
+def _first_time(curve: dict, share: float) -> float | None:
+    """The first time on a mean curve ({"t_s", "mean"}) at which it is at most `share`."""
+    return next((t for t, v in zip(curve["t_s"], curve["mean"], strict=True) if v <= share), None)
+
+
+def curve_targets(world: str, doc: dict, runs: dict | None = None) -> list[dict]:
     """Issue 11's targets read off the mean curves: the angle planner reaches frontier's
     final share in no more than frontier's mission time; on the hallway it has at most
-    11.4 % of seen segments under 20 px by its 16th panorama."""
+    11.4 % of seen segments under 20 px by its 16th panorama.
+
+    The time target compares angle's mean curve with frontier's mean final share and mean
+    finish. Frontier's own mean curve reaches that share only once its last seed's share
+    stops falling, usually after its mean finish, so the check also gives when it does
+    (frontier_reached) and,
+    with the runs, the seeds in which angle reaches its seed's frontier share by that
+    seed's finish (seeds_met of seeds_compared)."""
     out = []
     angle, frontier = doc.get("angle"), doc.get("frontier")
     if angle and frontier:
         goal = frontier["by_time"]["mean"][-1]
-        t, mean = angle["by_time"]["t_s"], angle["by_time"]["mean"]
-        reached = next((t[i] for i, v in enumerate(mean) if v <= goal), None)
+        reached = _first_time(angle["by_time"], goal)
         bound = frontier["finish_s"]["mean"]
-        out.append(
-            {
-                "target": "angle reaches frontier's final share within frontier's mission time",
-                "value": reached,
-                "bound": bound,
-                "unit": "s",
-                "share": goal,
-                "met": reached is not None and reached <= bound,
-            }
-        )
+        check = {
+            "target": "angle reaches frontier's final share within frontier's mission time",
+            "value": reached,
+            "bound": bound,
+            "unit": "s",
+            "share": goal,
+            "met": reached is not None and reached <= bound,
+            "frontier_reached": _first_time(frontier["by_time"], goal),
+        }
+        if runs and runs.get("angle") and runs.get("frontier"):
+            check["seeds_met"], check["seeds_compared"] = _time_seeds(runs)
+        out.append(check)
     if angle and world == "hallway":
         seen = angle["by_panoramas"]["seen_mean"]
         value = seen[min(TARGET_HALLWAY_PANORAMAS, len(seen) - 1)]
@@ -275,7 +312,7 @@ def quality_curves(summaries: list[dict]) -> list[dict]:
             {
                 "world": world,
                 "robots": robots,
-                "curve_targets": curve_targets(world, doc),
+                "curve_targets": curve_targets(world, doc, runs),
                 "ablation": layers,
                 "reference": reference,
                 "reference_panoramas": ref_n,

@@ -230,9 +230,18 @@ def _curve_target_lines(world: dict) -> list[str]:
         verdict = "met" if check["met"] else "**not met**"
         if check["unit"] == "s":
             value = "never" if check["value"] is None else f"{check['value'] / 60:.1f} min"
+            own = check.get("frontier_reached")
+            own = "" if own is None else f" (its mean curve reaches it at {own / 60:.1f} min)"
+            seeds = ""
+            if "seeds_met" in check:
+                seeds = (
+                    f" Seed by seed (its frontier run's final share by that run's finish): "
+                    f"met in {check['seeds_met']} of {check['seeds_compared']}."
+                )
             lines.append(
                 f"Target, {check['target']} ({100 * check['share']:.1f} %): {verdict}; "
-                f"reached at {value}, frontier finished at {check['bound'] / 60:.1f} min."
+                f"reached at {value}, frontier finished at {check['bound'] / 60:.1f} min"
+                f"{own}.{seeds}"
             )
         else:
             lines.append(

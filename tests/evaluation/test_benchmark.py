@@ -562,6 +562,9 @@ def test_the_real_report_has_the_curve_tables_and_figures(lab_benchmark):
     assert at_full["shares"]["frontier"]["mean"] == final["frontier"]
     md = (root / "report.md").read_text()
     assert "### lab, 1 robot(s)" in section(md, "## Quality curves")
+    (time_check,) = world["curve_targets"]
+    seeds = f"met in {time_check['seeds_met']} of 1."
+    assert f"Seed by seed (its frontier run's final share by that run's finish): {seeds}" in md
     for name in ("lab-1r_curves_panoramas.png", "lab-1r_curves_time.png"):
         assert (root / "figures" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -584,9 +587,43 @@ def test_curve_targets_time_to_frontiers_share_and_the_hallway_at_16():
     time_check, hallway = curve_targets("hallway", doc)
     assert (time_check["value"], time_check["bound"], time_check["met"]) == (120, 200.0, True)
     assert hallway["value"] == 0.05 and hallway["met"]
+    assert time_check["frontier_reached"] == 200 and "seeds_met" not in time_check
     doc["angle"]["by_time"]["mean"] = [1.0, 0.9, 0.8, 0.4]
     assert not curve_targets("office", doc)[0]["met"]  # never reaches 0.3
     assert len(curve_targets("office", doc)) == 1
+
+
+def test_the_time_target_seed_by_seed_compares_each_seeds_runs():
+    """Seed 0: angle reaches frontier's final 0.2 after its 2nd capture, at 90 s, before
+    frontier's 100 s finish. Seed 1: at 150 s, after frontier's 120 s. Seed 2 has no
+    frontier run. Frontier's mean curve reaches its mean final share (0.25) only at 120 s,
+    its last seed's finish, after its mean finish (110 s)."""
+    from server.evaluation.curves import curve_targets, quality_curves, reached_at
+
+    def run(planner, seed, curve, times):
+        return summary(
+            planner=planner, seed=seed, panoramas=len(times), share=curve[-1],
+            curve_all=curve, curve_seen=curve, curve_t=times, curve_end_s=times[-1],
+        )  # fmt: skip
+
+    angle = [
+        run("angle", 0, [1.0, 0.5, 0.2, 0.1], [40, 90, 130]),
+        run("angle", 1, [1.0, 0.6, 0.35, 0.3], [50, 100, 150]),
+        run("angle", 2, [1.0, 0.1], [40]),
+    ]
+    frontier = [
+        run("frontier", 0, [1.0, 0.4, 0.2], [50, 100]),
+        run("frontier", 1, [1.0, 0.5, 0.3], [60, 120]),
+    ]
+    assert reached_at(angle[0], 0.2) == 90 and reached_at(angle[1], 0.2) is None
+    assert reached_at(angle[2], 1.0) == 0.0
+    (world,) = quality_curves(angle + frontier)
+    (check,) = world["curve_targets"]
+    assert (check["seeds_met"], check["seeds_compared"]) == (1, 2)
+    assert check["share"] == 0.25 and check["bound"] == 110.0
+    assert check["frontier_reached"] == 120.0
+    runs = {"angle": angle, "frontier": frontier}
+    assert curve_targets("w", world["planners"], runs)[0]["seeds_met"] == 1
 
 
 def test_the_generated_plans_are_summarised_as_one_set(tmp_path):
