@@ -244,6 +244,23 @@ def logistic(log_odds: np.ndarray) -> np.ndarray:
     return np.divide(1.0, out, out=out)
 
 
+@njit(cache=True, nogil=True)
+def _block_leaks(log_odds, occupied, free, prob):
+    """On each cell whose largest log-odds is above `occupied` (a known wall), the layers
+    below `free` take the probability of its largest layer, in place."""
+    layers, rows, cols = log_odds.shape
+    for r in range(rows):
+        for c in range(cols):
+            top = 0
+            for k in range(1, layers):
+                if log_odds[k, r, c] > log_odds[top, r, c]:
+                    top = k
+            if log_odds[top, r, c] > occupied:
+                for k in range(layers):
+                    if log_odds[k, r, c] < free:
+                        prob[k, r, c] = prob[top, r, c]
+
+
 class AngleGrid:
     """An occupancy grid with `layers` log-odds values per cell (4: angle grid, 1: classic).
 
@@ -276,12 +293,7 @@ class AngleGrid:
         wall and count the never-observable space behind it as information."""
         occupied, free = self._collapse_thresholds()
         probabilities = self.probabilities()
-        top = self.log_odds.max(axis=0)
-        rows, cols = np.nonzero(top > occupied)  # known walls: a small share of the grid
-        wall = self.log_odds[:, rows, cols]
-        top_p = logistic(top[rows, cols])
-        leak = wall < free
-        probabilities[:, rows, cols] = np.where(leak, top_p[None], probabilities[:, rows, cols])
+        _block_leaks(self.log_odds, occupied, free, probabilities)
         return probabilities
 
     def max_probability(self) -> np.ndarray:
