@@ -101,6 +101,13 @@ class PlannerOptions:
     reaches this explores too, wherever it lies; None: only candidates near a frontier's goal
     explore. A frontier's goal is one snapped cell per frontier group, so a pose that looks
     down an unmapped corridor from its side is otherwise counted as refining."""
+    explore_nearest: int | None = None
+    """Only the open frontiers this many nearest the robot (by path) count for exploring;
+    None: every open frontier. Aimed at the drive (exploring by CSQMI per second drives
+    back for what it left). Tried at 2 and 3 on the held-out plans and not kept: the
+    drive to frontier's final share fell (1.16 x frontier's at 2, against 1.34 x), but
+    against today's one-layer baseline the every-budget gap was met on 4 and 5 of 20
+    plans instead of 17 (docs/results.md, "A later round (2026-12-24, morning)")."""
     explore_first: bool = True
     """While a candidate that explores is eligible, the best of those is chosen and refining
     waits. A new room shows more unseen wall per panorama than a new view of a known wall, so
@@ -223,6 +230,8 @@ class PlannerOptions:
             raise ValueError(
                 f"candidates must be one of {', '.join(CANDIDATE_SETS)}, got {self.candidates!r}"
             )
+        if self.explore_nearest is not None and self.explore_nearest < 1:
+            raise ValueError(f"explore nearest must be >= 1, got {self.explore_nearest}")
         if self.refine_pool < 1:
             raise ValueError(f"refine pool must be >= 1, got {self.refine_pool}")
         if self.refine_min_lift is not None and self.refine_min_lift < 1:

@@ -40,6 +40,7 @@ _CSQMI_OPTIONS = (
     "refine_while_exploring",
     "explore_reward",
     "explore_first",
+    "explore_nearest",
     "refine_margin",
     "team_regions",
     "tour_stops",

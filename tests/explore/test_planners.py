@@ -636,3 +636,25 @@ def test_refining_by_pixels_waits_while_a_teammate_explores(lattice_only):
         PlanRequest(grid, start, other_goals=(teammate,), captures=(start,), wall_gains=wall_gains)
     )
     assert asked == [] and team.lift is None and team.phase == "refine"
+
+
+def test_explore_nearest_counts_only_the_nearest_open_frontiers():
+    """Three frontier goals by path cost: 1 m (taken: a panorama was made there), 2 m and
+    9 m. Candidates 0.2 m from the 2 m and 9 m goals, and one beside the taken goal."""
+    from server.explore.frontier import FrontierGoal
+
+    frontiers = [
+        (FrontierGoal(0, (0, 0), 9.0), 5.0, 0.0, 20, False),
+        (FrontierGoal(1, (0, 0), 2.0), 1.0, 0.0, 20, False),
+        (FrontierGoal(2, (0, 0), 1.0), 3.0, 0.0, 20, True),
+    ]
+    x, y = np.array([1.2, 3.0, 5.2]), np.zeros(3)
+
+    def exploring(**kw):
+        return CsqmiPlanner(PlannerOptions(**kw))._exploring(x, y, frontiers).tolist()
+
+    assert exploring() == [True, False, True]
+    assert exploring(explore_nearest=1) == [True, False, False]
+    assert exploring(explore_nearest=2) == [True, False, True]  # the taken goal never counts
+    with pytest.raises(ValueError, match="explore nearest"):
+        PlannerOptions(explore_nearest=0)
