@@ -238,13 +238,22 @@ def excluded_mask(
 
 @njit(cache=True, nogil=True)
 def _mark_near(x, y, points, radius, inclusive, out):
-    """out[i] |= point i lies within radius of one of points (or at it, when inclusive)."""
+    """out[i] |= point i lies within radius of one of points (or at it, when inclusive).
+
+    The points are sorted by x, and each (x[i], y[i]) is tested only against those whose x
+    lies in a window a hair wider than the radius: a point outside it is farther than the
+    radius in x alone, so the result is that of testing every pair."""
     r2 = radius * radius
+    order = np.argsort(points[:, 0])
+    px, py = points[order, 0], points[order, 1]
+    reach = radius * (1.0 + 1e-9) + 1e-12
     for i in range(x.shape[0]):
         if out[i]:
             continue
-        for k in range(points.shape[0]):
-            d2 = (x[i] - points[k, 0]) ** 2 + (y[i] - points[k, 1]) ** 2
+        lo = np.searchsorted(px, x[i] - reach)
+        hi = np.searchsorted(px, x[i] + reach, side="right")
+        for k in range(lo, hi):
+            d2 = (x[i] - px[k]) ** 2 + (y[i] - py[k]) ** 2
             if d2 < r2 or (inclusive and d2 == r2):
                 out[i] = True
                 break

@@ -658,3 +658,28 @@ def test_explore_nearest_counts_only_the_nearest_open_frontiers():
     assert exploring(explore_nearest=2) == [True, False, True]  # the taken goal never counts
     with pytest.raises(ValueError, match="explore nearest"):
         PlannerOptions(explore_nearest=0)
+
+
+def test_the_windowed_nearness_test_equals_testing_every_pair():
+    """_mark_near skips the points outside an x window; it marks what testing every pair
+    marks, with pairs exactly at the radius (inclusive or not) and ties in x."""
+    from server.explore.ground import _mark_near
+
+    rng = np.random.default_rng(11)
+    grid = np.arange(-3.0, 4.0)  # integer spacing: many pairs exactly 1 m apart
+    x = np.concatenate([rng.uniform(-3, 3, 3000), np.repeat(grid, 7)])
+    y = np.concatenate([rng.uniform(-3, 3, 3000), np.tile(grid, 7)])
+    points = np.concatenate([rng.uniform(-3, 3, (60, 2)), np.stack([grid, grid], axis=1)])
+    points[:10, 0] = 0.5  # ties in x
+    for radius in (0.0, 0.3, 1.0):
+        for inclusive in (False, True):
+            d2 = (x[:, None] - points[None, :, 0]) ** 2 + (y[:, None] - points[None, :, 1]) ** 2
+            r2 = radius * radius
+            expected = ((d2 < r2) | (inclusive & (d2 == r2))).any(axis=1)
+            got = np.zeros(len(x), dtype=bool)
+            _mark_near(x, y, points, radius, inclusive, got)
+            np.testing.assert_array_equal(got, expected)
+    for inclusive in (False, True):  # a point exactly 1 m off, in x alone
+        at = np.zeros(1, dtype=bool)
+        _mark_near(np.zeros(1), np.zeros(1), np.array([[1.0, 0.0]]), 1.0, inclusive, at)
+        assert bool(at[0]) == inclusive
