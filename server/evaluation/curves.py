@@ -238,9 +238,8 @@ def curve_targets(world: str, doc: dict, runs: dict | None = None) -> list[dict]
     The time target compares angle's mean curve with frontier's mean final share and mean
     finish. Frontier's own mean curve reaches that share only once its last seed's share
     stops falling, usually after its mean finish, so the check also gives when it does
-    (frontier_reached) and,
-    with the runs, the seeds in which angle reaches its seed's frontier share by that
-    seed's finish (seeds_met of seeds_compared)."""
+    (frontier_reached) and, with the runs, the seeds in which angle reaches its seed's
+    frontier share by that seed's finish (seeds_met of seeds_compared)."""
     out = []
     angle, frontier = doc.get("angle"), doc.get("frontier")
     if angle and frontier:
