@@ -201,16 +201,21 @@ def generated_summary(rows: list[dict], curves: list[dict]) -> dict | None:
                 met[check["target"]][0] += check["met"]
                 met[check["target"]][1] += 1
                 if "seeds_met" in check:
-                    met[SEED_BY_SEED.format(check["target"])][0] += check["seeds_met"]
-                    met[SEED_BY_SEED.format(check["target"])][1] += check["seeds_compared"]
+                    seeds = met[SEED_BY_SEED.format(check["target"])]
+                    seeds[0] += check["seeds_met"]
+                    seeds[1] += check["seeds_compared"]
     return {"plans": plans, "planners": planners, "targets_met": dict(met)}
+
+
+def _first_time(times, shares, share: float) -> float | None:
+    """The first of times whose share is at most `share`; None when none is."""
+    return next((t for t, v in zip(times, shares, strict=True) if v <= share), None)
 
 
 def reached_at(summary: dict, share: float) -> float | None:
     """The mission time (s) of the capture after which a run's "all" share is first at most
     `share` (0 when it starts there); None when it never is."""
-    times = [0.0, *summary["curve_t"]]
-    return next((t for t, v in zip(times, summary["curve_all"], strict=True) if v <= share), None)
+    return _first_time([0.0, *summary["curve_t"]], summary["curve_all"], share)
 
 
 def _time_seeds(runs: dict) -> tuple[int, int]:
@@ -223,11 +228,6 @@ def _time_seeds(runs: dict) -> tuple[int, int]:
         reached = reached_at(angle, front["curve_all"][-1])
         met += reached is not None and reached <= front["curve_end_s"]
     return met, len(pairs)
-
-
-def _first_time(curve: dict, share: float) -> float | None:
-    """The first time on a mean curve ({"t_s", "mean"}) at which it is at most `share`."""
-    return next((t for t, v in zip(curve["t_s"], curve["mean"], strict=True) if v <= share), None)
 
 
 def curve_targets(world: str, doc: dict, runs: dict | None = None) -> list[dict]:
@@ -244,7 +244,7 @@ def curve_targets(world: str, doc: dict, runs: dict | None = None) -> list[dict]
     angle, frontier = doc.get("angle"), doc.get("frontier")
     if angle and frontier:
         goal = frontier["by_time"]["mean"][-1]
-        reached = _first_time(angle["by_time"], goal)
+        reached = _first_time(angle["by_time"]["t_s"], angle["by_time"]["mean"], goal)
         bound = frontier["finish_s"]["mean"]
         check = {
             "target": "angle reaches frontier's final share within frontier's mission time",
@@ -253,7 +253,9 @@ def curve_targets(world: str, doc: dict, runs: dict | None = None) -> list[dict]
             "unit": "s",
             "share": goal,
             "met": reached is not None and reached <= bound,
-            "frontier_reached": _first_time(frontier["by_time"], goal),
+            "frontier_reached": _first_time(
+                frontier["by_time"]["t_s"], frontier["by_time"]["mean"], goal
+            ),
         }
         if runs and runs.get("angle") and runs.get("frontier"):
             check["seeds_met"], check["seeds_compared"] = _time_seeds(runs)

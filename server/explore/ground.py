@@ -137,7 +137,8 @@ def _ground_at(grid: AngleGrid, collapsed, robot_xy, options: PlannerOptions, ra
 
 
 def open_frontiers(grid: AngleGrid, ground: Ground, request: PlanRequest, o: PlannerOptions):
-    """Reachable frontier goals, with the group sizes, not excluded (see excluded_mask)."""
+    """Reachable frontier goals, nearest by path first, each with its group's size and
+    whether it is excluded (see excluded_mask)."""
     groups = frontier_groups(ground.collapsed, o.frontier_min_size)
     radius = o.snap_radius_m / grid.geometry.resolution_m
     goals = choose_frontier_goal(groups, ground.traversable, ground.costs, radius)

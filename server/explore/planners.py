@@ -303,10 +303,10 @@ class CsqmiPlanner(Planner):
     def _exploring(self, x: np.ndarray, y: np.ndarray, frontiers) -> np.ndarray:
         """bool (n,): candidates that explore, and so need only min_reward."""
         o = self.options
-        open_goals = sorted((g.cost_m, fx, fy) for g, fx, fy, _, taken in frontiers if not taken)
-        if o.explore_nearest is not None:
+        open_goals = [(fx, fy) for _, fx, fy, _, taken in frontiers if not taken]
+        if o.explore_nearest is not None:  # open_frontiers gives them nearest first
             open_goals = open_goals[: o.explore_nearest]
-        goals = np.array([(fx, fy) for _, fx, fy in open_goals])
+        goals = np.array(open_goals)
         if not o.refine_while_exploring:  # the paper code's rule: all or nothing
             return np.full(len(x), len(goals) > 0)
         return near_any(x, y, goals, o.frontier_reach_m)

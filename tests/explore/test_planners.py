@@ -643,10 +643,10 @@ def test_explore_nearest_counts_only_the_nearest_open_frontiers():
     9 m. Candidates 0.2 m from the 2 m and 9 m goals, and one beside the taken goal."""
     from server.explore.frontier import FrontierGoal
 
-    frontiers = [
-        (FrontierGoal(0, (0, 0), 9.0), 5.0, 0.0, 20, False),
-        (FrontierGoal(1, (0, 0), 2.0), 1.0, 0.0, 20, False),
+    frontiers = [  # nearest first, as open_frontiers gives them
         (FrontierGoal(2, (0, 0), 1.0), 3.0, 0.0, 20, True),
+        (FrontierGoal(1, (0, 0), 2.0), 1.0, 0.0, 20, False),
+        (FrontierGoal(0, (0, 0), 9.0), 5.0, 0.0, 20, False),
     ]
     x, y = np.array([1.2, 3.0, 5.2]), np.zeros(3)
 
