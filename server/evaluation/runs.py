@@ -80,6 +80,20 @@ class RunSpec:
             "planner_options": self.planner_options(),
         }
 
+    def made_it(self, made: dict | None) -> bool:
+        """Whether a folder whose summary records `made` settings was made with these. An
+        option added after it was made counts at its default, as for a stored mission,
+        unless missions.parameters.PREDATED says the run had another value; settings that
+        record no planner options predate them all, and are not these."""
+        from server.missions.parameters import PREDATED
+
+        current = self.settings()
+        if not isinstance(made, dict) or "planner_options" not in made:
+            return made == current
+        ran = current["planner_options"]
+        ran = {**ran, **{k: v for k, v in PREDATED.items() if k in ran}, **made["planner_options"]}
+        return {**made, "planner_options": ran} == current
+
     def planner_options(self) -> dict:
         """The scalar options the planner ran with (its defaults and `options`), so a run
         made before a default changed is made again."""
@@ -179,7 +193,7 @@ def _finished(spec: RunSpec, folder: Path) -> dict | None:
         done = json.loads((folder / "summary.json").read_text())
     except (OSError, ValueError):
         return None
-    if done.get("settings") != spec.settings():
+    if not spec.made_it(done.get("settings")):
         return None
     if "curve_all" in done:
         return done
@@ -200,7 +214,7 @@ def _explored(spec: RunSpec, folder: Path, world_name: str) -> tuple[dict, dict]
         made = json.loads((folder / "summary.json").read_text()).get("settings")
     except (OSError, ValueError, AttributeError):
         made = None
-    if spec.options or (made is not None and made != spec.settings()):
+    if spec.options or (made is not None and not spec.made_it(made)):
         return None
     try:
         doc = json.loads((folder / "captures.json").read_text())
@@ -264,7 +278,7 @@ def _read_drive(spec: RunSpec, folder: Path, world, options):
         drive = json.loads((folder / DRIVE_FILE).read_text())
     except (OSError, ValueError):
         return None
-    if drive.get("settings") != _frontier_spec(spec).settings():
+    if not _frontier_spec(spec).made_it(drive.get("settings")):
         return None
     robots = [
         RobotState(r["index"], tuple(r["xy"]), None, t=r["t"], travelled_m=r["travelled_m"],

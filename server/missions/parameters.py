@@ -20,7 +20,9 @@ PREDATED = {"opaque_walls": False}
 """What a stored document that does not name an option ran with, where that differs from
 the option's default today: opaque_walls became the default on 2026-12-24, and a mission
 stored before it existed also stored the refine bars (90 / 75 nats) set for the plain
-layers."""
+layers. Read for stored missions (planner_options) and for benchmark run folders
+(evaluation.runs.RunSpec.made_it); an option added at a default that keeps the old
+behaviour needs no entry."""
 
 
 def options_document(options: PlannerOptions) -> dict:

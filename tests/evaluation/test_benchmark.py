@@ -250,6 +250,36 @@ def test_a_run_made_before_its_planners_defaults_changed_is_made_again(lab_bench
     assert again["angle"]["settings"]["planner_options"]["opaque_walls"] is True
 
 
+def test_a_run_made_before_an_option_was_added_at_its_old_behaviour_is_reused(
+    lab_benchmark, tmp_path
+):
+    """explore_nearest came at None, which explores as before, so a summary that does not
+    record it is reused; one that does not record opaque_walls (PREDATED: it ran without)
+    is made again, and so is one that records explore_nearest at another value."""
+    root, _ = lab_benchmark
+    copy = tmp_path / "old"
+    shutil.copytree(root, copy)
+    seed0 = copy / "runs" / "lab-1r"
+
+    def edit(planner, change):
+        path = seed0 / planner / "seed0" / "summary.json"
+        doc = json.loads(path.read_text())
+        change(doc["settings"]["planner_options"])
+        path.write_text(json.dumps(doc))
+
+    edit("angle", lambda o: o.pop("explore_nearest"))
+    edit("occupancy", lambda o: o.pop("opaque_walls"))
+    edit("frontier", lambda o: o.update(explore_nearest=None))  # frontier does not read it
+    again = {s["planner"]: s for s in run_benchmark([WorldSpec("lab", "lab", 1)], seeds=1,
+                                                    root=copy, jobs=1)}  # fmt: skip
+    assert again["angle"]["reused"] and not again["occupancy"]["reused"]
+    assert not again["frontier"]["reused"]
+    assert "explore_nearest" not in again["angle"]["settings"]["planner_options"]  # as it was
+    edit("angle", lambda o: o.update(explore_nearest=2))
+    again = run_benchmark([WorldSpec("lab", "lab", 1)], seeds=1, root=copy, jobs=1)
+    assert not next(s for s in again if s["planner"] == "angle")["reused"]
+
+
 def test_augmented_from_the_saved_drive_equals_driving_again(lab_benchmark, tmp_path):
     root, runs = lab_benchmark
     saved = next(s for s in runs if s["planner"] == "augmented-frontier")
