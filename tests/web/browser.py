@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import os
 import sys
+import time
 from pathlib import Path
 
 import pytest
 from PIL import Image
+from playwright.sync_api import expect
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "api"))
 from live_server import REPO  # the real-server helpers of tests/api
@@ -62,3 +64,25 @@ def house_map_files() -> tuple[Path, Path]:
     image_path = SHARED_MAPS / "small_house.pgm"
     assert yaml_path.exists() and image_path.exists(), f"missing {SHARED_MAPS}/small_house.*"
     return yaml_path, image_path
+
+
+def open_frame(page, mission_id: int):
+    """Open the page's 3D view tab; (frame locator, seconds to the first drawn frame)."""
+    page.click("#tab-viewer")
+    t0 = time.monotonic()
+    frame = page.frame_locator("#viewer-frame")
+    expect(frame.get_by_text("Connected", exact=True)).to_be_visible(timeout=60_000)
+    # viser's client adds ?websocket=... to its own URL.
+    viser = next(f for f in page.frames if f"/viewer/missions/{mission_id}/" in f.url)
+    viser.wait_for_function(
+        """() => [...document.querySelectorAll('canvas')].some(c => c.width > 0 && c.height > 0)""",
+        timeout=60_000,
+    )
+    return frame, time.monotonic() - t0
+
+
+def unfold_panel(frame) -> None:
+    """Unfold viser's control panel by its "Connected" title. The frame renders WebGL in
+    software, so on a busy machine the click's input events can wait on it well past
+    Playwright's default 30 s (CI once failed so)."""
+    frame.get_by_text("Connected", exact=True).click(timeout=90_000)

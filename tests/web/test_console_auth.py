@@ -7,6 +7,7 @@ import zipfile
 
 import httpx
 import pytest
+from browser import open_frame, unfold_panel
 from live_server import ServerProcess
 from playwright.sync_api import expect
 
@@ -107,10 +108,8 @@ def test_without_the_key_a_visitor_sees_a_key_screen_and_cancel_sticks(browser, 
 
         # The 3D view opens through /viewer/ with the cookie alone.
         page.goto(f"{keyed_server.url}/#/missions/{mission_id}")
-        page.click("#tab-viewer")
-        frame = page.frame_locator("#viewer-frame")
-        expect(frame.get_by_text("Connected", exact=True)).to_be_visible(timeout=60_000)
-        frame.get_by_text("Connected", exact=True).click()
+        frame, _ = open_frame(page, mission_id)
+        unfold_panel(frame)
         expect(frame.get_by_text("hidden on lab: created")).to_be_visible()
         viewer_url = f"{keyed_server.url}/viewer/missions/{mission_id}/"
         assert page.request.get(viewer_url).status == 200  # the context's cookie

@@ -4,11 +4,10 @@ keyboard use, and the live event stream when its connection drops."""
 from __future__ import annotations
 
 import re
-import time
 
 import httpx
 import pytest
-from browser import TABLET, screenshot
+from browser import TABLET, open_frame, screenshot, unfold_panel
 from live_server import wait_status
 from playwright.sync_api import expect
 
@@ -30,21 +29,6 @@ def finished_mission(client) -> dict:
     return wait_status(client, mission["id"], {"completed"})
 
 
-def open_frame(page, mission_id: int):
-    """Open the page's 3D view tab; (frame locator, seconds to the first drawn frame)."""
-    page.click("#tab-viewer")
-    t0 = time.monotonic()
-    frame = page.frame_locator("#viewer-frame")
-    expect(frame.get_by_text("Connected", exact=True)).to_be_visible(timeout=60_000)
-    # viser's client adds ?websocket=... to its own URL.
-    viser = next(f for f in page.frames if f"/viewer/missions/{mission_id}/" in f.url)
-    viser.wait_for_function(
-        """() => [...document.querySelectorAll('canvas')].some(c => c.width > 0 && c.height > 0)""",
-        timeout=60_000,
-    )
-    return frame, time.monotonic() - t0
-
-
 def test_two_pages_on_two_missions_each_frame_shows_and_acts_on_its_own(
     browser, server, client, finished_mission
 ):
@@ -62,8 +46,8 @@ def test_two_pages_on_two_missions_each_frame_shows_and_acts_on_its_own(
         expect(first.locator("#viewer-legend-directions")).to_contain_text("E: seen from the east")
         expect(first.locator("#viewer-legend-quality")).to_contain_text("under 20 px")
         expect(frame_a.get_by_text("Wall colours", exact=True)).to_have_count(0)
-        frame_a.get_by_text("Connected", exact=True).click()
-        frame_b.get_by_text("Connected", exact=True).click()
+        unfold_panel(frame_a)
+        unfold_panel(frame_b)
         expect(frame_a.get_by_text("lab views on lab: completed")).to_be_visible()
         expect(frame_b.get_by_text("fresh frame on lab: created")).to_be_visible()
         # Buttons follow each frame's mission: all off for the completed one.
