@@ -108,6 +108,15 @@ class PlannerOptions:
     drive to frontier's final share fell (1.16 x frontier's at 2, against 1.34 x), but
     against today's one-layer baseline the every-budget gap was met on 4 and 5 of 20
     plans instead of 17 (docs/results.md, "A later round (2026-12-24, morning)")."""
+    leave_weight: float | None = None
+    """While exploring, a candidate's cost also counts this many times the extra drive back
+    to the nearest open frontier's best candidate that going there leaves behind (its path
+    from the candidate less its path from the robot, when positive); None: not counted.
+    Aimed at the drive: exploring by CSQMI per second picks the richest frontier and drives
+    back later for the near one it left. Tried at 0.5 and 1 on the held-out plans and not
+    kept: the time target gained one plan of 20, and against today's one-layer baseline
+    the every-budget gap was lost on 5 and 7 more plans (docs/results.md, "A later round
+    (2026-12-24, noon)")."""
     explore_first: bool = True
     """While a candidate that explores is eligible, the best of those is chosen and refining
     waits. A new room shows more unseen wall per panorama than a new view of a known wall, so
@@ -236,6 +245,8 @@ class PlannerOptions:
             raise ValueError(f"refine pool must be >= 1, got {self.refine_pool}")
         if self.refine_min_lift is not None and self.refine_min_lift < 1:
             raise ValueError(f"refine min lift must be >= 1, got {self.refine_min_lift}")
+        if self.leave_weight is not None and self.leave_weight < 0:
+            raise ValueError(f"leave weight must be >= 0, got {self.leave_weight}")
         if not 1 <= self.tour_stops <= 5:
             raise ValueError(f"tour stops must be 1-5, got {self.tour_stops}")
 

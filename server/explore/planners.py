@@ -220,6 +220,9 @@ class CsqmiPlanner(Planner):
         if poor is not None and poor >= o.refine_poor_share:
             threshold = np.where(exploring, o.min_reward, o.refine_poor_reward)
             eligible = ~excluded & (reward >= threshold)
+        if o.leave_weight is not None and (eligible & exploring).any():
+            cost = cost + _left_behind(ground, cells, ratio, eligible & exploring, frontiers, g, o)
+            ratio = reward / cost
         order = np.argsort(-ratio, kind="stable")
         top = order[: o.top_k]
         best = int(order[np.flatnonzero(eligible[order])[0]]) if eligible.any() else None
@@ -310,6 +313,28 @@ class CsqmiPlanner(Planner):
         if not o.refine_while_exploring:  # the paper code's rule: all or nothing
             return np.full(len(x), len(goals) > 0)
         return near_any(x, y, goals, o.frontier_reach_m)
+
+
+def _left_behind(ground, cells, ratio, candidates, frontiers, g, o: PlannerOptions) -> np.ndarray:
+    """Seconds (n,) each candidate adds to the drive back to the nearest open frontier's
+    best candidate (by reward / cost), times leave_weight: its path to that candidate less
+    the robot's, when positive. Zero when no candidate is near that frontier."""
+    nearest = next(((fx, fy) for _, fx, fy, _, taken in frontiers if not taken), None)
+    extra = np.zeros(len(cells))
+    if nearest is None:
+        return extra
+    x, y = g.world_from_cell(cells[:, 0], cells[:, 1])
+    near = candidates & near_any(x, y, np.array([nearest]), o.frontier_reach_m)
+    if not near.any():
+        return extra
+    left = int(np.flatnonzero(near)[np.argmax(ratio[near])])
+    back = path_costs(
+        ground.traversable, (int(cells[left, 0]), int(cells[left, 1])), g.resolution_m
+    )
+    from_robot = ground.costs[cells[left, 0], cells[left, 1]]
+    metres = np.maximum(back[cells[:, 0], cells[:, 1]] - from_robot, 0.0)
+    metres[~np.isfinite(metres)] = 0.0
+    return o.leave_weight * metres / o.speed_mps
 
 
 def _team_exploring(request: PlanRequest, frontiers, o: PlannerOptions) -> bool:

@@ -41,6 +41,7 @@ _CSQMI_OPTIONS = (
     "explore_reward",
     "explore_first",
     "explore_nearest",
+    "leave_weight",
     "refine_margin",
     "team_regions",
     "tour_stops",

@@ -683,3 +683,43 @@ def test_the_windowed_nearness_test_equals_testing_every_pair():
         at = np.zeros(1, dtype=bool)
         _mark_near(np.zeros(1), np.zeros(1), np.array([[1.0, 0.0]]), 1.0, inclusive, at)
         assert bool(at[0]) == inclusive
+
+
+def test_leaving_the_nearest_frontier_costs_the_drive_back_to_it():
+    """A corridor of 41 cells at 0.25 m, the robot at cell 20. The nearest open frontier's
+    goal is 1 m to the left (cell 16), another 5 m to the right (cell 40). The candidate at
+    cell 40 adds its path back to cell 16 (6 m) less the robot's (1 m): 5 m, or 10 s at
+    0.5 m/s, times leave_weight."""
+    from types import SimpleNamespace
+
+    from server.explore.frontier import FrontierGoal
+    from server.explore.planners import _left_behind
+
+    g = GridGeometry(0.0, 0.0, 0.25, 1, 41)
+    traversable = np.ones((1, 41), dtype=bool)
+    costs = np.abs(np.arange(41) - 20)[None, :] * 0.25
+    ground = SimpleNamespace(traversable=traversable, costs=costs)
+    cells = np.array([[0, 16], [0, 24], [0, 40]])
+    x, _ = g.world_from_cell(cells[:, 0], cells[:, 1])
+    frontiers = [  # nearest first: x of cells 16 and 40
+        (FrontierGoal(0, (0, 16), 1.0), float(x[0]), 0.125, 5, False),
+        (FrontierGoal(1, (0, 40), 5.0), float(x[2]), 0.125, 50, False),
+    ]
+    ratio = np.array([1.0, 0.5, 3.0])  # the far candidate is the best by reward / cost
+    candidates = np.ones(3, dtype=bool)
+    options = PlannerOptions(leave_weight=2.0)
+    extra = _left_behind(ground, cells, ratio, candidates, frontiers, g, options)
+    np.testing.assert_allclose(extra, [0.0, 2.0 * 1.0 / 0.5, 2.0 * 5.0 / 0.5])
+
+    # The nearest frontier taken by a teammate: the one at cell 40 is the nearest open one;
+    # cell 16 lies 6 m from it against the robot's 5 m, cell 24 nearer to it than the robot.
+    taken = [(frontiers[0][0], *frontiers[0][1:4], True), frontiers[1]]
+    extra = _left_behind(ground, cells, ratio, candidates, taken, g, options)
+    np.testing.assert_allclose(extra, [2.0 * (6.0 - 5.0) / 0.5, 0.0, 0.0])
+    # No candidate near the nearest frontier: nothing is counted.
+    none_near = _left_behind(
+        ground, cells, ratio, np.array([False, True, True]), frontiers, g, options
+    )
+    np.testing.assert_array_equal(none_near, 0.0)
+    with pytest.raises(ValueError, match="leave weight"):
+        PlannerOptions(leave_weight=-1.0)
