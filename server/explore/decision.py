@@ -163,6 +163,13 @@ class PlannerOptions:
     a one-layer grid would score them; the angle layers score the refining candidates. Scored
     on the layers, a pose that sees known walls from new sides outranks one that sees a new
     room, which images fewer new walls; on a one-layer grid this changes nothing."""
+    explore_views: float | None = None
+    """With explore_collapsed, an exploring candidate's reward also counts this share of
+    what the angle layers add to it: its reward on the layers (opaque_walls as set) less its
+    collapsed reward, when positive; None: nothing. Ties among exploring poses then go to
+    the one that also sees known walls from new sides. Tried at 0.5 on the held-out plans
+    and not kept: the curves did not move and the every-budget gap was met on four plans fewer
+    (docs/results.md, "A later round (2026-12-24, noon)")."""
     opaque_walls: bool = True
     """Refining candidates are scored on the grid's opaque_probabilities: a predicted beam
     stops at a known wall even on a side a grazing beam once crossed as free, instead of
@@ -247,6 +254,8 @@ class PlannerOptions:
             raise ValueError(f"refine min lift must be >= 1, got {self.refine_min_lift}")
         if self.leave_weight is not None and self.leave_weight < 0:
             raise ValueError(f"leave weight must be >= 0, got {self.leave_weight}")
+        if self.explore_views is not None and self.explore_views < 0:
+            raise ValueError(f"explore views must be >= 0, got {self.explore_views}")
         if not 1 <= self.tour_stops <= 5:
             raise ValueError(f"tour stops must be 1-5, got {self.tour_stops}")
 

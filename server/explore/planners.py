@@ -168,6 +168,9 @@ class CsqmiPlanner(Planner):
         reward[exploring] = collapsed.evaluate(
             lambda: grid.max_probability()[None], cells[exploring]
         )
+        if o.explore_views is not None:
+            extra = self.surface(grid).evaluate(layers, cells[exploring]) - reward[exploring]
+            reward[exploring] += o.explore_views * np.maximum(extra, 0.0)
         if (~exploring).any():
             reward[~exploring] = self.surface(grid).evaluate(layers, cells[~exploring])
         return reward

@@ -47,6 +47,7 @@ _CSQMI_OPTIONS = (
     "tour_stops",
     "tour_while_exploring",
     "explore_collapsed",
+    "explore_views",
     "explore_range_m",
     "opaque_walls",
     "frontier_reach_m",

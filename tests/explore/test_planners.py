@@ -24,7 +24,7 @@ from server.explore.planners import (
     PlanRequest,
     evenly_spaced_points,
 )
-from server.explore.planning import skeleton_cells
+from server.explore.planning import candidate_cells, skeleton_cells
 from server.explore.registry import grid_layers, make_planner, planner_spec
 from server.explore.reward import RewardSurface
 from server.robots.lidar import ground_truth_scan
@@ -723,3 +723,28 @@ def test_leaving_the_nearest_frontier_costs_the_drive_back_to_it():
     np.testing.assert_array_equal(none_near, 0.0)
     with pytest.raises(ValueError, match="leave weight"):
         PlannerOptions(leave_weight=-1.0)
+
+
+def test_explore_views_adds_a_share_of_what_the_layers_add_to_an_exploring_pose():
+    """explore_views: an exploring candidate's reward is its collapsed CSQMI plus the share
+    of its reward on the opaque layers above that; refining candidates keep the layers'."""
+    solid = _room_solid()
+    grid = AngleGrid(ROOM, 4)
+    start = (1.5, 1.5)
+    _observe(grid, solid, start)
+    planner = CsqmiPlanner(PlannerOptions(explore_views=0.5))
+    cells = candidate_cells(robot_ground(grid, start, planner.options).traversable, 2)
+    exploring = np.arange(len(cells)) % 3 != 0
+    reward = planner._rewards(grid, cells, exploring)
+    options = PlannerOptions()
+
+    def surface():  # one per view: a surface caches its rewards per cell
+        return RewardSurface.for_grid(ROOM, options.beams, options.model)
+
+    collapsed = surface().evaluate(grid.max_probability()[None], cells)
+    layered = surface().evaluate(grid.opaque_probabilities(), cells)
+    assert (layered[exploring] > collapsed[exploring] + 1.0).sum() > 10  # walls seen one way
+    expected = np.where(exploring, collapsed + 0.5 * np.maximum(layered - collapsed, 0), layered)
+    np.testing.assert_allclose(reward, expected, rtol=1e-9)
+    with pytest.raises(ValueError, match="explore views"):
+        PlannerOptions(explore_views=-0.1)
