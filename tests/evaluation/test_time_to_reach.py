@@ -1,0 +1,68 @@
+"""examples/07_time_to_reach.py: the time target split into panoramas and drive, on hand-made
+runs with known answers and end to end on a real benchmark folder."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).parents[2]
+SCRIPT = ROOT / "examples" / "07_time_to_reach.py"
+
+
+@pytest.fixture(scope="module")
+def script(example):
+    return example(SCRIPT.name)
+
+
+def test_a_seed_splits_into_panoramas_and_drive(script):
+    """Frontier: 4 panoramas (144 s of capture) in 200 s, so 56 s of drive, ending at 0.3.
+    Angle reaches 0.3 at its third panorama, at 150 s: 108 s of capture, 42 s of drive."""
+    frontier = {"world": "w", "seed": 0, "panoramas": 4, "curve_all": [1.0, 0.7, 0.5, 0.4, 0.3],
+                "curve_t": [36.0, 90.0, 140.0, 200.0], "curve_end_s": 200.0}  # fmt: skip
+    angle = {"world": "w", "seed": 0, "panoramas": 5, "curve_all": [1.0, 0.6, 0.45, 0.3, 0.2, 0.1],
+             "curve_t": [36.0, 80.0, 150.0, 230.0, 300.0], "curve_end_s": 300.0}  # fmt: skip
+    line = script.seed_line(angle, frontier)
+    assert line["reaches_s"] == 150.0 and line["met"]
+    assert line["panoramas_to_share"] == 3
+    assert line["panoramas"] == pytest.approx(3 / 4)
+    assert line["drive"] == pytest.approx(42 / 56, abs=1e-4)
+    assert line["frontier_drive_share"] == pytest.approx(56 / 200)
+    late = {**angle, "curve_t": [36.0, 120.0, 210.0, 250.0, 300.0]}
+    assert not script.seed_line(late, frontier)["met"]  # 210 s > 200 s
+    never = {**angle, "curve_all": [1.0, 0.9, 0.8, 0.7, 0.6, 0.5]}
+    assert script.seed_line(never, frontier)["drive"] is None
+
+
+def test_the_script_reads_a_benchmark_folder_and_runs_its_missions_again(quick_benchmark):
+    """--phases runs the folder's angle mission again; it must take the folder's panoramas
+    (the script refuses otherwise), and the phase split counts the seed once."""
+    out = subprocess.run(
+        [sys.executable, str(SCRIPT), "--bench", str(quick_benchmark), "--phases", "--jobs", "1"],
+        check=True, cwd=ROOT, capture_output=True, text=True,
+    )  # fmt: skip
+    *seeds, summary = [json.loads(line) for line in out.stdout.splitlines()]
+    angle = json.loads((quick_benchmark / "runs/hallway-1r/angle/seed0/summary.json").read_text())
+    (seed,) = seeds
+    assert seed["world"] == "hallway" and seed["seed"] == 0
+    assert seed["frontier_s"] > 0
+    k = seed["panoramas_to_share"]  # the hallway's angle run gets there within 24
+    assert angle["curve_all"][k] <= seed["frontier_share"] < angle["curve_all"][k - 1]
+    assert seed["reaches_s"] == angle["curve_t"][k - 1]
+    first = seed["first_refining_panorama"]
+    assert first is None or 1 <= first <= angle["panoramas"]
+    groups = summary["while_exploring"]["seeds"] + summary["after_exploring"]["seeds"]
+    assert summary["seeds"] == groups == 1
+    assert summary["met"] == int(seed["met"])
+
+
+def test_the_script_names_a_folder_without_runs(tmp_path):
+    out = subprocess.run(
+        [sys.executable, str(SCRIPT), "--bench", str(tmp_path)],
+        cwd=ROOT, capture_output=True, text=True,
+    )  # fmt: skip
+    assert out.returncode == 2
+    assert "has no one-robot angle and frontier runs" in out.stderr
+    assert "Traceback" not in out.stderr
