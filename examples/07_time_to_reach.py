@@ -18,8 +18,10 @@ target, and the medians and quartiles of
 
 With --phases it also runs each angle mission again (as `vantage benchmark` ran it: the
 folder's starts, seed and planner options) for its decisions, and says whether the share
-was reached while the run was still exploring: before its first refining panorama. The
-summary line then counts the seeds met in each group. Nothing is written to disk.
+was reached while the run was still exploring: before its first refining panorama. It
+also gives, at that panorama, the run's unseen and poorly imaged (seen, under 20 px)
+shares of all segments less the frontier run's at its end. The summary line then counts
+the seeds met in each group, with the means of those. Nothing is written to disk.
 """
 
 from __future__ import annotations
@@ -81,6 +83,30 @@ def seed_line(angle: dict, frontier: dict) -> dict:
     return line
 
 
+def unseen_and_poor(summary: dict, k: int) -> tuple[float, float]:
+    """(unseen, seen but under 20 px) as shares of all wall segments after k panoramas, from
+    the curves: "all" is their sum, "seen" the second over the seen segments."""
+    everything, seen = summary["curve_all"][k], summary["curve_seen"][k]
+    if seen is None or seen >= 1.0:
+        return everything, 0.0
+    unseen = (everything - seen) / (1.0 - seen)
+    return unseen, everything - unseen
+
+
+def exploration_end(line: dict, angle: dict, frontier: dict, first: int | None) -> None:
+    """The phase fields of a seed's line, given the angle run's first refining panorama."""
+    reached = line["panoramas_to_share"]
+    explored = angle["panoramas"] if first is None else first
+    line["first_refining_panorama"] = first
+    line["while_exploring"] = reached is not None and reached <= explored
+    line["exploring_panoramas"] = explored
+    line["frontier_panoramas"] = frontier["panoramas"]
+    unseen, poor = unseen_and_poor(angle, explored)
+    frontier_unseen, frontier_poor = unseen_and_poor(frontier, frontier["panoramas"])
+    line["unseen_over_frontier_pp"] = round(100 * (unseen - frontier_unseen), 2)
+    line["poor_over_frontier_pp"] = round(100 * (poor - frontier_poor), 2)
+
+
 def first_refining_panorama(angle: dict) -> int | None:
     """How many panoramas the angle run had taken when it first went to refine (None: it
     never did), from its decisions when run again as the benchmark ran it."""
@@ -128,7 +154,18 @@ def summary_line(lines: list[dict]) -> dict:
     if lines and "while_exploring" in lines[0]:
         for group, exploring in (("while_exploring", True), ("after_exploring", False)):
             chosen = [line for line in lines if line["while_exploring"] is exploring]
-            summary[group] = {"seeds": len(chosen), "met": sum(line["met"] for line in chosen)}
+            summary[group] = {
+                "seeds": len(chosen),
+                "met": sum(line["met"] for line in chosen),
+                **{
+                    f"mean_{key}": round(float(np.mean([line[key] for line in chosen])), 2)
+                    for key in (
+                        "exploring_panoramas", "frontier_panoramas",
+                        "unseen_over_frontier_pp", "poor_over_frontier_pp",
+                    )
+                    if chosen
+                },
+            }  # fmt: skip
     return summary
 
 
@@ -148,10 +185,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.phases:
         with ProcessPoolExecutor(args.jobs) as pool:
             firsts = list(pool.map(first_refining_panorama, [angle for angle, _ in pairs]))
-        for line, first in zip(lines, firsts, strict=True):
-            line["first_refining_panorama"] = first
-            reached = line["panoramas_to_share"]
-            line["while_exploring"] = reached is not None and (first is None or reached <= first)
+        for line, (angle, frontier), first in zip(lines, pairs, firsts, strict=True):
+            exploration_end(line, angle, frontier, first)
     for line in lines:
         print(json.dumps(line))
     print(json.dumps(summary_line(lines)))

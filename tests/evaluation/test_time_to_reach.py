@@ -36,6 +36,14 @@ def test_a_seed_splits_into_panoramas_and_drive(script):
     assert script.seed_line(never, frontier)["drive"] is None
 
 
+def test_the_curves_split_into_unseen_and_poorly_imaged_segments(script):
+    """All 30 % = 20 % unseen + 10 % seen under 20 px, which is 12.5 % of the 80 % seen."""
+    summary = {"curve_all": [1.0, 0.3], "curve_seen": [None, 0.125]}
+    unseen, poor = script.unseen_and_poor(summary, 1)
+    assert (unseen, poor) == (pytest.approx(0.2), pytest.approx(0.1))
+    assert script.unseen_and_poor(summary, 0) == (1.0, 0.0)  # nothing seen yet
+
+
 def test_the_script_reads_a_benchmark_folder_and_runs_its_missions_again(quick_benchmark):
     """--phases runs the folder's angle mission again; it must take the folder's panoramas
     (the script refuses otherwise), and the phase split counts the seed once."""
@@ -53,6 +61,8 @@ def test_the_script_reads_a_benchmark_folder_and_runs_its_missions_again(quick_b
     assert seed["reaches_s"] == angle["curve_t"][k - 1]
     first = seed["first_refining_panorama"]
     assert first is None or 1 <= first <= angle["panoramas"]
+    assert seed["exploring_panoramas"] == (angle["panoramas"] if first is None else first)
+    assert seed["while_exploring"] == (k <= seed["exploring_panoramas"])
     groups = summary["while_exploring"]["seeds"] + summary["after_exploring"]["seeds"]
     assert summary["seeds"] == groups == 1
     assert summary["met"] == int(seed["met"])
