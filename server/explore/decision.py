@@ -136,6 +136,13 @@ class PlannerOptions:
     A one-layer grid cannot tell which side of a wall was seen, so it keeps "csqmi"."""
     refine_pool: int = 40
     """How many refining candidates refine_order "pixels" scores."""
+    refine_drive_weight: float | None = None
+    """With refine_order "pixels" and the "time" cost, the refining view's wall lift is
+    divided by a cost in which each second of driving counts this many times; None: as
+    the mission time (drive_weight). Refining by lift per second hops across the building,
+    since a panorama's 36 s dwarfs most drives. Tried at 3 and 8 on the held-out plans and
+    not kept: at most one plan more met the time target, the curves within 0.04 pp
+    (docs/results.md, "A later round (2026-12-24, noon)")."""
     refine_min_lift: int | None = None
     """With refine_order "pixels", refining stops once no candidate of the pool would lift
     this many known wall segments to 20 px; None: CSQMI alone decides when it stops. Tried
@@ -256,6 +263,8 @@ class PlannerOptions:
             raise ValueError(f"leave weight must be >= 0, got {self.leave_weight}")
         if self.explore_views is not None and self.explore_views < 0:
             raise ValueError(f"explore views must be >= 0, got {self.explore_views}")
+        if self.refine_drive_weight is not None and self.refine_drive_weight < 0:
+            raise ValueError(f"refine drive weight must be >= 0, got {self.refine_drive_weight}")
         if not 1 <= self.tour_stops <= 5:
             raise ValueError(f"tour stops must be 1-5, got {self.tour_stops}")
 

@@ -303,7 +303,11 @@ class CsqmiPlanner(Planner):
             return None, most
         if most == 0:
             return best, None
-        k = int(np.argmax(gains / cost[pool]))
+        cost = cost[pool]
+        o = self.options
+        if o.refine_drive_weight is not None and o.cost == "time":
+            cost = o.capture_s + (cost - o.capture_s) * (o.refine_drive_weight / o.drive_weight)
+        k = int(np.argmax(gains / cost))
         return int(pool[k]), int(gains[k])
 
     def _exploring(self, x: np.ndarray, y: np.ndarray, frontiers) -> np.ndarray:

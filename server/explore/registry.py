@@ -36,6 +36,7 @@ _CSQMI_OPTIONS = (
     "refine_order",
     "refine_pool",
     "refine_min_lift",
+    "refine_drive_weight",
     "refine_walls",
     "refine_while_exploring",
     "explore_reward",

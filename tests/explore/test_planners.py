@@ -748,3 +748,27 @@ def test_explore_views_adds_a_share_of_what_the_layers_add_to_an_exploring_pose(
     np.testing.assert_allclose(reward, expected, rtol=1e-9)
     with pytest.raises(ValueError, match="explore views"):
         PlannerOptions(explore_views=-0.1)
+
+
+def test_a_refine_drive_weight_divides_the_lift_by_a_cost_that_counts_the_drive_more():
+    """Two pooled views: the near one lifts 10 segments after 4 s of driving (40 s with the
+    capture), the far one 16 after 24 s (60 s). Per second of mission time the far one
+    wins (0.267 against 0.250); counting each second of driving 3 times, the near one
+    (10 / 48 = 0.208 against 16 / 108 = 0.148)."""
+    from types import SimpleNamespace
+
+    x, y = np.array([0.0, 5.0]), np.zeros(2)
+    cost = np.array([40.0, 60.0])  # seconds: 36 s of capture plus 4 s / 24 s of driving
+    request = SimpleNamespace(wall_gains=lambda xy: np.array([10, 16]))
+    ranked, exploring = np.array([0, 1]), np.zeros(2, dtype=bool)
+
+    def choose(**kw):
+        planner = CsqmiPlanner(PlannerOptions(**kw))
+        return planner._most_lifting(request, x, y, cost, exploring, ranked, 0)
+
+    assert choose() == (1, 16)
+    assert choose(refine_drive_weight=1.0) == (1, 16)
+    assert choose(refine_drive_weight=3.0) == (0, 10)
+    assert choose(refine_drive_weight=3.0, drive_weight=3.0) == (1, 16)  # already counted so
+    with pytest.raises(ValueError, match="refine drive weight"):
+        PlannerOptions(refine_drive_weight=-1.0)
