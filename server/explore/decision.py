@@ -173,8 +173,8 @@ class PlannerOptions:
     explore_views: float | None = None
     """With explore_collapsed, an exploring candidate's reward also counts this share of
     what the angle layers add to it: its reward on the layers (opaque_walls as set) less its
-    collapsed reward, when positive; None: nothing. Ties among exploring poses then go to
-    the one that also sees known walls from new sides. Tried at 0.5 on the held-out plans
+    collapsed reward, when positive; None: nothing. An exploring pose that also sees known
+    walls from new sides then ranks higher. Tried at 0.5 on the held-out plans
     and not kept: the curves did not move and the every-budget gap was met on four plans fewer
     (docs/results.md, "A later round (2026-12-24, noon)")."""
     opaque_walls: bool = True

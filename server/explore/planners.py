@@ -323,9 +323,10 @@ class CsqmiPlanner(Planner):
 
 
 def _left_behind(ground, cells, ratio, candidates, frontiers, g, o: PlannerOptions) -> np.ndarray:
-    """Seconds (n,) each candidate adds to the drive back to the nearest open frontier's
-    best candidate (by reward / cost), times leave_weight: its path to that candidate less
-    the robot's, when positive. Zero when no candidate is near that frontier."""
+    """What each candidate (n,) adds to the drive back to the nearest open frontier's best
+    candidate (by reward / cost), times leave_weight, in the cost's unit (seconds at
+    speed_mps, or metres): its path to that candidate less the robot's, when positive.
+    Zero when no candidate is near that frontier."""
     nearest = next(((fx, fy) for _, fx, fy, _, taken in frontiers if not taken), None)
     extra = np.zeros(len(cells))
     if nearest is None:
@@ -341,7 +342,7 @@ def _left_behind(ground, cells, ratio, candidates, frontiers, g, o: PlannerOptio
     from_robot = ground.costs[cells[left, 0], cells[left, 1]]
     metres = np.maximum(back[cells[:, 0], cells[:, 1]] - from_robot, 0.0)
     metres[~np.isfinite(metres)] = 0.0
-    return o.leave_weight * metres / o.speed_mps
+    return o.leave_weight * (metres / o.speed_mps if o.cost == "time" else metres)
 
 
 def _team_exploring(request: PlanRequest, frontiers, o: PlannerOptions) -> bool:

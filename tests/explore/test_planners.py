@@ -721,6 +721,10 @@ def test_leaving_the_nearest_frontier_costs_the_drive_back_to_it():
         ground, cells, ratio, np.array([False, True, True]), frontiers, g, options
     )
     np.testing.assert_array_equal(none_near, 0.0)
+    # Under the paper's path cost the extra drive is in metres.
+    by_path = PlannerOptions(leave_weight=2.0, cost="path")
+    extra = _left_behind(ground, cells, ratio, candidates, frontiers, g, by_path)
+    np.testing.assert_allclose(extra, [0.0, 2.0 * 1.0, 2.0 * 5.0])
     with pytest.raises(ValueError, match="leave weight"):
         PlannerOptions(leave_weight=-1.0)
 
