@@ -340,8 +340,8 @@ def _left_behind(ground, cells, ratio, candidates, frontiers, g, o: PlannerOptio
         ground.traversable, (int(cells[left, 0]), int(cells[left, 1])), g.resolution_m
     )
     from_robot = ground.costs[cells[left, 0], cells[left, 1]]
+    # Every candidate is reachable from the robot, so from the left one too: all finite.
     metres = np.maximum(back[cells[:, 0], cells[:, 1]] - from_robot, 0.0)
-    metres[~np.isfinite(metres)] = 0.0
     return o.leave_weight * (metres / o.speed_mps if o.cost == "time" else metres)
 
 
