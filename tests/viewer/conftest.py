@@ -92,8 +92,15 @@ def open_view(live):
 
     def _open(mission_id: int, server=None, headers=None) -> ViewerClient:
         s = server or live
+        before = set(s.viewer.views)
         view = ViewerClient(s.port, f"/viewer/missions/{mission_id}", headers)
         opened.append(view)
+        # Until viser calls the viewer's connect hook the newest view is an older test's
+        # (closed, not yet dropped): wait for this one, or for the socket's refusal.
+        deadline = time.monotonic() + 30
+        while set(s.viewer.views) <= before and view.closed_code is None:
+            assert time.monotonic() < deadline, f"no view of mission {mission_id} connected"
+            time.sleep(0.02)
         return view
 
     yield _open
