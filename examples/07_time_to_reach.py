@@ -20,8 +20,11 @@ With --phases it also runs each angle mission again (as `vantage benchmark` ran 
 folder's starts, seed and planner options) for its decisions, and says whether the share
 was reached while the run was still exploring: before its first refining panorama. It
 also gives, at that panorama, the run's unseen and poorly imaged (seen, under 20 px)
-shares of all segments less the frontier run's at its end. The summary line then counts
-the seeds met in each group, with the means of those. Nothing is written to disk.
+shares of all segments less the frontier run's at its end, and the run's drive (seconds
+between panoramas, less their capture) while exploring and while refining, against the
+frontier run's. The summary line then counts the seeds met in each group, with the means
+of those, and gives the seconds of drive per hop in each phase and in frontier's runs, all
+seeds pooled. Nothing is written to disk.
 """
 
 from __future__ import annotations
@@ -93,10 +96,23 @@ def unseen_and_poor(summary: dict, k: int) -> tuple[float, float]:
     return unseen, everything - unseen
 
 
+def hop_drives(summary: dict) -> list[float]:
+    """Seconds of drive before each panorama after the start's, from the capture times."""
+    t = summary["curve_t"]
+    return [t[i] - t[i - 1] - CAPTURE_S for i in range(1, len(t))]
+
+
 def exploration_end(line: dict, angle: dict, frontier: dict, first: int | None) -> None:
     """The phase fields of a seed's line, given the angle run's first refining panorama."""
     reached = line["panoramas_to_share"]
     explored = angle["panoramas"] if first is None else first
+    drives, frontier_drives = hop_drives(angle), hop_drives(frontier)
+    line["exploring_hops"] = explored - 1
+    line["exploring_drive_s"] = round(sum(drives[: explored - 1]), 3)
+    line["refining_hops"] = len(drives) - (explored - 1)
+    line["refining_drive_s"] = round(sum(drives[explored - 1 :]), 3)
+    line["frontier_hops"] = len(frontier_drives)
+    line["frontier_hop_drive_s"] = round(sum(frontier_drives), 3)
     line["first_refining_panorama"] = first
     line["while_exploring"] = reached is not None and reached <= explored
     line["exploring_panoramas"] = explored
@@ -166,6 +182,25 @@ def summary_line(lines: list[dict]) -> dict:
                     if chosen
                 },
             }  # fmt: skip
+        total = {
+            key: sum(line[key] for line in lines)
+            for key in (
+                "exploring_hops", "exploring_drive_s", "refining_hops", "refining_drive_s",
+                "frontier_hops", "frontier_hop_drive_s",
+            )
+        }  # fmt: skip
+        summary["drive_per_hop_s"] = {
+            phase: round(total[drive] / total[hops], 2) if total[hops] else None
+            for phase, hops, drive in (
+                ("exploring", "exploring_hops", "exploring_drive_s"),
+                ("refining", "refining_hops", "refining_drive_s"),
+                ("frontier", "frontier_hops", "frontier_hop_drive_s"),
+            )
+        }
+        if total["frontier_hop_drive_s"] > 0:
+            summary["exploring_drive_over_frontier"] = round(
+                total["exploring_drive_s"] / total["frontier_hop_drive_s"], 3
+            )
     return summary
 
 

@@ -44,6 +44,30 @@ def test_the_curves_split_into_unseen_and_poorly_imaged_segments(script):
     assert script.unseen_and_poor(summary, 0) == (1.0, 0.0)  # nothing seen yet
 
 
+def test_the_drive_splits_into_exploring_and_refining_hops(script):
+    """Angle's captures at 36, 80, 150, 230 and 300 s: hops of 8, 34, 44 and 34 s of drive.
+    Refining from its fourth panorama (first = 3): 2 exploring hops (42 s) and 2 refining
+    ones (78 s). Frontier's at 36, 90, 140 and 200 s: 3 hops, 18 + 14 + 24 = 56 s."""
+    frontier = {"world": "w", "seed": 0, "panoramas": 4, "curve_all": [1.0, 0.7, 0.5, 0.4, 0.3],
+                "curve_seen": [None, 0.1, 0.1, 0.1, 0.1],
+                "curve_t": [36.0, 90.0, 140.0, 200.0], "curve_end_s": 200.0}  # fmt: skip
+    angle = {"world": "w", "seed": 0, "panoramas": 5, "curve_all": [1.0, 0.6, 0.45, 0.3, 0.2, 0.1],
+             "curve_seen": [None, 0.1, 0.1, 0.1, 0.1, 0.05],
+             "curve_t": [36.0, 80.0, 150.0, 230.0, 300.0], "curve_end_s": 300.0}  # fmt: skip
+    line = script.seed_line(angle, frontier)
+    script.exploration_end(line, angle, frontier, 3)
+    assert (line["exploring_hops"], line["exploring_drive_s"]) == (2, pytest.approx(42.0))
+    assert (line["refining_hops"], line["refining_drive_s"]) == (2, pytest.approx(78.0))
+    assert (line["frontier_hops"], line["frontier_hop_drive_s"]) == (3, pytest.approx(56.0))
+    summary = script.summary_line([line])
+    assert summary["drive_per_hop_s"] == {"exploring": 21.0, "refining": 39.0, "frontier": 18.67}
+    assert summary["exploring_drive_over_frontier"] == pytest.approx(42 / 56, abs=1e-3)
+    never = dict(line)
+    script.exploration_end(never, angle, frontier, None)  # it never refined
+    assert (never["exploring_hops"], never["refining_hops"]) == (4, 0)
+    assert never["exploring_drive_s"] == pytest.approx(120.0)
+
+
 def test_the_script_reads_a_benchmark_folder_and_runs_its_missions_again(quick_benchmark):
     """--phases runs the folder's angle mission again; it must take the folder's panoramas
     (the script refuses otherwise), and the phase split counts the seed once."""
@@ -66,6 +90,8 @@ def test_the_script_reads_a_benchmark_folder_and_runs_its_missions_again(quick_b
     groups = summary["while_exploring"]["seeds"] + summary["after_exploring"]["seeds"]
     assert summary["seeds"] == groups == 1
     assert summary["met"] == int(seed["met"])
+    assert seed["exploring_hops"] + seed["refining_hops"] == angle["panoramas"] - 1
+    assert summary["drive_per_hop_s"]["exploring"] > 0
 
 
 def test_the_script_names_a_folder_without_runs(tmp_path):
