@@ -13,8 +13,9 @@ from playwright.sync_api import expect
 # Sim robots drive at a fifth of real time: a goal takes about a second, so the operator
 # (the test) can pause a running mission before its budget is spent.
 SERVER_ENV = {"VANTAGE_SIM_TIME_SCALE": "0.2", "VANTAGE_ENABLE_VISER": "1"}
-# The machine is shared: give the page time to react before an expectation fails.
-expect.set_options(timeout=15_000)
+# The machine is shared (three test workers on two cores, the page's WebGL in software):
+# give the page time to react before an expectation fails. Only a failing wait pays it.
+expect.set_options(timeout=30_000)
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +52,7 @@ def page(browser, server):
     page = context.new_page()
     page.errors = []
     page.on("pageerror", lambda error: page.errors.append(str(error)))
-    page.set_default_timeout(20_000)
+    page.set_default_timeout(45_000)
     yield page
     context.close()
 
