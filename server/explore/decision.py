@@ -117,6 +117,14 @@ class PlannerOptions:
     kept: the time target gained one plan of 20, and against today's one-layer baseline
     the every-budget gap was lost on 5 and 7 more plans (docs/results.md, "A later round
     (2026-12-24, noon)")."""
+    explore_near_margin: float | None = None
+    """While exploring, the cheapest exploring candidate whose reward / cost is within this
+    share of the best one's is chosen (0.1: within 10 %); None: the best. Aimed at the
+    drive between exploring panoramas, at most this share of CSQMI per second given up per
+    decision. Tried on the held-out plans: at 0.1 the drive fell most of any setting but
+    the mean curve rose 0.7 pp; at 0.03 the time target gained three plans of 20 with the
+    curves within 0.2 pp, checked on the other plan sets before any default
+    (docs/results.md, "A later round (2026-12-24, afternoon)")."""
     explore_first: bool = True
     """While a candidate that explores is eligible, the best of those is chosen and refining
     waits. A new room shows more unseen wall per panorama than a new view of a known wall, so
@@ -234,6 +242,10 @@ class PlannerOptions:
             raise ValueError(
                 f"explore range must lie in ({self.model.z_min_m:g}, {self.model.z_max_m:g}] m, "
                 f"got {self.explore_range_m}"
+            )
+        if self.explore_near_margin is not None and not 0 <= self.explore_near_margin < 1:
+            raise ValueError(
+                f"explore near margin must be a share of 0-1, got {self.explore_near_margin}"
             )
         if self.team_regions is not None and not 0 <= self.team_regions <= 1:
             raise ValueError(f"team regions must be a share of 0-1, got {self.team_regions}")

@@ -229,6 +229,8 @@ class CsqmiPlanner(Planner):
         order = np.argsort(-ratio, kind="stable")
         top = order[: o.top_k]
         best = int(order[np.flatnonzero(eligible[order])[0]]) if eligible.any() else None
+        if best is not None and exploring[best] and o.explore_near_margin is not None:
+            best = _nearest_within(ratio, cost, eligible & exploring, o.explore_near_margin)
         lift = None
         if (
             best is not None and not exploring[best] and o.refine_order == "pixels"
@@ -392,6 +394,14 @@ def _tour_stops(x: np.ndarray, y: np.ndarray, ranked: np.ndarray, o: PlannerOpti
             if len(stops) == o.tour_stops:
                 break
     return stops
+
+
+def _nearest_within(ratio: np.ndarray, cost: np.ndarray, chosen: np.ndarray, margin: float) -> int:
+    """The cheapest of the chosen candidates whose ratio is at least (1 - margin) x the best
+    chosen ratio; ties by ratio, then by index."""
+    near = chosen & (ratio >= (1.0 - margin) * ratio[chosen].max())
+    candidates = np.flatnonzero(near)
+    return int(candidates[np.lexsort((-ratio[candidates], cost[candidates]))[0]])
 
 
 def _best_tour(reward: np.ndarray, first: np.ndarray, leg: np.ndarray) -> tuple[int, ...]:

@@ -43,6 +43,7 @@ _CSQMI_OPTIONS = (
     "explore_first",
     "explore_nearest",
     "leave_weight",
+    "explore_near_margin",
     "refine_margin",
     "team_regions",
     "tour_stops",

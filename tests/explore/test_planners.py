@@ -685,6 +685,25 @@ def test_the_windowed_nearness_test_equals_testing_every_pair():
         assert bool(at[0]) == inclusive
 
 
+def test_a_near_margin_takes_the_cheapest_candidate_within_it():
+    """Ratios 3.0, 2.8, 2.5, 2.9 at costs 60, 40, 38, 50 s. Within 10 % of the best (2.7 and
+    up) are the first, second and fourth: the second is the cheapest. The third is cheaper
+    still but 17 % below the best."""
+    from server.explore.planners import _nearest_within
+
+    ratio = np.array([3.0, 2.8, 2.5, 2.9])
+    cost = np.array([60.0, 40.0, 38.0, 50.0])
+    every = np.ones(4, dtype=bool)
+    assert _nearest_within(ratio, cost, every, 0.1) == 1
+    assert _nearest_within(ratio, cost, every, 0.2) == 2
+    assert _nearest_within(ratio, cost, every, 0.0) == 0  # no margin: the best
+    assert _nearest_within(ratio, cost, np.array([True, False, True, True]), 0.1) == 3
+    tied = np.array([60.0, 50.0, 38.0, 50.0])  # equal costs: the higher ratio
+    assert _nearest_within(ratio, tied, every, 0.1) == 3
+    with pytest.raises(ValueError, match="near margin"):
+        PlannerOptions(explore_near_margin=1.0)
+
+
 def test_leaving_the_nearest_frontier_costs_the_drive_back_to_it():
     """A corridor of 41 cells at 0.25 m, the robot at cell 20. The nearest open frontier's
     goal is 1 m to the left (cell 16), another 5 m to the right (cell 40). The candidate at
