@@ -121,10 +121,11 @@ class PlannerOptions:
     """While exploring, the cheapest exploring candidate whose reward / cost is within this
     share of the best one's is chosen (0.1: within 10 %); None: the best. Aimed at the
     drive between exploring panoramas, at most this share of CSQMI per second given up per
-    decision. Tried on the held-out plans: at 0.1 the drive fell most of any setting but
-    the mean curve rose 0.7 pp; at 0.03 the time target gained three plans of 20 with the
-    curves within 0.2 pp, checked on the other plan sets before any default
-    (docs/results.md, "A later round (2026-12-24, afternoon)")."""
+    decision. Tried and not kept: at 0.1 (the held-out plans) the drive fell most of any
+    setting but the mean curve rose 0.7 pp; at 0.03 the time target gained three plans of
+    the held-out twenty, but over all 44 plans only 3 seeds of 132, all on those twenty,
+    and the curves were 0.1-0.25 pp higher on every set (docs/results.md, "A later round
+    (2026-12-24, afternoon)")."""
     explore_first: bool = True
     """While a candidate that explores is eligible, the best of those is chosen and refining
     waits. A new room shows more unseen wall per panorama than a new view of a known wall, so
