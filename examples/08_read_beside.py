@@ -25,42 +25,36 @@ import sys
 from pathlib import Path
 
 from server.evaluation.curves import quality_curves
+from server.evaluation.runs import stored_summaries
 
 FROM_ANGLE = ("angle", "augmented-frontier")
 """Planners read from --angle (augmented frontier is matched to the angle run's count)."""
 FROM_BASELINES = ("occupancy", "frontier")
 
 
-def summaries(folder: Path, planners: tuple[str, ...]) -> dict[str, list[dict]]:
-    """{world folder name: run summaries of these planners}, failed runs left out."""
-    runs: dict[str, list[dict]] = {}
-    for planner in planners:
-        for path in sorted(folder.glob(f"runs/*/{planner}/seed*/summary.json")):
-            summary = json.loads(path.read_text())
-            if "error" not in summary:
-                runs.setdefault(path.parents[2].name, []).append(summary)
-    return runs
-
-
 def read_beside(angle: Path, baselines: Path) -> list[dict]:
     """One line per world that both folders hold: the every-budget gap and the time target."""
-    mine, theirs = summaries(angle, FROM_ANGLE), summaries(baselines, FROM_BASELINES)
+    mine, theirs = stored_summaries(angle, FROM_ANGLE), stored_summaries(baselines, FROM_BASELINES)
+    both = {_world(s) for s in mine} & {_world(s) for s in theirs}
     lines = []
-    for world in sorted(set(mine) & set(theirs)):
-        for doc in quality_curves(mine[world] + theirs[world]):
-            gap, time = doc["gap_target"], doc["curve_targets"][0]
-            lines.append(
-                {
-                    "world": doc["world"],
-                    "robots": doc["robots"],
-                    "gap_pp": None if gap is None else gap["pp"],
-                    "gap_met": None if gap is None else gap["met"],
-                    "time_met": time["met"],
-                    "seeds_met": time["seeds_met"],
-                    "seeds_compared": time["seeds_compared"],
-                }
-            )
-    return lines
+    for doc in quality_curves([s for s in mine + theirs if _world(s) in both]):
+        gap, time = doc["gap_target"], doc["curve_targets"][0]
+        lines.append(
+            {
+                "world": doc["world"],
+                "robots": doc["robots"],
+                "gap_pp": None if gap is None else gap["pp"],
+                "gap_met": None if gap is None else gap["met"],
+                "time_met": time["met"],
+                "seeds_met": time["seeds_met"],
+                "seeds_compared": time["seeds_compared"],
+            }
+        )
+    return sorted(lines, key=_world)
+
+
+def _world(run: dict) -> tuple[str, int]:
+    return run["world"], run["robots"]
 
 
 def summary_line(lines: list[dict]) -> dict:

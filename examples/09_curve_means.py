@@ -24,47 +24,36 @@ from pathlib import Path
 
 import numpy as np
 
-
-def runs_of(folder: Path, planner: str) -> dict[str, list[dict]]:
-    """{world folder name: the planner's run summaries}, failed runs left out."""
-    runs: dict[str, list[dict]] = {}
-    for path in sorted(folder.glob(f"runs/*/{planner}/seed*/summary.json")):
-        summary = json.loads(path.read_text())
-        if "error" not in summary:
-            runs.setdefault(path.parents[2].name, []).append(summary)
-    return runs
+from server.evaluation.aggregate import group_runs
+from server.evaluation.curves import curve_to, finish, time_mean_to
+from server.evaluation.runs import stored_summaries
 
 
-def panorama_mean(summary: dict, horizon: int) -> float:
-    """The mean "all" share after 1 to horizon panoramas."""
-    shares = summary["curve_all"]
-    return float(np.mean([shares[min(k, len(shares) - 1)] for k in range(1, horizon + 1)]))
-
-
-def time_mean(summary: dict, horizon_s: float) -> float:
-    """The mean "all" share over mission time 0 to horizon_s: after k captures from the
-    k-th capture's time (curve_t) to the next one's."""
-    shares, times = summary["curve_all"], summary["curve_t"]
-    edges = [0.0, *[min(t, horizon_s) for t in times], horizon_s]
-    spans = np.diff(edges)
-    return float(np.dot(spans, shares[: len(spans)]) / horizon_s)
+def by_world(folder: Path, planner: str) -> dict[tuple[str, int], list[dict]]:
+    """{(world, robots): the planner's finished runs in the folder}."""
+    return {
+        key: runs[planner] for key, runs in group_runs(stored_summaries(folder, (planner,))).items()
+    }
 
 
 def compare(variant: Path, default: Path, planner: str) -> list[dict]:
-    mine, theirs = runs_of(variant, planner), runs_of(default, planner)
+    mine, theirs = by_world(variant, planner), by_world(default, planner)
     lines = []
-    for world in sorted(set(mine) & set(theirs)):
-        both = mine[world] + theirs[world]
-        horizon = max(s["panoramas"] for s in both)
+    for key in sorted(set(mine) & set(theirs)):
+        both = mine[key] + theirs[key]
+        horizon = max(map(finish, both))
         horizon_s = max(s["curve_end_s"] for s in both)
-        line = {"world": world, "horizon_panoramas": horizon, "horizon_s": horizon_s}
-        for name, runs in (("variant", mine[world]), ("default", theirs[world])):
-            line[f"{name}_panoramas_pp"] = round(
-                100 * float(np.mean([panorama_mean(s, horizon) for s in runs])), 3
-            )
-            line[f"{name}_time_pp"] = round(
-                100 * float(np.mean([time_mean(s, horizon_s) for s in runs])), 3
-            )
+        line = {
+            "world": key[0],
+            "robots": key[1],
+            "horizon_panoramas": horizon,
+            "horizon_s": horizon_s,
+        }
+        for name, runs in (("variant", mine[key]), ("default", theirs[key])):
+            by_panoramas = [curve_to(s, horizon)[1:].mean() for s in runs]
+            line[f"{name}_panoramas_pp"] = round(100 * float(np.mean(by_panoramas)), 3)
+            by_time = [time_mean_to(s, horizon_s) for s in runs]
+            line[f"{name}_time_pp"] = round(100 * float(np.mean(by_time)), 3)
         lines.append(line)
     return lines
 

@@ -105,6 +105,18 @@ class RunSpec:
         return {n: stored[n] for n in spec.option_names if n in stored}
 
 
+def stored_summaries(root: Path, planners: tuple[str, ...]) -> list[dict]:
+    """The finished runs of these planners in a benchmark folder (RunSpec.folder's layout),
+    as their summary.json files hold them; runs that failed are left out."""
+    found = []
+    for planner in planners:
+        for path in sorted(root.glob(f"runs/*/{planner}/seed*/summary.json")):
+            summary = json.loads(path.read_text())
+            if "error" not in summary:
+                found.append(summary)
+    return found
+
+
 def seeded_starts(world, robots: int, seed: int, jitter_m: float = START_JITTER_M):
     """The robots' starts for a seed: the defaults for 0, else each default moved by a
     random offset within jitter_m, redrawn until `check_starts` accepts the team."""

@@ -10,15 +10,11 @@ import pytest
 
 ROOT = Path(__file__).parents[2]
 SCRIPT = ROOT / "examples" / "09_curve_means.py"
+RUN = {"world": "w", "robots": 1, "planner": "angle", "seed": 0}
 # Two panoramas, at 36 and 100 s, in a 120 s run: 100 % unseen, then 50 %, then 20 %.
-SHORT = {
-    "panoramas": 2,
-    "curve_all": [1.0, 0.5, 0.2],
-    "curve_t": [36.0, 100.0],
-    "curve_end_s": 120.0,
-}
+SHORT = {**RUN, "curve_all": [1.0, 0.5, 0.2], "curve_t": [36.0, 100.0], "curve_end_s": 120.0}
 # Three, at 36, 90 and 150 s, in 200 s: 100, 60, 30, then 10 %.
-LONG = {"panoramas": 3, "curve_all": [1.0, 0.6, 0.3, 0.1], "curve_t": [36.0, 90.0, 150.0],
+LONG = {**RUN, "curve_all": [1.0, 0.6, 0.3, 0.1], "curve_t": [36.0, 90.0, 150.0],
         "curve_end_s": 200.0}  # fmt: skip
 
 
@@ -34,12 +30,15 @@ def folder(root: Path, summary: dict) -> Path:
     return root
 
 
-def test_a_finished_run_keeps_its_final_share(script):
-    assert script.panorama_mean(SHORT, 3) == pytest.approx((0.5 + 0.2 + 0.2) / 3)
+def test_a_finished_run_keeps_its_final_share():
+    """The script's means are the report's: curve_to (by panoramas) and time_mean_to."""
+    from server.evaluation.curves import curve_to, time_mean_to
+
+    assert curve_to(SHORT, 3)[1:].mean() == pytest.approx((0.5 + 0.2 + 0.2) / 3)
     # 36 s at 100 %, 64 s at 50 %, then 100 s at 20 %, over 200 s.
-    assert script.time_mean(SHORT, 200.0) == pytest.approx((36 + 32 + 20) / 200)
+    assert time_mean_to(SHORT, 200.0) == pytest.approx((36 + 32 + 20) / 200)
     # Cut at 80 s: 36 s at 100 %, 44 s at 50 %.
-    assert script.time_mean(SHORT, 80.0) == pytest.approx((36 + 22) / 80)
+    assert time_mean_to(SHORT, 80.0) == pytest.approx((36 + 22) / 80)
 
 
 def test_two_folders_compare_over_the_same_horizon(script, tmp_path):
@@ -67,3 +66,19 @@ def test_the_script_names_folders_without_the_planners_runs(tmp_path):
     )  # fmt: skip
     assert out.returncode == 2
     assert "no world has angle runs in both" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_stored_summaries_keep_finished_runs_of_the_planners_asked(tmp_path):
+    from server.evaluation.runs import stored_summaries
+
+    root = folder(tmp_path / "b", SHORT)
+    failed = root / "runs" / "w-1r" / "angle" / "seed1"
+    failed.mkdir()
+    (failed / "summary.json").write_text(json.dumps({**RUN, "seed": 1, "error": "crashed"}))
+    other = root / "runs" / "w-1r" / "frontier" / "seed0"
+    other.mkdir(parents=True)
+    (other / "summary.json").write_text(json.dumps({**LONG, "planner": "frontier"}))
+    assert stored_summaries(root, ("angle",)) == [SHORT]
+    assert [s["planner"] for s in stored_summaries(root, ("angle", "frontier"))] == [
+        "angle", "frontier",
+    ]  # fmt: skip
