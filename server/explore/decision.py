@@ -126,6 +126,16 @@ class PlannerOptions:
     the held-out twenty, but over all 44 plans only 3 seeds of 132, all on those twenty,
     and the curves were 0.1-0.25 pp higher on every set (docs/results.md, "A later round
     (2026-12-24, afternoon)")."""
+    explore_rich_margin: float | None = None
+    """While exploring, the cheapest exploring candidate whose reward is at least (1 - this)
+    x the chosen one's (the best by reward / cost) is taken instead; None: the best. Aimed
+    at the order of the views rather than at the views: the same views taken in the
+    shortest order would meet the time target in 96 of 126 one-robot seeds instead of 63
+    (examples/11_order_oracle.py), and unlike explore_near_margin this never trades a
+    view's reward beyond the margin for a shorter drive. Tried and not kept: at 0.1 it
+    lowered both mean curves on the held-out plans it was chosen on and met the time
+    target on 2 more of them, but on the other 24 plans it raised both curves and gained
+    no seed (docs/results.md, "A later round (2026-12-24, evening)")."""
     explore_first: bool = True
     """While a candidate that explores is eligible, the best of those is chosen and refining
     waits. A new room shows more unseen wall per panorama than a new view of a known wall, so
@@ -247,6 +257,10 @@ class PlannerOptions:
         if self.explore_near_margin is not None and not 0 <= self.explore_near_margin < 1:
             raise ValueError(
                 f"explore near margin must be a share of 0-1, got {self.explore_near_margin}"
+            )
+        if self.explore_rich_margin is not None and not 0 <= self.explore_rich_margin < 1:
+            raise ValueError(
+                f"explore rich margin must be a share of 0-1, got {self.explore_rich_margin}"
             )
         if self.team_regions is not None and not 0 <= self.team_regions <= 1:
             raise ValueError(f"team regions must be a share of 0-1, got {self.team_regions}")

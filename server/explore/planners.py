@@ -231,6 +231,8 @@ class CsqmiPlanner(Planner):
         best = int(order[np.flatnonzero(eligible[order])[0]]) if eligible.any() else None
         if best is not None and exploring[best] and o.explore_near_margin is not None:
             best = _nearest_within(ratio, cost, eligible & exploring, o.explore_near_margin)
+        if best is not None and exploring[best] and o.explore_rich_margin is not None:
+            best = _nearer_as_rich(reward, cost, eligible & exploring, best, o.explore_rich_margin)
         lift = None
         if (
             best is not None and not exploring[best] and o.refine_order == "pixels"
@@ -402,6 +404,15 @@ def _nearest_within(ratio: np.ndarray, cost: np.ndarray, chosen: np.ndarray, mar
     near = chosen & (ratio >= (1.0 - margin) * ratio[chosen].max())
     candidates = np.flatnonzero(near)
     return int(candidates[np.lexsort((-ratio[candidates], cost[candidates]))[0]])
+
+
+def _nearer_as_rich(
+    reward: np.ndarray, cost: np.ndarray, chosen: np.ndarray, best: int, margin: float
+) -> int:
+    """The cheapest of the chosen candidates whose reward is at least (1 - margin) x best's
+    (best among them); ties by reward, then by index."""
+    rich = np.flatnonzero(chosen & (reward >= (1.0 - margin) * reward[best]))
+    return int(rich[np.lexsort((-reward[rich], cost[rich]))[0]])
 
 
 def _best_tour(reward: np.ndarray, first: np.ndarray, leg: np.ndarray) -> tuple[int, ...]:

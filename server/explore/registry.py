@@ -44,6 +44,7 @@ _CSQMI_OPTIONS = (
     "explore_nearest",
     "leave_weight",
     "explore_near_margin",
+    "explore_rich_margin",
     "refine_margin",
     "team_regions",
     "tour_stops",

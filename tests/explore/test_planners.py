@@ -704,6 +704,27 @@ def test_a_near_margin_takes_the_cheapest_candidate_within_it():
         PlannerOptions(explore_near_margin=1.0)
 
 
+def test_a_rich_margin_takes_the_cheapest_candidate_nearly_as_rich():
+    """Rewards 100, 95, 80, 92 at costs 60, 50, 38, 45 s; the best by reward / cost is the
+    third (2.11 per s), the one that explore_near_margin would move from. Anchored on the
+    first instead (reward 100): within 10 % are the first, second and fourth, and the
+    fourth is the cheapest; the third is cheaper still but 20 % poorer."""
+    from server.explore.planners import _nearer_as_rich
+
+    reward = np.array([100.0, 95.0, 80.0, 92.0])
+    cost = np.array([60.0, 50.0, 38.0, 45.0])
+    every = np.ones(4, dtype=bool)
+    assert _nearer_as_rich(reward, cost, every, 0, 0.1) == 3
+    assert _nearer_as_rich(reward, cost, every, 0, 0.2) == 2
+    assert _nearer_as_rich(reward, cost, every, 0, 0.0) == 0  # no margin: itself
+    assert _nearer_as_rich(reward, cost, every, 1, 0.03) == 1  # nothing cheaper that rich
+    assert _nearer_as_rich(reward, cost, np.array([True, True, True, False]), 0, 0.1) == 1
+    tied = np.array([60.0, 45.0, 38.0, 45.0])  # equal costs: the richer
+    assert _nearer_as_rich(reward, tied, every, 0, 0.1) == 1
+    with pytest.raises(ValueError, match="rich margin"):
+        PlannerOptions(explore_rich_margin=1.0)
+
+
 def test_leaving_the_nearest_frontier_costs_the_drive_back_to_it():
     """A corridor of 41 cells at 0.25 m, the robot at cell 20. The nearest open frontier's
     goal is 1 m to the left (cell 16), another 5 m to the right (cell 40). The candidate at
