@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from server.evaluation.curves import reached_at
+from server.evaluation.runs import stored_runs
 from server.explore.decision import PlannerOptions
 from server.explore.planning import nearest_traversable, path_costs, traversable_mask
 from server.worlds.errors import WorldError
@@ -173,20 +174,18 @@ def seed_line(world, angle: dict, captures: list[dict], frontier: dict, o: Plann
 
 def folder_lines(folder: Path) -> list[dict]:
     """One line per one-robot seed of a benchmark folder with both planners' runs."""
+    runs = stored_runs(folder, ("angle", "frontier"))
+    one_robot = [(path, s) for path, s in runs if s["robots"] == 1]
+    frontier = {(s["world"], s["seed"]): s for _, s in one_robot if s["planner"] == "frontier"}
     lines = []
-    for run in sorted(folder.glob("runs/*-1r")):
-        for angle_file in sorted(run.glob("angle/seed*/summary.json")):
-            seed_dir = angle_file.parent
-            frontier_file = run / "frontier" / seed_dir.name / "summary.json"
-            if not frontier_file.exists():
-                continue
-            angle, frontier = (json.loads(f.read_text()) for f in (angle_file, frontier_file))
-            if "error" in angle or "error" in frontier:
-                continue
-            captures = json.loads((seed_dir / "captures.json").read_text())["captures"]
-            world = load_world(angle["settings"]["world"])
-            options = PlannerOptions(**angle["settings"]["planner_options"])
-            lines.append(seed_line(world, angle, captures, frontier, options))
+    for path, angle in one_robot:
+        front = frontier.get((angle["world"], angle["seed"]))
+        if angle["planner"] != "angle" or front is None:
+            continue
+        captures = json.loads((path / "captures.json").read_text())["captures"]
+        world = load_world(angle["settings"]["world"])
+        options = PlannerOptions(**angle["settings"]["planner_options"])
+        lines.append(seed_line(world, angle, captures, front, options))
     return lines
 
 

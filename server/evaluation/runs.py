@@ -105,16 +105,21 @@ class RunSpec:
         return {n: stored[n] for n in spec.option_names if n in stored}
 
 
-def stored_summaries(root: Path, planners: tuple[str, ...]) -> list[dict]:
-    """The finished runs of these planners in a benchmark folder (RunSpec.folder's layout),
-    as their summary.json files hold them; runs that failed are left out."""
+def stored_runs(root: Path, planners: tuple[str, ...]) -> list[tuple[Path, dict]]:
+    """(run folder, summary) of the finished runs of these planners in a benchmark folder
+    (RunSpec.folder's layout); runs that failed are left out."""
     found = []
     for planner in planners:
         for path in sorted(root.glob(f"runs/*/{planner}/seed*/summary.json")):
             summary = json.loads(path.read_text())
             if "error" not in summary:
-                found.append(summary)
+                found.append((path.parent, summary))
     return found
+
+
+def stored_summaries(root: Path, planners: tuple[str, ...]) -> list[dict]:
+    """The summaries of stored_runs."""
+    return [summary for _, summary in stored_runs(root, planners)]
 
 
 def seeded_starts(world, robots: int, seed: int, jitter_m: float = START_JITTER_M):

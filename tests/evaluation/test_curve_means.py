@@ -69,7 +69,7 @@ def test_the_script_names_folders_without_the_planners_runs(tmp_path):
 
 
 def test_stored_summaries_keep_finished_runs_of_the_planners_asked(tmp_path):
-    from server.evaluation.runs import stored_summaries
+    from server.evaluation.runs import stored_runs, stored_summaries
 
     root = folder(tmp_path / "b", SHORT)
     failed = root / "runs" / "w-1r" / "angle" / "seed1"
@@ -82,3 +82,4 @@ def test_stored_summaries_keep_finished_runs_of_the_planners_asked(tmp_path):
     assert [s["planner"] for s in stored_summaries(root, ("angle", "frontier"))] == [
         "angle", "frontier",
     ]  # fmt: skip
+    assert stored_runs(root, ("frontier",)) == [(other, {**LONG, "planner": "frontier"})]
