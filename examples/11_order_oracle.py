@@ -109,6 +109,7 @@ def improved_order(order, dist: np.ndarray) -> tuple[int, ...]:
 
 
 def nearest_neighbour_order(dist: np.ndarray) -> list[int]:
+    """From view 0, always the nearest view not yet taken (ties to the lower index)."""
     order, left, here = [], set(range(1, len(dist))), 0
     while left:
         here = min(left, key=lambda j: (dist[here, j], j))
