@@ -229,10 +229,11 @@ class CsqmiPlanner(Planner):
         order = np.argsort(-ratio, kind="stable")
         top = order[: o.top_k]
         best = int(order[np.flatnonzero(eligible[order])[0]]) if eligible.any() else None
+        # Both margins measure from the chosen exploring candidate, the best chosen ratio.
         if best is not None and exploring[best] and o.explore_near_margin is not None:
-            best = _nearest_within(ratio, cost, eligible & exploring, o.explore_near_margin)
+            best = _cheapest_within(ratio, cost, eligible & exploring, best, o.explore_near_margin)
         if best is not None and exploring[best] and o.explore_rich_margin is not None:
-            best = _nearer_as_rich(reward, cost, eligible & exploring, best, o.explore_rich_margin)
+            best = _cheapest_within(reward, cost, eligible & exploring, best, o.explore_rich_margin)
         lift = None
         if (
             best is not None and not exploring[best] and o.refine_order == "pixels"
@@ -398,21 +399,14 @@ def _tour_stops(x: np.ndarray, y: np.ndarray, ranked: np.ndarray, o: PlannerOpti
     return stops
 
 
-def _nearest_within(ratio: np.ndarray, cost: np.ndarray, chosen: np.ndarray, margin: float) -> int:
-    """The cheapest of the chosen candidates whose ratio is at least (1 - margin) x the best
-    chosen ratio; ties by ratio, then by index."""
-    near = chosen & (ratio >= (1.0 - margin) * ratio[chosen].max())
-    candidates = np.flatnonzero(near)
-    return int(candidates[np.lexsort((-ratio[candidates], cost[candidates]))[0]])
-
-
-def _nearer_as_rich(
-    reward: np.ndarray, cost: np.ndarray, chosen: np.ndarray, best: int, margin: float
+def _cheapest_within(
+    score: np.ndarray, cost: np.ndarray, chosen: np.ndarray, anchor: int, margin: float
 ) -> int:
-    """The cheapest of the chosen candidates whose reward is at least (1 - margin) x best's
-    (best among them); ties by reward, then by index."""
-    rich = np.flatnonzero(chosen & (reward >= (1.0 - margin) * reward[best]))
-    return int(rich[np.lexsort((-reward[rich], cost[rich]))[0]])
+    """The cheapest of the chosen candidates whose score (reward / cost for
+    explore_near_margin, reward for explore_rich_margin) is at least (1 - margin) x the
+    anchor's; ties by score, then by index."""
+    within = np.flatnonzero(chosen & (score >= (1.0 - margin) * score[anchor]))
+    return int(within[np.lexsort((-score[within], cost[within]))[0]])
 
 
 def _best_tour(reward: np.ndarray, first: np.ndarray, leg: np.ndarray) -> tuple[int, ...]:

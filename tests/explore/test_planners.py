@@ -689,17 +689,17 @@ def test_a_near_margin_takes_the_cheapest_candidate_within_it():
     """Ratios 3.0, 2.8, 2.5, 2.9 at costs 60, 40, 38, 50 s. Within 10 % of the best (2.7 and
     up) are the first, second and fourth: the second is the cheapest. The third is cheaper
     still but 17 % below the best."""
-    from server.explore.planners import _nearest_within
+    from server.explore.planners import _cheapest_within
 
     ratio = np.array([3.0, 2.8, 2.5, 2.9])
     cost = np.array([60.0, 40.0, 38.0, 50.0])
     every = np.ones(4, dtype=bool)
-    assert _nearest_within(ratio, cost, every, 0.1) == 1
-    assert _nearest_within(ratio, cost, every, 0.2) == 2
-    assert _nearest_within(ratio, cost, every, 0.0) == 0  # no margin: the best
-    assert _nearest_within(ratio, cost, np.array([True, False, True, True]), 0.1) == 3
+    assert _cheapest_within(ratio, cost, every, 0, 0.1) == 1
+    assert _cheapest_within(ratio, cost, every, 0, 0.2) == 2
+    assert _cheapest_within(ratio, cost, every, 0, 0.0) == 0  # no margin: the best
+    assert _cheapest_within(ratio, cost, np.array([True, False, True, True]), 0, 0.1) == 3
     tied = np.array([60.0, 50.0, 38.0, 50.0])  # equal costs: the higher ratio
-    assert _nearest_within(ratio, tied, every, 0.1) == 3
+    assert _cheapest_within(ratio, tied, every, 0, 0.1) == 3
     with pytest.raises(ValueError, match="near margin"):
         PlannerOptions(explore_near_margin=1.0)
 
@@ -709,18 +709,18 @@ def test_a_rich_margin_takes_the_cheapest_candidate_nearly_as_rich():
     third (2.11 per s), the one that explore_near_margin would move from. Anchored on the
     first instead (reward 100): within 10 % are the first, second and fourth, and the
     fourth is the cheapest; the third is cheaper still but 20 % poorer."""
-    from server.explore.planners import _nearer_as_rich
+    from server.explore.planners import _cheapest_within
 
     reward = np.array([100.0, 95.0, 80.0, 92.0])
     cost = np.array([60.0, 50.0, 38.0, 45.0])
     every = np.ones(4, dtype=bool)
-    assert _nearer_as_rich(reward, cost, every, 0, 0.1) == 3
-    assert _nearer_as_rich(reward, cost, every, 0, 0.2) == 2
-    assert _nearer_as_rich(reward, cost, every, 0, 0.0) == 0  # no margin: itself
-    assert _nearer_as_rich(reward, cost, every, 1, 0.03) == 1  # nothing cheaper that rich
-    assert _nearer_as_rich(reward, cost, np.array([True, True, True, False]), 0, 0.1) == 1
+    assert _cheapest_within(reward, cost, every, 0, 0.1) == 3
+    assert _cheapest_within(reward, cost, every, 0, 0.2) == 2
+    assert _cheapest_within(reward, cost, every, 0, 0.0) == 0  # no margin: itself
+    assert _cheapest_within(reward, cost, every, 1, 0.03) == 1  # nothing cheaper that rich
+    assert _cheapest_within(reward, cost, np.array([True, True, True, False]), 0, 0.1) == 1
     tied = np.array([60.0, 45.0, 38.0, 45.0])  # equal costs: the richer
-    assert _nearer_as_rich(reward, tied, every, 0, 0.1) == 1
+    assert _cheapest_within(reward, tied, every, 0, 0.1) == 1
     with pytest.raises(ValueError, match="rich margin"):
         PlannerOptions(explore_rich_margin=1.0)
 
