@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from server.evaluation.curves import reached_at
+from server.evaluation.runs import one_robot_pairs
 from server.explore.decision import PlannerOptions
 from server.missions.parameters import planner_options
 
@@ -47,15 +48,7 @@ CAPTURE_S = PlannerOptions().capture_s
 
 def seed_pairs(folder: Path) -> list[tuple[dict, dict]]:
     """(angle summary, frontier summary) of every seed of every one-robot world."""
-    pairs = []
-    for world in sorted(folder.glob("runs/*-1r")):
-        for angle_file in sorted(world.glob("angle/seed*/summary.json")):
-            frontier_file = world / "frontier" / angle_file.parent.name / "summary.json"
-            if frontier_file.exists():
-                angle, frontier = (json.loads(f.read_text()) for f in (angle_file, frontier_file))
-                if "error" not in angle and "error" not in frontier:
-                    pairs.append((angle, frontier))
-    return pairs
+    return [(angle, frontier) for _, angle, frontier in one_robot_pairs(folder)]
 
 
 def seed_line(angle: dict, frontier: dict) -> dict:

@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from server.evaluation.curves import reached_at
-from server.evaluation.runs import stored_runs
+from server.evaluation.runs import one_robot_pairs
 from server.explore.decision import PlannerOptions
 from server.explore.planning import nearest_traversable, path_costs, traversable_mask
 from server.worlds.errors import WorldError
@@ -158,7 +158,13 @@ def seed_line(world, angle: dict, captures: list[dict], frontier: dict, o: Plann
     m = next(k for k, v in enumerate(angle["curve_all"]) if v <= share)
     if m <= 1:
         met = reached <= finish_s
-        return {**line, "views": m, "angle_s": reached, "met": met, "met_in_best_order": met}
+        return {
+            **line,
+            "views": m,
+            "angle_s": round(reached, 1),
+            "met": met,
+            "met_in_best_order": met,
+        }
     xy = np.array([[c["x"], c["y"]] for c in captures[:m]])
     dist = view_distances(world, xy, o.robot_radius_m)
     order, exact = shortest_order(dist)
@@ -175,18 +181,14 @@ def seed_line(world, angle: dict, captures: list[dict], frontier: dict, o: Plann
 
 def folder_lines(folder: Path) -> list[dict]:
     """One line per one-robot seed of a benchmark folder with both planners' runs."""
-    runs = stored_runs(folder, ("angle", "frontier"))
-    one_robot = [(path, s) for path, s in runs if s["robots"] == 1]
-    frontier = {(s["world"], s["seed"]): s for _, s in one_robot if s["planner"] == "frontier"}
-    lines = []
-    for path, angle in one_robot:
-        front = frontier.get((angle["world"], angle["seed"]))
-        if angle["planner"] != "angle" or front is None:
-            continue
+    worlds, lines = {}, []
+    for path, angle, frontier in one_robot_pairs(folder):
+        name = angle["settings"]["world"]
+        if name not in worlds:
+            worlds[name] = load_world(name)  # once per plan, not per seed
         captures = json.loads((path / "captures.json").read_text())["captures"]
-        world = load_world(angle["settings"]["world"])
         options = PlannerOptions(**angle["settings"]["planner_options"])
-        lines.append(seed_line(world, angle, captures, front, options))
+        lines.append(seed_line(worlds[name], angle, captures, frontier, options))
     return lines
 
 

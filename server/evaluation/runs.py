@@ -122,6 +122,18 @@ def stored_summaries(root: Path, planners: tuple[str, ...]) -> list[dict]:
     return [summary for _, summary in stored_runs(root, planners)]
 
 
+def one_robot_pairs(root: Path) -> list[tuple[Path, dict, dict]]:
+    """(angle run folder, angle summary, frontier summary) for every seed of every one-robot
+    world of a benchmark folder where both planners finished, in stored_runs' order."""
+    runs = [(path, s) for path, s in stored_runs(root, ("angle", "frontier")) if s["robots"] == 1]
+    frontier = {(s["world"], s["seed"]): s for _, s in runs if s["planner"] == "frontier"}
+    return [
+        (path, s, frontier[s["world"], s["seed"]])
+        for path, s in runs
+        if s["planner"] == "angle" and (s["world"], s["seed"]) in frontier
+    ]
+
+
 def seeded_starts(world, robots: int, seed: int, jitter_m: float = START_JITTER_M):
     """The robots' starts for a seed: the defaults for 0, else each default moved by a
     random offset within jitter_m, redrawn until `check_starts` accepts the team."""

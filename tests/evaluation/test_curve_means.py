@@ -83,3 +83,25 @@ def test_stored_summaries_keep_finished_runs_of_the_planners_asked(tmp_path):
         "angle", "frontier",
     ]  # fmt: skip
     assert stored_runs(root, ("frontier",)) == [(other, {**LONG, "planner": "frontier"})]
+
+
+def test_one_robot_pairs_match_each_angle_seed_with_its_frontier_run(tmp_path):
+    """Seed 0 has both planners; seed 1 has no frontier run; the 5-robot team's pair and a
+    failed frontier run are left out."""
+    from server.evaluation.runs import one_robot_pairs
+
+    def put(key, planner, seed, **extra):
+        run = tmp_path / "runs" / key / planner / f"seed{seed}"
+        run.mkdir(parents=True)
+        summary = {**RUN, "planner": planner, "seed": seed, **extra}
+        (run / "summary.json").write_text(json.dumps(summary))
+        return run, summary
+
+    angle_dir, angle = put("w-1r", "angle", 0)
+    _, frontier = put("w-1r", "frontier", 0)
+    put("w-1r", "angle", 1)
+    put("w-1r", "angle", 2)
+    put("w-1r", "frontier", 2, error="crashed")
+    put("w-5r", "angle", 0, robots=5)
+    put("w-5r", "frontier", 0, robots=5)
+    assert one_robot_pairs(tmp_path) == [(angle_dir, angle, frontier)]
