@@ -63,6 +63,7 @@ async def robot_connect(websocket: WebSocket) -> None:
         return
     link = RobotLink(websocket)
     runner = robot = None
+    close_code, close_reason = protocol.CLOSE_NORMAL, ""
     try:
         hello = await _receive_hello(websocket)
         if hello.protocol not in protocol.SUPPORTED_VERSIONS:
@@ -110,9 +111,9 @@ async def robot_connect(websocket: WebSocket) -> None:
         await link.send(protocol.Error(message=str(exc)))
         # A close reason is at most 123 bytes of UTF-8; the robot's own text may be in it.
         reason = str(exc).encode()[:120].decode(errors="ignore")
-        await link.close(protocol.CLOSE_PROTOCOL_ERROR, reason)
+        close_code, close_reason = protocol.CLOSE_PROTOCOL_ERROR, reason
     except TimeoutError:
-        await link.close(protocol.CLOSE_PROTOCOL_ERROR, "no message within 3 heartbeats")
+        close_code, close_reason = protocol.CLOSE_PROTOCOL_ERROR, "no message within 3 heartbeats"
     except (WebSocketDisconnect, RuntimeError):
         pass
     except Exception as exc:  # a server bug while handling this robot: the mission fails
@@ -120,9 +121,11 @@ async def robot_connect(websocket: WebSocket) -> None:
         if runner is not None:
             await runner.finish(MissionStatus.FAILED, f"internal error: {exc!r}")
     finally:
+        # The robot is lost before it is told: one that sees the close (or an operator
+        # reading the mission just after) finds the mission already without it.
         if runner is not None and robot is not None:
             await runner.detach(robot, link)
-        await link.close(protocol.CLOSE_NORMAL)
+        await link.close(close_code, close_reason)
 
 
 async def _receive_hello(websocket: WebSocket) -> protocol.Hello:
