@@ -26,6 +26,8 @@ REFINE_ORDERS = ("pixels", "csqmi")
 """How refining candidates can be ranked (PlannerOptions.refine_order)."""
 REFINE_WALLS = ("seen", "all")
 CANDIDATE_SETS = ("grid", "skeleton")
+EXPLORE_ORDERS = ("reward", "drive")
+"""How explore_order orders its views (PlannerOptions.explore_order_by)."""
 """Which known wall faces refine_order "pixels" counts (PlannerOptions.refine_walls)."""
 
 
@@ -184,6 +186,25 @@ class PlannerOptions:
     tour_while_exploring: bool = True
     """Whether tour_stops applies while exploring too; False: only once the best candidate
     refines, so exploration goes as with one stop."""
+    explore_order: int = 1
+    """While exploring, look this many exploring views ahead (at most 6): the best by reward
+    / cost, as eq. 8 takes it, then the next best, each more than two frontier reaches from
+    those before (about one view a frontier); the goal is the first of the order through
+    them that takes their reward soonest (the least sum of reward x the mission time at
+    which each capture ends), planned again at every decision. 1: the best alone. Aimed at
+    the order of the views, not at the views: every open frontier is explored in the end.
+    Tried at 3-5 on the held-out plans and at 3 on all 44, and not kept: at 3 the time target
+    was met on 26 plans instead of 22 and in 68 seeds instead of 64, with the mean curve by
+    time 0.19 pp lower and by panoramas 0.15 pp higher, but on the 24 plans it was not
+    chosen on it gained one plan and two seeds and lost an every-budget gap
+    (docs/results.md, "A later round (2026-12-24, night)")."""
+    explore_order_by: str = "reward"
+    """How explore_order orders its views: "reward", the order that takes their reward
+    soonest; "drive", the shortest open drive through them. "drive" met the time target on
+    30 of 44 plans (79 seeds) where the default meets it on 22 (64), and on the plans it was
+    not chosen on too, but it takes the poorer near views first: the every-budget gap was
+    met on 35 plans instead of 40 and the mean curves were 1.2 pp higher by panoramas and
+    0.4 pp by time (docs/results.md, "A later round (2026-12-24, night)")."""
     explore_collapsed: bool = True
     """Exploring candidates are scored on the grid's collapsed view (p = max over layers), as
     a one-layer grid would score them; the angle layers score the refining candidates. Scored
@@ -294,6 +315,13 @@ class PlannerOptions:
             raise ValueError(f"refine drive weight must be >= 0, got {self.refine_drive_weight}")
         if not 1 <= self.tour_stops <= 5:
             raise ValueError(f"tour stops must be 1-5, got {self.tour_stops}")
+        if self.explore_order_by not in EXPLORE_ORDERS:
+            raise ValueError(
+                f"explore order by must be one of {', '.join(EXPLORE_ORDERS)}, "
+                f"got {self.explore_order_by!r}"
+            )
+        if not 1 <= self.explore_order <= 6:
+            raise ValueError(f"explore order must be 1-6 views, got {self.explore_order}")
 
     @property
     def cost_unit(self) -> str:

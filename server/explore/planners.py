@@ -234,6 +234,9 @@ class CsqmiPlanner(Planner):
             best = _cheapest_within(ratio, cost, eligible & exploring, best, o.explore_near_margin)
         if best is not None and exploring[best] and o.explore_rich_margin is not None:
             best = _cheapest_within(reward, cost, eligible & exploring, best, o.explore_rich_margin)
+        if best is not None and exploring[best] and o.explore_order > 1:
+            pool = eligible & exploring
+            best = _first_in_order(ground, cells, reward, ratio, pool, best, g, o, o.explore_order)
         lift = None
         if (
             best is not None and not exploring[best] and o.refine_order == "pixels"
@@ -439,6 +442,66 @@ def _tour_first_stop(ground, cells, reward, cost, ranked, g, o: PlannerOptions) 
             leg[a, b] = o.candidate_cost(np.array([from_i[cells[j, 0], cells[j, 1]]]))[0]
     tour = _best_tour(reward[stops], cost[stops], leg)
     return stops[tour[0]]
+
+
+def _soonest_order(value: np.ndarray, first_s: np.ndarray, leg_s: np.ndarray) -> tuple[int, ...]:
+    """The order of all the views that takes their value soonest: the least sum over the
+    views of value x the mission time at which its capture ends; first_s[i]: the time to
+    reach and capture view i from the robot, leg_s[i, j]: from view i to view j and its
+    capture. Brute force (720 orders for 6 views); ties go to the earlier order, so the
+    given order wins a tie."""
+    best, best_total = tuple(range(len(value))), np.inf
+    for order in itertools.permutations(range(len(value))):
+        t = first_s[order[0]]
+        total = value[order[0]] * t
+        for a, b in itertools.pairwise(order):
+            t += leg_s[a, b]
+            total += value[b] * t
+        if total < best_total:
+            best, best_total = order, total
+    return best
+
+
+def _first_in_order(ground, cells, value, score, pool, best: int, g, o, count: int) -> int:
+    """The view to take first of count views of the pool (best, then the next best by
+    score, each more than two frontier reaches from those before it), in the order that
+    takes their value soonest (_soonest_order, on the mission-time cost) or, with
+    explore_order_by "drive", in the shortest drive through them."""
+    x, y = g.world_from_cell(cells[:, 0], cells[:, 1])
+    views = [best]
+    free = pool.copy()
+    while len(views) < count:
+        v = views[-1]
+        free &= np.hypot(x - x[v], y - y[v]) > 2 * o.frontier_reach_m
+        if not free.any():
+            break
+        views.append(int(np.flatnonzero(free)[np.argmax(score[free])]))
+    if len(views) == 1:
+        return best
+    rows, cols = cells[views, 0], cells[views, 1]
+    leg_m = np.stack(
+        [
+            path_costs(ground.traversable, start, g.resolution_m)[rows, cols]
+            for start in zip(rows.tolist(), cols.tolist(), strict=True)
+        ]
+    )
+    first_m = ground.costs[rows, cols]
+    if o.explore_order_by == "drive":
+        order = _shortest_drive(first_m, leg_m)
+    else:
+        order = _soonest_order(value[views], o.candidate_cost(first_m), o.candidate_cost(leg_m))
+    return views[order[0]]
+
+
+def _shortest_drive(first_m: np.ndarray, leg_m: np.ndarray) -> tuple[int, ...]:
+    """The order of all the views with the shortest open drive from the robot; first_m[i]:
+    the drive to view i, leg_m[i, j]: from view i to view j. Brute force; ties go to the
+    earlier order."""
+
+    def drive(order: tuple[int, ...]) -> float:
+        return first_m[order[0]] + sum(leg_m[a, b] for a, b in itertools.pairwise(order))
+
+    return min(itertools.permutations(range(len(first_m))), key=drive)
 
 
 def _floor1(value: float) -> str:

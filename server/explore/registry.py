@@ -49,6 +49,8 @@ _CSQMI_OPTIONS = (
     "team_regions",
     "tour_stops",
     "tour_while_exploring",
+    "explore_order",
+    "explore_order_by",
     "explore_collapsed",
     "explore_views",
     "explore_range_m",

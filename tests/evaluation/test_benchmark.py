@@ -394,6 +394,7 @@ def test_the_command_runs_a_process_pool_end_to_end(tmp_path):
         (("--set", "explore_first=maybe"), "explore_first is true or false"),
         (("--set", "beam_subset=some"), "beam subset must be one of all, independent"),
         (("--set", "tour_stops=9"), "tour stops must be 1-5"),
+        (("--set", "explore_order=7"), "explore order must be 1-6 views, got 7"),
         (("--set", "drive_weight=0"), "drive weight must be positive"),
         (("--set", "refine_walls=some"), "refine walls must be one of seen, all"),
         (("--set", "refine_min_lift=0"), "refine min lift must be >= 1"),

@@ -2,6 +2,7 @@
 
 import math
 from dataclasses import replace
+from itertools import pairwise, permutations
 
 import numpy as np
 import pytest
@@ -725,6 +726,96 @@ def test_a_rich_margin_takes_the_cheapest_candidate_nearly_as_rich():
         PlannerOptions(explore_rich_margin=1.0)
 
 
+def test_the_soonest_order_takes_the_views_value_soonest():
+    """Three views on a corridor, hand-worked in seconds (36 s a capture, 2 s a metre):
+    reaching them takes 47, 39 and 45 s, the legs between them 50 (0-1), 56 (0-2) and
+    42 s (1-2). Worth 100, 30 and 30, the richest goes first (0, 1, 2 ends its captures
+    at 47, 97 and 139 s: 11780, the least of the six orders); worth the same, the nearest
+    does (1, 2, 0 at 39, 81 and 137 s: 12850 against 14150 for 0, 1, 2)."""
+    from server.explore.planners import _soonest_order
+
+    first = np.array([47.0, 39.0, 45.0])
+    leg = np.array([[36.0, 50.0, 56.0], [50.0, 36.0, 42.0], [56.0, 42.0, 36.0]])
+    assert _soonest_order(np.array([100.0, 30.0, 30.0]), first, leg) == (0, 1, 2)
+    assert _soonest_order(np.full(3, 50.0), first, leg) == (1, 2, 0)
+
+    def total(order, value, first, leg):
+        ends = np.cumsum([first[order[0]]] + [leg[a, b] for a, b in pairwise(order)])
+        return float(np.dot(value[list(order)], ends))
+
+    # Against every order, each summed by hand, on random instances.
+    rng = np.random.default_rng(5)
+    for _ in range(30):
+        k = int(rng.integers(1, 6))
+        value, first = rng.uniform(1, 100, k), rng.uniform(36, 80, k)
+        leg = rng.uniform(36, 80, (k, k))
+        order = _soonest_order(value, first, leg)
+        assert sorted(order) == list(range(k))
+        least = min(total(other, value, first, leg) for other in permutations(range(k)))
+        assert total(order, value, first, leg) <= least + 1e-9
+
+
+def test_exploring_in_order_goes_first_where_the_views_are_taken_soonest():
+    """A corridor of 41 cells at 0.25 m, the robot at cell 18; exploring views at cells 40
+    (the best by reward / cost), 12 and 0, and one at cell 38 that lies within two
+    frontier reaches of cell 40 and so is not a view of its own. The times are those of
+    the test above: the richest view first when it is worth most, the nearest when all are
+    worth the same."""
+    from types import SimpleNamespace
+
+    from server.explore.planners import _first_in_order
+
+    g = GridGeometry(0.0, 0.0, 0.25, 1, 41)
+    ground = SimpleNamespace(
+        traversable=np.ones((1, 41), dtype=bool), costs=np.abs(np.arange(41) - 18)[None] * 0.25
+    )
+    cells = np.array([[0, 40], [0, 12], [0, 0], [0, 38]])
+    score = np.array([3.0, 2.0, 1.0, 2.5])
+    every = np.ones(4, dtype=bool)
+    o = PlannerOptions()
+    rich = np.array([100.0, 30.0, 30.0, 90.0])
+    same = np.array([50.0, 50.0, 50.0, 50.0])
+    assert _first_in_order(ground, cells, rich, score, every, 0, g, o, 3) == 0
+    assert _first_in_order(ground, cells, same, score, every, 0, g, o, 3) == 1
+    # Two views (cells 40 and 12): 47 + 97 s against 39 + 89 s, so the nearer when equal.
+    assert _first_in_order(ground, cells, same, score, every, 0, g, o, 2) == 1
+    assert _first_in_order(ground, cells, rich, score, every, 0, g, o, 2) == 0
+    # One view, or none other in the pool: the best as it is.
+    assert _first_in_order(ground, cells, same, score, every, 0, g, o, 1) == 0
+    alone = np.array([True, False, False, True])
+    assert _first_in_order(ground, cells, same, score, alone, 0, g, o, 3) == 0
+    # Cell 12 out of the pool: 0 then 2 ends at 47 and 103 s, 2 then 0 at 45 and 101 s.
+    no_12 = np.array([True, False, True, True])
+    assert _first_in_order(ground, cells, same, score, no_12, 0, g, o, 3) == 2
+    # The shortest drive ignores the reward: 12, 0, 40 (1.5 + 3 + 10 m) and 0, 12, 40
+    # (4.5 + 3 + 7 m) are the shortest, and the first of them in order goes to cell 12.
+    by_drive = PlannerOptions(explore_order_by="drive")
+    assert _first_in_order(ground, cells, rich, score, every, 0, g, by_drive, 3) == 1
+    with pytest.raises(ValueError, match="explore order by must be one of reward, drive"):
+        PlannerOptions(explore_order_by="nearest")
+
+
+def test_the_shortest_drive_is_the_least_open_path():
+    """The corridor's drives in metres: 5.5, 1.5 and 4.5 to the views, legs of 7, 10 and 3;
+    and on random instances, no order of the views drives less."""
+    from server.explore.planners import _shortest_drive
+
+    first = np.array([5.5, 1.5, 4.5])
+    leg = np.array([[0.0, 7.0, 10.0], [7.0, 0.0, 3.0], [10.0, 3.0, 0.0]])
+    assert _shortest_drive(first, leg) == (1, 2, 0)
+    rng = np.random.default_rng(8)
+    for _ in range(30):
+        k = int(rng.integers(1, 6))
+        first, leg = rng.uniform(0, 10, k), rng.uniform(0, 10, (k, k))
+
+        def drive(order, first=first, leg=leg):
+            return first[order[0]] + sum(leg[a, b] for a, b in pairwise(order))
+
+        order = _shortest_drive(first, leg)
+        assert sorted(order) == list(range(k))
+        assert drive(order) <= min(drive(other) for other in permutations(range(k))) + 1e-9
+
+
 def test_leaving_the_nearest_frontier_costs_the_drive_back_to_it():
     """A corridor of 41 cells at 0.25 m, the robot at cell 20. The nearest open frontier's
     goal is 1 m to the left (cell 16), another 5 m to the right (cell 40). The candidate at
@@ -816,3 +907,24 @@ def test_a_refine_drive_weight_divides_the_lift_by_a_cost_that_counts_the_drive_
     assert choose(refine_drive_weight=3.0, drive_weight=3.0) == (1, 16)  # already counted so
     with pytest.raises(ValueError, match="refine drive weight"):
         PlannerOptions(refine_drive_weight=-1.0)
+
+
+def test_an_ordered_explorer_goes_to_one_of_its_exploring_views():
+    """explore_order: the goal still explores, and lies among the eligible candidates; at 1
+    it is the best by reward / cost; more than 6 views is refused."""
+    solid = _room_solid()
+    grid = AngleGrid(ROOM, 4)
+    start = (1.5, 1.5)
+    _observe(grid, solid, start)
+    request = PlanRequest(grid, start, captures=(start,))
+    single = CsqmiPlanner(PlannerOptions(candidate_stride=2)).plan(request)
+    ordered = CsqmiPlanner(PlannerOptions(candidate_stride=2, explore_order=3)).plan(request)
+    assert single.phase == ordered.phase == "explore"
+    assert ordered.ratio <= single.ratio + 1e-12
+    assert ordered.reward >= planner_spec("angle").options().min_reward
+    assert (
+        CsqmiPlanner(PlannerOptions(candidate_stride=2, explore_order=1)).plan(request).goal_xy
+        == single.goal_xy
+    )
+    with pytest.raises(ValueError, match="explore order"):
+        PlannerOptions(explore_order=7)
