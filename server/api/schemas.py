@@ -406,6 +406,10 @@ class DecisionPublic(Body):
     """Whether the planner would have stopped with the robot's failed goals kept from it (no
     other candidate left, or none worth a panorama), so they were tried again (until one
     has failed twice)."""
+    order_detail: str | None = None
+    """With explore_order: why another exploring view went before the best by reward / cost,
+    e.g. "first of 3 exploring views in the shortest drive through them; the best by reward
+    / cost, at (4.2, 1.0) m, is view 2"."""
     seconds: dict[str, float]
     """Wall time of the decision's steps (e.g. ground, reward, total), seconds."""
     time: str

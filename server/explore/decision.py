@@ -416,6 +416,10 @@ class Decision:
     retry: bool = False
     """Whether goals this robot failed to reach were tried again because the planner stopped
     without them (the goal may lie near one of them)."""
+    order_detail: str | None = None
+    """Why the goal is not the best by reward / cost, when explore_order put another view
+    first, e.g. "first of 3 exploring views in the order that takes their reward soonest;
+    the best by reward / cost, at (4.2, 1.0) m, is view 2"."""
 
     @property
     def ratio(self) -> float:
@@ -448,5 +452,6 @@ class Decision:
             "stop_detail": self.stop_detail,
             "lift": self.lift,
             "retry": self.retry,
+            "order_detail": self.order_detail,
             "seconds": self.seconds,
         }

@@ -234,9 +234,10 @@ class CsqmiPlanner(Planner):
             best = _cheapest_within(ratio, cost, eligible & exploring, best, o.explore_near_margin)
         if best is not None and exploring[best] and o.explore_rich_margin is not None:
             best = _cheapest_within(reward, cost, eligible & exploring, best, o.explore_rich_margin)
+        ordered = None
         if best is not None and exploring[best] and o.explore_order > 1:
             pool = eligible & exploring
-            best = _first_in_order(ground, cells, reward, ratio, pool, best, g, o, o.explore_order)
+            best, ordered = _first_in_order(ground, cells, reward, ratio, pool, best, g, o)
         lift = None
         if (
             best is not None and not exploring[best] and o.refine_order == "pixels"
@@ -278,7 +279,7 @@ class CsqmiPlanner(Planner):
         return Decision(
             self.name, request.robot, tuple(request.robot_xy), goal, path, float(reward[best]),
             float(cost[best]), records, *counts, None, seconds, o.cost_unit, phase,
-            float(threshold[best]), lift=lift,
+            float(threshold[best]), lift=lift, order_detail=ordered,
         )  # fmt: skip
 
     def _poorly_imaged(self, request: PlanRequest, reward, exploring, excluded) -> float | None:
@@ -462,22 +463,23 @@ def _soonest_order(value: np.ndarray, first_s: np.ndarray, leg_s: np.ndarray) ->
     return best
 
 
-def _first_in_order(ground, cells, value, score, pool, best: int, g, o, count: int) -> int:
-    """The view to take first of count views of the pool (best, then the next best by
-    score, each more than two frontier reaches from those before it), in the order that
+def _first_in_order(ground, cells, value, score, pool, best: int, g, o) -> tuple[int, str | None]:
+    """The view to take first of explore_order views of the pool (best, then the next best
+    by score, each more than two frontier reaches from those before it), in the order that
     takes their value soonest (_soonest_order, on the mission-time cost) or, with
-    explore_order_by "drive", in the shortest drive through them."""
+    explore_order_by "drive", in the shortest drive through them; and, when that is not
+    best, the decision's order_detail saying why."""
     x, y = g.world_from_cell(cells[:, 0], cells[:, 1])
     views = [best]
     free = pool.copy()
-    while len(views) < count:
+    while len(views) < o.explore_order:
         v = views[-1]
         free &= np.hypot(x - x[v], y - y[v]) > 2 * o.frontier_reach_m
         if not free.any():
             break
         views.append(int(np.flatnonzero(free)[np.argmax(score[free])]))
     if len(views) == 1:
-        return best
+        return best, None
     rows, cols = cells[views, 0], cells[views, 1]
     leg_m = np.stack(
         [
@@ -487,10 +489,17 @@ def _first_in_order(ground, cells, value, score, pool, best: int, g, o, count: i
     )
     first_m = ground.costs[rows, cols]
     if o.explore_order_by == "drive":
-        order = _shortest_drive(first_m, leg_m)
+        order, how = _shortest_drive(first_m, leg_m), "in the shortest drive through them"
     else:
         order = _soonest_order(value[views], o.candidate_cost(first_m), o.candidate_cost(leg_m))
-    return views[order[0]]
+        how = "in the order that takes their reward soonest"
+    if order[0] == 0:
+        return best, None
+    detail = (
+        f"first of {len(views)} exploring views {how}; the best by reward / cost, at "
+        f"({x[best]:.1f}, {y[best]:.1f}) m, is view {order.index(0) + 1}"
+    )
+    return views[order[0]], detail
 
 
 def _shortest_drive(first_m: np.ndarray, leg_m: np.ndarray) -> tuple[int, ...]:

@@ -765,6 +765,11 @@ def test_exploring_in_order_goes_first_where_the_views_are_taken_soonest():
 
     from server.explore.planners import _first_in_order
 
+    def first(ground, cells, value, score, pool, best, g, o, count):
+        return _first_in_order(
+            ground, cells, value, score, pool, best, g, replace(o, explore_order=count)
+        )[0]
+
     g = GridGeometry(0.0, 0.0, 0.25, 1, 41)
     ground = SimpleNamespace(
         traversable=np.ones((1, 41), dtype=bool), costs=np.abs(np.arange(41) - 18)[None] * 0.25
@@ -772,25 +777,34 @@ def test_exploring_in_order_goes_first_where_the_views_are_taken_soonest():
     cells = np.array([[0, 40], [0, 12], [0, 0], [0, 38]])
     score = np.array([3.0, 2.0, 1.0, 2.5])
     every = np.ones(4, dtype=bool)
-    o = PlannerOptions()
+    o = PlannerOptions(explore_order=3)
     rich = np.array([100.0, 30.0, 30.0, 90.0])
     same = np.array([50.0, 50.0, 50.0, 50.0])
-    assert _first_in_order(ground, cells, rich, score, every, 0, g, o, 3) == 0
-    assert _first_in_order(ground, cells, same, score, every, 0, g, o, 3) == 1
+    assert first(ground, cells, rich, score, every, 0, g, o, 3) == 0
+    assert first(ground, cells, same, score, every, 0, g, o, 3) == 1
     # Two views (cells 40 and 12): 47 + 97 s against 39 + 89 s, so the nearer when equal.
-    assert _first_in_order(ground, cells, same, score, every, 0, g, o, 2) == 1
-    assert _first_in_order(ground, cells, rich, score, every, 0, g, o, 2) == 0
+    assert first(ground, cells, same, score, every, 0, g, o, 2) == 1
+    assert first(ground, cells, rich, score, every, 0, g, o, 2) == 0
     # One view, or none other in the pool: the best as it is.
-    assert _first_in_order(ground, cells, same, score, every, 0, g, o, 1) == 0
+    assert first(ground, cells, same, score, every, 0, g, o, 1) == 0
     alone = np.array([True, False, False, True])
-    assert _first_in_order(ground, cells, same, score, alone, 0, g, o, 3) == 0
+    assert first(ground, cells, same, score, alone, 0, g, o, 3) == 0
     # Cell 12 out of the pool: 0 then 2 ends at 47 and 103 s, 2 then 0 at 45 and 101 s.
     no_12 = np.array([True, False, True, True])
-    assert _first_in_order(ground, cells, same, score, no_12, 0, g, o, 3) == 2
+    assert first(ground, cells, same, score, no_12, 0, g, o, 3) == 2
     # The shortest drive ignores the reward: 12, 0, 40 (1.5 + 3 + 10 m) and 0, 12, 40
     # (4.5 + 3 + 7 m) are the shortest, and the first of them in order goes to cell 12.
     by_drive = PlannerOptions(explore_order_by="drive")
-    assert _first_in_order(ground, cells, rich, score, every, 0, g, by_drive, 3) == 1
+    assert first(ground, cells, rich, score, every, 0, g, by_drive, 3) == 1
+    # The decision says why, when the best is not first, and says nothing when it is.
+    assert _first_in_order(ground, cells, rich, score, every, 0, g, o)[1] is None
+    assert _first_in_order(ground, cells, same, score, every, 0, g, o)[1] == (
+        "first of 3 exploring views in the order that takes their reward soonest; "
+        "the best by reward / cost, at (10.1, 0.1) m, is view 3"
+    )
+    assert _first_in_order(
+        ground, cells, rich, score, every, 0, g, replace(by_drive, explore_order=3)
+    )[1].startswith("first of 3 exploring views in the shortest drive through them;")
     with pytest.raises(ValueError, match="explore order by must be one of reward, drive"):
         PlannerOptions(explore_order_by="nearest")
 
@@ -922,6 +936,9 @@ def test_an_ordered_explorer_goes_to_one_of_its_exploring_views():
     assert single.phase == ordered.phase == "explore"
     assert ordered.ratio <= single.ratio + 1e-12
     assert ordered.reward >= planner_spec("angle").options().min_reward
+    # The record says why exactly when another view went before the best.
+    assert (ordered.order_detail is None) == (ordered.goal_xy == single.goal_xy)
+    assert single.order_detail is None and "order_detail" in ordered.to_dict()
     assert (
         CsqmiPlanner(PlannerOptions(candidate_stride=2, explore_order=1)).plan(request).goal_xy
         == single.goal_xy

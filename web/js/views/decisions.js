@@ -118,6 +118,7 @@ function note(decision) {
   if (decision.phase) parts.push(decision.phase);
   if (decision.threshold != null) parts.push(`worth ≥ ${formatNumber(decision.threshold, 0)} nats`);
   if (decision.lift != null) parts.push(`lifts ${decision.lift} poorly imaged wall segments to 20 px`);
+  if (decision.order_detail) parts.push(decision.order_detail);
   if (decision.retry) parts.push("tries a goal it failed to reach again: nothing else is worth a panorama");
   return parts.join(", ");
 }
