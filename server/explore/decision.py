@@ -25,10 +25,11 @@ COSTS = {"time": "s", "path": "m"}
 REFINE_ORDERS = ("pixels", "csqmi")
 """How refining candidates can be ranked (PlannerOptions.refine_order)."""
 REFINE_WALLS = ("seen", "all")
+"""Which known wall faces refine_order "pixels" counts (PlannerOptions.refine_walls)."""
 CANDIDATE_SETS = ("grid", "skeleton")
+"""Where candidate poses lie (PlannerOptions.candidates)."""
 EXPLORE_ORDERS = ("reward", "drive")
 """How explore_order orders its views (PlannerOptions.explore_order_by)."""
-"""Which known wall faces refine_order "pixels" counts (PlannerOptions.refine_walls)."""
 
 
 @dataclass(frozen=True)

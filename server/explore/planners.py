@@ -434,15 +434,20 @@ def _tour_first_stop(ground, cells, reward, cost, ranked, g, o: PlannerOptions) 
     stops = _tour_stops(x, y, ranked, o)
     if len(stops) == 1:
         return stops[0]
-    leg = np.zeros((len(stops), len(stops)))
-    for a, i in enumerate(stops):
-        from_i = path_costs(
-            ground.traversable, (int(cells[i, 0]), int(cells[i, 1])), g.resolution_m
-        )
-        for b, j in enumerate(stops):
-            leg[a, b] = o.candidate_cost(np.array([from_i[cells[j, 0], cells[j, 1]]]))[0]
+    leg = o.candidate_cost(_legs_m(ground, cells[stops], g))
     tour = _best_tour(reward[stops], cost[stops], leg)
     return stops[tour[0]]
+
+
+def _legs_m(ground, stops: np.ndarray, g) -> np.ndarray:
+    """(k, k) path metres on the ground from each of the stops' cells (k, 2) to each."""
+    rows, cols = stops[:, 0], stops[:, 1]
+    return np.stack(
+        [
+            path_costs(ground.traversable, start, g.resolution_m)[rows, cols]
+            for start in zip(rows.tolist(), cols.tolist(), strict=True)
+        ]
+    )
 
 
 def _soonest_order(value: np.ndarray, first_s: np.ndarray, leg_s: np.ndarray) -> tuple[int, ...]:
@@ -480,14 +485,8 @@ def _first_in_order(ground, cells, value, score, pool, best: int, g, o) -> tuple
         views.append(int(np.flatnonzero(free)[np.argmax(score[free])]))
     if len(views) == 1:
         return best, None
-    rows, cols = cells[views, 0], cells[views, 1]
-    leg_m = np.stack(
-        [
-            path_costs(ground.traversable, start, g.resolution_m)[rows, cols]
-            for start in zip(rows.tolist(), cols.tolist(), strict=True)
-        ]
-    )
-    first_m = ground.costs[rows, cols]
+    leg_m = _legs_m(ground, cells[views], g)
+    first_m = ground.costs[cells[views, 0], cells[views, 1]]
     if o.explore_order_by == "drive":
         order, how = _shortest_drive(first_m, leg_m), "in the shortest drive through them"
     else:
