@@ -923,25 +923,22 @@ def test_a_refine_drive_weight_divides_the_lift_by_a_cost_that_counts_the_drive_
         PlannerOptions(refine_drive_weight=-1.0)
 
 
-def test_an_ordered_explorer_goes_to_one_of_its_exploring_views():
-    """explore_order: the goal still explores, and lies among the eligible candidates; at 1
-    it is the best by reward / cost; more than 6 views is refused."""
-    solid = _room_solid()
-    grid = AngleGrid(ROOM, 4)
-    start = (1.5, 1.5)
-    _observe(grid, solid, start)
-    request = PlanRequest(grid, start, captures=(start,))
-    single = CsqmiPlanner(PlannerOptions(candidate_stride=2)).plan(request)
-    ordered = CsqmiPlanner(PlannerOptions(candidate_stride=2, explore_order=3)).plan(request)
-    assert single.phase == ordered.phase == "explore"
-    assert ordered.ratio <= single.ratio + 1e-12
-    assert ordered.reward >= planner_spec("angle").options().min_reward
-    # The record says why exactly when another view went before the best.
-    assert (ordered.order_detail is None) == (ordered.goal_xy == single.goal_xy)
-    assert single.order_detail is None and "order_detail" in ordered.to_dict()
-    assert (
-        CsqmiPlanner(PlannerOptions(candidate_stride=2, explore_order=1)).plan(request).goal_xy
-        == single.goal_xy
-    )
+def test_an_ordered_explorer_with_one_frontier_takes_the_best_view():
+    """explore_order in the two-room fixture: after the first panorama only the door's
+    frontier is open, so there is one exploring view to order and the goal is the best by
+    reward / cost, with no order note, for either order (a reordered goal is checked in a
+    whole mission: tests/missions/test_explore_order.py); more than 6 views is refused."""
+    _, single = _first_plan(PlannerOptions(candidate_stride=2))
+    for by in ("reward", "drive"):
+        _, ordered = _first_plan(
+            PlannerOptions(candidate_stride=2, explore_order=3, explore_order_by=by)
+        )
+        assert single.phase == ordered.phase == "explore"
+        assert ordered.goal_xy == single.goal_xy and ordered.ratio == single.ratio
+        assert ordered.reward >= planner_spec("angle").options().min_reward
+        assert ordered.order_detail is None and single.order_detail is None
+        assert ordered.to_dict()["order_detail"] is None
+    _, one = _first_plan(PlannerOptions(candidate_stride=2, explore_order=1))
+    assert one.goal_xy == single.goal_xy
     with pytest.raises(ValueError, match="explore order"):
         PlannerOptions(explore_order=7)

@@ -1,5 +1,6 @@
-"""explore_order in a whole simulated mission: a goal taken before the best by reward /
-cost says so in its decision, and every other goal is the best, as eq. 8 takes it."""
+"""explore_order in a whole simulated mission: the drive order puts another view before
+the best by reward / cost at least once on small_house, and each such goal explores, ranks
+below the best recorded candidate, and says why in its decision record."""
 
 from __future__ import annotations
 
