@@ -28,7 +28,7 @@ REFINE_WALLS = ("seen", "all")
 """Which known wall faces refine_order "pixels" counts (PlannerOptions.refine_walls)."""
 CANDIDATE_SETS = ("grid", "skeleton")
 """Where candidate poses lie (PlannerOptions.candidates)."""
-EXPLORE_ORDERS = ("reward", "drive")
+EXPLORE_ORDERS = ("reward", "drive", "reward-then-drive")
 """How explore_order orders its views (PlannerOptions.explore_order_by)."""
 
 
@@ -205,7 +205,12 @@ class PlannerOptions:
     30 of 44 plans (79 seeds) where the default meets it on 22 (64), and on the plans it was
     not chosen on too, but it takes the poorer near views first: the every-budget gap was
     met on 35 plans instead of 40 and the mean curves were 1.2 pp higher by panoramas and
-    0.4 pp by time (docs/results.md, "A later round (2026-12-24, night)")."""
+    0.4 pp by time (docs/results.md, "A later round (2026-12-24, night)").
+    "reward-then-drive": by reward while the pool holds more views than explore_order, and
+    the last ones, which must all be taken, in the shortest drive. At 3 it met the time
+    target on 27 of 44 plans (72 seeds), 12 of them on the twenty it was chosen on, with the
+    mean curve by panoramas higher on every set, +0.42 pp over the 44 (docs/results.md, "A
+    later round (2026-12-24, late night)")."""
     explore_collapsed: bool = True
     """Exploring candidates are scored on the grid's collapsed view (p = max over layers), as
     a one-layer grid would score them; the angle layers score the refining candidates. Scored

@@ -472,30 +472,36 @@ def _first_in_order(ground, cells, value, score, pool, best: int, g, o) -> tuple
     """The view to take first of explore_order views of the pool (best, then the next best
     by score, each more than two frontier reaches from those before it), in the order that
     takes their value soonest (_soonest_order, on the mission-time cost) or, with
-    explore_order_by "drive", in the shortest drive through them; and, when that is not
-    best, the decision's order_detail saying why."""
+    explore_order_by "drive", in the shortest drive through them ("reward-then-drive": the
+    shortest drive once they are all the pool's views); and, when that is not best, the
+    decision's order_detail saying why."""
     x, y = g.world_from_cell(cells[:, 0], cells[:, 1])
+
+    def apart(v: int) -> np.ndarray:
+        return np.hypot(x - x[v], y - y[v]) > 2 * o.frontier_reach_m
+
     views = [best]
-    free = pool.copy()
-    while len(views) < o.explore_order:
-        v = views[-1]
-        free &= np.hypot(x - x[v], y - y[v]) > 2 * o.frontier_reach_m
-        if not free.any():
-            break
+    free = pool & apart(best)
+    while len(views) < o.explore_order and free.any():
         views.append(int(np.flatnonzero(free)[np.argmax(score[free])]))
+        free &= apart(views[-1])
     if len(views) == 1:
         return best, None
+    by = o.explore_order_by
+    if by == "reward-then-drive":  # the views left are all to be taken: the shortest drive
+        by = "reward" if free.any() else "drive"
     leg_m = _legs_m(ground, cells[views], g)
     first_m = ground.costs[cells[views, 0], cells[views, 1]]
-    if o.explore_order_by == "drive":
+    if by == "drive":
         order, how = _shortest_drive(first_m, leg_m), "in the shortest drive through them"
     else:
         order = _soonest_order(value[views], o.candidate_cost(first_m), o.candidate_cost(leg_m))
         how = "in the order that takes their reward soonest"
     if order[0] == 0:
         return best, None
+    last = "" if free.any() else "the last "
     detail = (
-        f"first of {len(views)} exploring views {how}; the best by reward / cost, at "
+        f"first of {last}{len(views)} exploring views {how}; the best by reward / cost, at "
         f"({x[best]:.1f}, {y[best]:.1f}) m, is view {order.index(0) + 1}"
     )
     return views[order[0]], detail

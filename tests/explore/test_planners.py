@@ -799,13 +799,23 @@ def test_exploring_in_order_goes_first_where_the_views_are_taken_soonest():
     # The decision says why, when the best is not first, and says nothing when it is.
     assert _first_in_order(ground, cells, rich, score, every, 0, g, o)[1] is None
     assert _first_in_order(ground, cells, same, score, every, 0, g, o)[1] == (
-        "first of 3 exploring views in the order that takes their reward soonest; "
+        "first of the last 3 exploring views in the order that takes their reward soonest; "
         "the best by reward / cost, at (10.1, 0.1) m, is view 3"
     )
     assert _first_in_order(
         ground, cells, rich, score, every, 0, g, replace(by_drive, explore_order=3)
-    )[1].startswith("first of 3 exploring views in the shortest drive through them;")
-    with pytest.raises(ValueError, match="explore order by must be one of reward, drive"):
+    )[1].startswith("first of the last 3 exploring views in the shortest drive through them;")
+    # Reward, then drive: the shortest drive only once the views are the pool's last. Two
+    # views (cells 40 and 12) leave cell 0, so the richest goes first, by reward; three
+    # are the last, so cell 12 goes first, as in the shortest drive.
+    then_drive = PlannerOptions(explore_order_by="reward-then-drive")
+    assert first(ground, cells, rich, score, every, 0, g, then_drive, 2) == 0
+    assert first(ground, cells, same, score, every, 0, g, then_drive, 2) == 1  # by reward
+    assert first(ground, cells, rich, score, every, 0, g, then_drive, 3) == 1
+    assert _first_in_order(
+        ground, cells, same, score, every, 0, g, replace(then_drive, explore_order=2)
+    )[1].startswith("first of 2 exploring views in the order that takes their reward soonest;")
+    with pytest.raises(ValueError, match="must be one of reward, drive, reward-then-drive"):
         PlannerOptions(explore_order_by="nearest")
 
 
