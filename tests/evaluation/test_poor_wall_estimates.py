@@ -1,0 +1,49 @@
+"""examples/12_poor_wall_estimates.py: the live map's estimates at a run's end, on a real
+`vantage benchmark --quick` folder (the hallway, at most 24 panoramas)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from server.evaluation.runs import stored_summaries
+from server.missions.quality_map import poorly_imaged_share
+
+ROOT = Path(__file__).parents[2]
+SCRIPT = ROOT / "examples" / "12_poor_wall_estimates.py"
+
+
+@pytest.fixture(scope="module")
+def script(example):
+    return example(SCRIPT.name)
+
+
+def test_the_count_is_the_live_maps_share_and_the_truth_is_the_runs(script, quick_benchmark):
+    """The run taken again ends where the folder's did; its "count" is what the mission
+    core's planner reads (quality_map.poorly_imaged_share); "true" is the run's own metric;
+    the long segments are a subset, the fragments a share."""
+    (summary,) = stored_summaries(quick_benchmark, ("angle",))
+    grid, captures = script.run_again(summary)
+    assert len(captures) == summary["panoramas"]
+    line = script.estimates(summary)
+    assert line["true"] == summary["share_seen_under_threshold"]
+    assert line["count"] == round(poorly_imaged_share(grid, captures), 4)
+    for key in ("count", "length", "long", "fragments"):
+        assert 0.0 <= line[key] <= 1.0
+    assert line["fragments"] > 0.0  # a run's ends and steps are shorter than 10 cm
+
+
+def test_the_script_prints_a_line_a_run_and_names_an_empty_choice(quick_benchmark):
+    out = subprocess.run(
+        [sys.executable, str(SCRIPT), "--bench", str(quick_benchmark)],
+        check=True, cwd=ROOT, capture_output=True, text=True,
+    )  # fmt: skip
+    (line,) = [json.loads(text) for text in out.stdout.splitlines()]
+    assert line["world"] == "hallway" and line["seed"] == 0
+    none = subprocess.run(
+        [sys.executable, str(SCRIPT), "--bench", str(quick_benchmark), "--worlds", "willow"],
+        cwd=ROOT, capture_output=True, text=True,
+    )  # fmt: skip
+    assert none.returncode != 0 and "holds no angle run of those worlds" in none.stderr
