@@ -91,6 +91,9 @@ class PlannerOptions:
     refine_poor_share: float = 0.14
     """The share of known wall segments seen under 20 px above which refine_poor_reward
     applies (chosen on the generated plans, checked on the held-out ones)."""
+    refine_poor_min_m: float = 0.0
+    """Only known wall segments at least this long count in that share (m); 0: all, the
+    fragments under 10 cm at a run's end or a slanted wall's step included."""
     refine_while_exploring: bool = True
     """False is the paper code's rule: refine_reward applies only once no reachable frontier
     is left, and min_reward to every candidate before (a frontier pose in a narrow corridor
@@ -272,6 +275,8 @@ class PlannerOptions:
             raise ValueError(f"refine margin must be positive, got {self.refine_margin}")
         if self.refine_poor_reward is not None and not self.refine_poor_reward > 0:
             raise ValueError(f"refine poor reward must be positive, got {self.refine_poor_reward}")
+        if not 0 <= self.refine_poor_min_m <= 0.1:
+            raise ValueError(f"refine poor min must be 0-0.1 m, got {self.refine_poor_min_m}")
         if not 0 <= self.refine_poor_share <= 1:
             raise ValueError(f"refine poor share must be 0-1, got {self.refine_poor_share}")
         if self.explore_range_m is not None and not (

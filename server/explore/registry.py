@@ -33,6 +33,7 @@ _CSQMI_OPTIONS = (
     "refine_reward",
     "refine_poor_reward",
     "refine_poor_share",
+    "refine_poor_min_m",
     "refine_order",
     "refine_pool",
     "refine_min_lift",

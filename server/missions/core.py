@@ -379,7 +379,10 @@ class MissionCore:
             if self.grid.layers == 4 and self.captures:
                 from server.missions.quality_map import poorly_imaged_share
 
-                share = poorly_imaged_share(self.grid, [(c.x, c.y) for c in self.captures])
+                xy = [(c.x, c.y) for c in self.captures]
+                share = poorly_imaged_share(
+                    self.grid, xy, min_length_m=self.options.refine_poor_min_m
+                )
             self._poorly_imaged = (n, share)
         return self._poorly_imaged[1]
 

@@ -151,12 +151,18 @@ def _known_wall_pixels(
 
 
 def poorly_imaged_share(
-    grid: AngleGrid, captures_xy, threshold_px: float = DEFAULT_THRESHOLD_PX
+    grid: AngleGrid,
+    captures_xy,
+    threshold_px: float = DEFAULT_THRESHOLD_PX,
+    min_length_m: float = 0.0,
 ) -> float | None:
     """compute_quality(...).summary["share_seen_under_threshold"] without the map's cell
-    image: what the mission core's planner asks (MissionCore.poorly_imaged)."""
+    image: what the mission core's planner asks (MissionCore.poorly_imaged); min_length_m:
+    count only the segments at least this long (not a run's end or a slanted wall's step)."""
     captures = np.asarray(captures_xy, dtype=float).reshape(-1, 2)
-    _, pixels = _known_wall_pixels(grid, grid.collapsed(), captures, PAPER_WIDTH_PX)
+    segments, pixels = _known_wall_pixels(grid, grid.collapsed(), captures, PAPER_WIDTH_PX)
+    if min_length_m > 0:
+        pixels = pixels[segments.length_m >= min_length_m]
     return quality_summary(pixels, threshold_px)["share_seen_under_threshold"]
 
 

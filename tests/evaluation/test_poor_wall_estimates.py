@@ -30,6 +30,8 @@ def test_the_count_is_the_live_maps_share_and_the_truth_is_the_runs(script, quic
     line = script.estimates(summary)
     assert line["true"] == summary["share_seen_under_threshold"]
     assert line["count"] == round(poorly_imaged_share(grid, captures), 4)
+    long = poorly_imaged_share(grid, captures, min_length_m=script.LONG_M)
+    assert line["long"] == (None if long is None else round(long, 4))
     for key in ("count", "length", "long", "fragments"):
         assert 0.0 <= line[key] <= 1.0
     assert line["fragments"] > 0.0  # a run's ends and steps are shorter than 10 cm

@@ -146,6 +146,35 @@ def test_the_core_reports_its_known_walls_quality_and_only_from_the_angle_layers
     assert flat.poorly_imaged() is None
 
 
+def test_the_core_can_count_only_full_segments_of_known_wall():
+    """With refine_poor_min_m the share counts only the known wall segments at least that
+    long: seen ones under 20 px over seen ones, among them, by hand from the map's segments."""
+    import numpy as np
+
+    from server.explore.registry import planner_spec
+    from server.missions.quality_map import PAPER_WIDTH_PX, _known_wall_pixels
+
+    lab = load_world("lab")
+    sensor = SimulatedSensor(lab, Camera(), None)
+    (x, y) = lab.starts[0]
+    options = planner_spec("angle").options(refine_poor_min_m=0.09)
+    core = MissionCore.for_team(lab.geometry, "angle", [("a", x, y, 0.0)], options)
+    core.assign(0)
+    capture(core, sensor)
+    r = core.robots[0]
+    r.x, r.y = core.assign(0).goal_xy
+    capture(core, sensor)
+    xy = np.array([(c.x, c.y) for c in core.captures])
+    segments, px = _known_wall_pixels(core.grid, core.grid.collapsed(), xy, PAPER_WIDTH_PX)
+    full = segments.length_m >= 0.09
+    assert 0 < full.sum() < len(segments)  # the lab's known walls have fragments too
+    seen = full & (px > 0)
+    expected = round(int((seen & (px < 20)).sum()) / int(seen.sum()), 4)
+    assert core.poorly_imaged() == expected
+    with pytest.raises(ValueError, match=r"refine poor min must be 0-0\.1 m"):
+        planner_spec("angle").options(refine_poor_min_m=0.5)
+
+
 @pytest.mark.parametrize("walls", ["seen", "all"])
 def test_the_core_counts_the_poorly_imaged_wall_a_view_would_lift(walls):
     """MissionCore.wall_gains: for each candidate, the known wall segments that no capture
