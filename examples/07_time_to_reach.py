@@ -33,15 +33,13 @@ import argparse
 import json
 import sys
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from server.evaluation.curves import reached_at
-from server.evaluation.runs import one_robot_pairs
+from server.evaluation.runs import one_robot_pairs, run_again
 from server.explore.decision import PlannerOptions
-from server.missions.parameters import planner_options
 
 CAPTURE_S = PlannerOptions().capture_s
 
@@ -119,25 +117,7 @@ def exploration_end(line: dict, angle: dict, frontier: dict, first: int | None) 
 def first_refining_panorama(angle: dict) -> int | None:
     """How many panoramas the angle run had taken when it first went to refine (None: it
     never did), from its decisions when run again as the benchmark ran it."""
-    from server.evaluation.runs import world_of
-    from server.missions.simulation import SimOptions, SimulatedMission
-
-    settings = angle["settings"]
-    options = SimOptions(
-        planner="angle",
-        robots=1,
-        starts=[tuple(s) for s in angle["starts"]],
-        seed=angle["seed"],
-        max_panoramas=settings.get("max_panoramas"),
-        panorama_width=None,
-    )
-    options = replace(options, planner_options=planner_options(settings, "angle"))
-    result = SimulatedMission(world_of(settings["world"]), options).run()
-    if len(result.captures) != angle["panoramas"]:  # not the run the folder holds
-        raise RuntimeError(
-            f"{angle['world']} seed {angle['seed']} ran again took {len(result.captures)} "
-            f"panoramas, the folder's run {angle['panoramas']}: made by other code?"
-        )
+    result = run_again(angle)
     goals = [d for d in result.decisions if d.goal_xy is not None]
     # The start's panorama comes first; panorama i + 1 follows the i-th goal.
     return next((i + 1 for i, d in enumerate(goals) if d.phase == "refine"), None)

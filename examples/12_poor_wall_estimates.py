@@ -24,41 +24,16 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from server.evaluation.runs import stored_summaries, world_of
-from server.missions.parameters import planner_options
+from server.evaluation.runs import run_again, stored_summaries
 from server.missions.quality_map import PAPER_WIDTH_PX, _known_wall_pixels
-from server.missions.simulation import SimOptions, SimulatedMission
 
 LONG_M = 0.09
 """Segments at least this long count as "long": a full 10 cm segment, not a fragment."""
 THRESHOLD_PX = 20.0
-
-
-def run_again(summary: dict) -> tuple:
-    """(team grid, captures (n, 2) m) at the end of the angle run, run again as the benchmark
-    ran it; SystemExit if it does not take the folder's panoramas."""
-    settings = summary["settings"]
-    options = SimOptions(
-        planner="angle",
-        robots=summary["robots"],
-        starts=[tuple(s) for s in summary["starts"]],
-        seed=summary["seed"],
-        max_panoramas=settings.get("max_panoramas"),
-        panorama_width=None,
-    )
-    options = replace(options, planner_options=planner_options(settings, "angle"))
-    result = SimulatedMission(world_of(settings["world"]), options).run()
-    if len(result.captures) != summary["panoramas"]:
-        raise SystemExit(
-            f"{summary['world']} seed {summary['seed']} ran again took {len(result.captures)} "
-            f"panoramas, the folder's run {summary['panoramas']}: made by other code?"
-        )
-    return result.team_grid, np.array([[c.x, c.y] for c in result.captures])
 
 
 def read_map(grid, captures: np.ndarray) -> dict:
@@ -82,8 +57,14 @@ def read_map(grid, captures: np.ndarray) -> dict:
 
 
 def estimates(summary: dict) -> dict:
-    """The run's true seen share under 20 px beside the estimates from its final map."""
-    grid, captures = run_again(summary)
+    """The run's true seen share under 20 px beside the estimates from its final map (the
+    mission taken again as the benchmark took it)."""
+    try:
+        result = run_again(summary)
+    except RuntimeError as exc:
+        raise SystemExit(str(exc)) from None
+    captures = np.array([[c.x, c.y] for c in result.captures])
+    grid = result.team_grid
     return {
         "world": summary["world"],
         "robots": summary["robots"],

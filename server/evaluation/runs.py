@@ -134,6 +134,33 @@ def one_robot_pairs(root: Path) -> list[tuple[Path, dict, dict]]:
     ]
 
 
+def run_again(summary: dict):
+    """The MissionResult of a stored run's mission taken again as the benchmark took it (its
+    world, team, starts, seed, budget and planner options; no images), for the example
+    scripts that need its decisions or its final map. RuntimeError if it does not take the
+    stored run's panoramas, as when the folder was made by other code."""
+    from server.missions.parameters import planner_options
+    from server.missions.simulation import SimOptions, SimulatedMission
+
+    settings = summary["settings"]
+    options = SimOptions(
+        planner=summary["planner"],
+        robots=summary["robots"],
+        starts=tuple(tuple(s) for s in summary["starts"]),
+        seed=summary["seed"],
+        max_panoramas=settings.get("max_panoramas"),
+        panorama_width=None,
+    )
+    options = replace(options, planner_options=planner_options(settings, summary["planner"]))
+    result = SimulatedMission(world_of(settings["world"]), options).run()
+    if len(result.captures) != summary["panoramas"]:
+        raise RuntimeError(
+            f"{summary['world']} seed {summary['seed']} ran again took {len(result.captures)} "
+            f"panoramas, the folder's run {summary['panoramas']}: made by other code?"
+        )
+    return result
+
+
 def seeded_starts(world, robots: int, seed: int, jitter_m: float = START_JITTER_M):
     """The robots' starts for a seed: the defaults for 0, else each default moved by a
     random offset within jitter_m, redrawn until `check_starts` accepts the team."""

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from server.evaluation.runs import stored_summaries
+from server.evaluation.runs import run_again, stored_summaries
 from server.missions.quality_map import poorly_imaged_share
 
 ROOT = Path(__file__).parents[2]
@@ -21,12 +21,12 @@ def script(example):
 
 
 def test_the_count_is_the_live_maps_share_and_the_truth_is_the_runs(script, quick_benchmark):
-    """The run taken again ends where the folder's did; its "count" is what the mission
-    core's planner reads (quality_map.poorly_imaged_share); "true" is the run's own metric;
-    the long segments are a subset, the fragments a share."""
+    """The run taken again (server.evaluation.runs.run_again) ends where the folder's did;
+    its "count" is what the mission core's planner reads (quality_map.poorly_imaged_share),
+    and so is "long" with the full segments' length; "true" is the run's own metric."""
     (summary,) = stored_summaries(quick_benchmark, ("angle",))
-    grid, captures = script.run_again(summary)
-    assert len(captures) == summary["panoramas"]
+    result = run_again(summary)  # raises unless it takes the folder's panoramas
+    grid, captures = result.team_grid, [(c.x, c.y) for c in result.captures]
     line = script.estimates(summary)
     assert line["true"] == summary["share_seen_under_threshold"]
     assert line["count"] == round(poorly_imaged_share(grid, captures), 4)
