@@ -93,7 +93,10 @@ class PlannerOptions:
     applies (chosen on the generated plans, checked on the held-out ones)."""
     refine_poor_min_m: float = 0.0
     """Only known wall segments at least this long count in that share (m); 0: all, the
-    fragments under 10 cm at a run's end or a slanted wall's step included."""
+    fragments under 10 cm at a run's end or a slanted wall's step included. At 0.09, with
+    refine_poor_share 0.005 and refine_poor_reward 20, willow's seen-share bound was met
+    (10.7 % against 12.3 %) and hall-5's lost, the halls' lower bar coming from the count
+    (docs/results.md, "The same night: willow's seen share")."""
     refine_while_exploring: bool = True
     """False is the paper code's rule: refine_reward applies only once no reachable frontier
     is left, and min_reward to every candidate before (a frontier pose in a narrow corridor
