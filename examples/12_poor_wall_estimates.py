@@ -28,12 +28,12 @@ from pathlib import Path
 
 import numpy as np
 
+from server.evaluation.metric import DEFAULT_THRESHOLD_PX, PAPER_WIDTH_PX
 from server.evaluation.runs import run_again, stored_summaries
-from server.missions.quality_map import PAPER_WIDTH_PX, _known_wall_pixels
+from server.missions.quality_map import _known_wall_pixels
 
 LONG_M = 0.09
 """Segments at least this long count as "long": a full 10 cm segment, not a fragment."""
-THRESHOLD_PX = 20.0
 
 
 def read_map(grid, captures: np.ndarray) -> dict:
@@ -41,7 +41,7 @@ def read_map(grid, captures: np.ndarray) -> dict:
     the known wall segments."""
     segments, pixels = _known_wall_pixels(grid, grid.collapsed(), captures, PAPER_WIDTH_PX)
     seen, length = pixels > 0, segments.length_m
-    poor, long = seen & (pixels < THRESHOLD_PX), length >= LONG_M
+    poor, long = seen & (pixels < DEFAULT_THRESHOLD_PX), length >= LONG_M
 
     def share(mask: np.ndarray, weight: np.ndarray) -> float | None:
         total = weight[seen & mask].sum()

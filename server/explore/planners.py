@@ -487,9 +487,10 @@ def _first_in_order(ground, cells, value, score, pool, best: int, g, o) -> tuple
         free &= apart(views[-1])
     if len(views) == 1:
         return best, None
+    last = not free.any()  # the views are the pool's last: all of them are to be taken
     by = o.explore_order_by
-    if by == "reward-then-drive":  # the views left are all to be taken: the shortest drive
-        by = "reward" if free.any() else "drive"
+    if by == "reward-then-drive":
+        by = "drive" if last else "reward"
     leg_m = _legs_m(ground, cells[views], g)
     first_m = ground.costs[cells[views, 0], cells[views, 1]]
     if by == "drive":
@@ -499,10 +500,9 @@ def _first_in_order(ground, cells, value, score, pool, best: int, g, o) -> tuple
         how = "in the order that takes their reward soonest"
     if order[0] == 0:
         return best, None
-    last = "" if free.any() else "the last "
     detail = (
-        f"first of {last}{len(views)} exploring views {how}; the best by reward / cost, at "
-        f"({x[best]:.1f}, {y[best]:.1f}) m, is view {order.index(0) + 1}"
+        f"first of {'the last ' if last else ''}{len(views)} exploring views {how}; the best "
+        f"by reward / cost, at ({x[best]:.1f}, {y[best]:.1f}) m, is view {order.index(0) + 1}"
     )
     return views[order[0]], detail
 
