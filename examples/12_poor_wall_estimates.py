@@ -11,7 +11,7 @@ team's final map three ways beside the run's true share of seen segments under 2
 - "count": the live map's own share, a count of its 10 cm segments (the rule's input);
 - "length": the same weighted by each segment's length, so that a 5 cm end of a run or a
   slanted wall's one-cell step counts for half a segment or less;
-- "long": only the segments at least LONG_M long.
+- "long": only the segments at least quality_map.FULL_SEGMENT_M long (full 10 cm ones).
 
     vantage benchmark --seeds 3 --out out/full
     python examples/12_poor_wall_estimates.py --bench out/full --worlds willow hall-3 --seeds 0
@@ -30,10 +30,7 @@ import numpy as np
 
 from server.evaluation.metric import DEFAULT_THRESHOLD_PX, PAPER_WIDTH_PX
 from server.evaluation.runs import run_again, stored_summaries
-from server.missions.quality_map import _known_wall_pixels
-
-LONG_M = 0.09
-"""Segments at least this long count as "long": a full 10 cm segment, not a fragment."""
+from server.missions.quality_map import FULL_SEGMENT_M, _known_wall_pixels
 
 
 def read_map(grid, captures: np.ndarray) -> dict:
@@ -41,7 +38,7 @@ def read_map(grid, captures: np.ndarray) -> dict:
     the known wall segments."""
     segments, pixels = _known_wall_pixels(grid, grid.collapsed(), captures, PAPER_WIDTH_PX)
     seen, length = pixels > 0, segments.length_m
-    poor, long = seen & (pixels < DEFAULT_THRESHOLD_PX), length >= LONG_M
+    poor, long = seen & (pixels < DEFAULT_THRESHOLD_PX), length >= FULL_SEGMENT_M
 
     def share(mask: np.ndarray, weight: np.ndarray) -> float | None:
         total = weight[seen & mask].sum()

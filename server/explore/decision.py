@@ -97,6 +97,16 @@ class PlannerOptions:
     refine_poor_share 0.005 and refine_poor_reward 20, willow's seen-share bound was met
     (10.7 % against 12.3 %) and hall-5's lost, the halls' lower bar coming from the count
     (docs/results.md, "The same night: willow's seen share")."""
+    refine_full_share: float | None = None
+    """When no candidate is worth refine_reward, nor refine_poor_reward by the count above,
+    refining candidates worth refine_full_reward are still taken while at least this share
+    of the full known wall segments (10 cm ones, quality_map.FULL_SEGMENT_M) is imaged under
+    20 px; None: off. The count reads the fragments at a run's end or a slanted wall's step
+    as poorly imaged: it puts willow below the open halls, where the truth has it two to
+    four times theirs, and the full segments' share is the one reading higher on willow
+    (docs/results.md, "The same night: willow's seen share")."""
+    refine_full_reward: float = 20.0
+    """The bar refine_full_share lowers refining to."""
     refine_while_exploring: bool = True
     """False is the paper code's rule: refine_reward applies only once no reachable frontier
     is left, and min_reward to every candidate before (a frontier pose in a narrow corridor
@@ -282,6 +292,10 @@ class PlannerOptions:
             raise ValueError(f"refine poor min must be 0-0.1 m, got {self.refine_poor_min_m}")
         if not 0 <= self.refine_poor_share <= 1:
             raise ValueError(f"refine poor share must be 0-1, got {self.refine_poor_share}")
+        if self.refine_full_share is not None and not 0 <= self.refine_full_share <= 1:
+            raise ValueError(f"refine full share must be 0-1, got {self.refine_full_share}")
+        if not self.refine_full_reward > 0:
+            raise ValueError(f"refine full reward must be positive, got {self.refine_full_reward}")
         if self.explore_range_m is not None and not (
             self.model.z_min_m < self.explore_range_m <= self.model.z_max_m
         ):
@@ -397,6 +411,8 @@ class PlanRequest:
     wall_gains: Callable[[np.ndarray], np.ndarray | None] | None = None
     """For candidate poses (k, 2): how many known wall segments under 20 px each would image
     at 20 px or more (refine_order "pixels"); None, or a None answer: not known."""
+    full_poorly_imaged: Callable[[], float | None] | None = None
+    """The same share among the full 10 cm segments only (refine_full_share)."""
 
 
 @dataclass(frozen=True)

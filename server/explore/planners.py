@@ -219,10 +219,12 @@ class CsqmiPlanner(Planner):
             eligible &= exploring
             if o.refine_margin is not None:
                 eligible |= held & (ratio >= o.refine_margin * ratio[eligible].max())
-        poor = None if eligible.any() else self._poorly_imaged(request, reward, exploring, excluded)
-        if poor is not None and poor >= o.refine_poor_share:
-            threshold = np.where(exploring, o.min_reward, o.refine_poor_reward)
-            eligible = ~excluded & (reward >= threshold)
+        poor_notes = ()
+        if not eligible.any():
+            bar, poor_notes = self._lowered_bar(request, reward, ~exploring & ~excluded)
+            if bar is not None:
+                threshold = np.where(exploring, o.min_reward, bar)
+                eligible = ~excluded & (reward >= threshold)
         if o.leave_weight is not None and (eligible & exploring).any():
             cost = cost + _left_behind(ground, cells, ratio, eligible & exploring, frontiers, g, o)
             ratio = reward / cost
@@ -270,7 +272,7 @@ class CsqmiPlanner(Planner):
             )
         if best is None:
             reason, detail = _why_stopped(reward, threshold, excluded, request, o)
-            detail += _poor_note(poor, o)
+            detail += "".join(poor_notes)
             return _stop(self.name, request, reason, records, *counts, seconds, detail, o.cost_unit)
         path = path_xy(grid, ground, (int(cells[best, 0]), int(cells[best, 1])))
         seconds["total"] = time.perf_counter() - t0
@@ -282,16 +284,35 @@ class CsqmiPlanner(Planner):
             float(threshold[best]), lift=lift, order_detail=ordered,
         )  # fmt: skip
 
-    def _poorly_imaged(self, request: PlanRequest, reward, exploring, excluded) -> float | None:
-        """The share of known wall seen under 20 px, asked for only when the lower bar
-        would make a refining candidate eligible (the map's quality takes about 0.7 s on
-        willow; a mission's last decisions mostly find nothing worth even that bar)."""
+    def _lowered_bar(
+        self, request: PlanRequest, reward, refining
+    ) -> tuple[float | None, tuple[str, ...]]:
+        """For when no candidate is worth refine_reward: the first lower bar that the known
+        walls' quality allows and some refining candidate reaches (refine_poor_reward by the
+        count, then refine_full_reward by the full segments), or None, with a note for each
+        share read below its bar. A share is asked for only when its bar would make a
+        refining candidate eligible: the map's quality takes about 0.7 s on willow, and a
+        mission's last decisions mostly find nothing worth even that bar."""
         o = self.options
-        if o.refine_poor_reward is None or request.poorly_imaged is None:
-            return None
-        if not (~exploring & ~excluded & (reward >= o.refine_poor_reward)).any():
-            return None
-        return request.poorly_imaged()
+        bars = (
+            (o.refine_poor_reward, o.refine_poor_share, request.poorly_imaged, "known wall"),
+            (
+                o.refine_full_reward if o.refine_full_share is not None else None,
+                o.refine_full_share, request.full_poorly_imaged, "the full known wall segments",
+            ),
+        )  # fmt: skip
+        notes = []
+        for bar, least, ask, what in bars:
+            if bar is None or ask is None or not (refining & (reward >= bar)).any():
+                continue
+            share = ask()
+            if share is not None and share >= least:
+                return bar, tuple(notes)
+            if share is not None:
+                notes.append(
+                    f" ({100 * share:.1f} % of {what} is under 20 px, < {100 * least:g} %)"
+                )
+        return None, tuple(notes)
 
     def _most_lifting(
         self, request: PlanRequest, x, y, cost, exploring, ranked, best: int
@@ -542,16 +563,6 @@ def _why_stopped(
     return EXPLORED, (
         f"best candidate {_floor1(reward[i])} nats < {kind} threshold {threshold[i]:g} nats"
     )
-
-
-def _poor_note(poor: float | None, o: PlannerOptions) -> str:
-    """What the known wall's quality did to the refine threshold, for a stop's detail."""
-    if poor is None:
-        return ""
-    share = f"{100 * poor:.1f} % of known wall is under 20 px"
-    if poor >= o.refine_poor_share:
-        return f" (lowered from {o.refine_reward:g} while {share})"
-    return f" ({share}, < {100 * o.refine_poor_share:g} %)"
 
 
 class FrontierPlanner(Planner):

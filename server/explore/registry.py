@@ -34,6 +34,8 @@ _CSQMI_OPTIONS = (
     "refine_poor_reward",
     "refine_poor_share",
     "refine_poor_min_m",
+    "refine_full_share",
+    "refine_full_reward",
     "refine_order",
     "refine_pool",
     "refine_min_lift",

@@ -168,8 +168,10 @@ class MissionCore:
     """How robots that need a goal together share them out: GREEDY or AUCTION."""
     captures: list[TeamCapture] = field(default_factory=list)
     decisions: list[Decision] = field(default_factory=list)
-    _poorly_imaged: tuple[int, float | None] | None = field(default=None, init=False, repr=False)
-    """(captures, share) of the last poorly_imaged answer."""
+    _poorly_imaged: tuple[int, tuple[float | None, float | None]] | None = field(
+        default=None, init=False, repr=False
+    )
+    """(captures, (share, full segments' share)) of the last poorly_imaged answer."""
     _poor_walls: tuple[int, PoorWalls] | None = field(default=None, init=False, repr=False)
     """(captures when last found anew, the walls as of the last wall_gains call)."""
 
@@ -347,7 +349,7 @@ class MissionCore:
         request = PlanRequest(
             self.grid, (r.x, r.y), self.goals_except(r.index),
             tuple((c.x, c.y) for c in self.captures), r.index, tuple(f.xy for f in failed),
-            self.poorly_imaged, self.wall_gains,
+            self.poorly_imaged, self.wall_gains, self.full_poorly_imaged,
         )  # fmt: skip
         return self.planner.plan(request)
 
@@ -369,21 +371,29 @@ class MissionCore:
 
     def poorly_imaged(self) -> float | None:
         """The share of the team's known wall segments seen under 20 px from its captures
-        (the live quality map's), None on a one-layer grid (it cannot tell which side of a
-        wall was seen) or before any wall is seen. Kept until the team has 4 % more
-        panoramas (every one, below 50): on willow the map takes most of a second, and a
-        large team's robots ask at nearly every panorama near the end."""
+        (the live quality map's; only those at least refine_poor_min_m long), None on a
+        one-layer grid (it cannot tell which side of a wall was seen) or before any wall is
+        seen. Kept until the team has 4 % more panoramas (every one, below 50): on willow
+        the map takes most of a second, and a large team's robots ask at nearly every
+        panorama near the end."""
+        return self._wall_quality()[0]
+
+    def full_poorly_imaged(self) -> float | None:
+        """The same share among the full 10 cm segments (quality_map.FULL_SEGMENT_M), from
+        the same scoring of the known walls."""
+        return self._wall_quality()[1]
+
+    def _wall_quality(self) -> tuple[float | None, float | None]:
         n = len(self.captures)
         if _stale(self._poorly_imaged, n):
-            share = None
+            shares = (None, None)
             if self.grid.layers == 4 and self.captures:
-                from server.missions.quality_map import poorly_imaged_share
+                from server.missions.quality_map import FULL_SEGMENT_M, poorly_imaged_shares
 
                 xy = [(c.x, c.y) for c in self.captures]
-                share = poorly_imaged_share(
-                    self.grid, xy, min_length_m=self.options.refine_poor_min_m
-                )
-            self._poorly_imaged = (n, share)
+                lengths = (self.options.refine_poor_min_m, FULL_SEGMENT_M)
+                shares = poorly_imaged_shares(self.grid, xy, lengths)
+            self._poorly_imaged = (n, shares)
         return self._poorly_imaged[1]
 
     def wall_gains(self, candidates_xy) -> np.ndarray | None:

@@ -38,6 +38,9 @@ from server.explore.grid import AngleGrid
 from server.missions import images
 
 SIDE_NORMALS = ((1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0))
+FULL_SEGMENT_M = 0.09
+"""A known wall segment at least this long is a full 10 cm one, not a run's end or a
+slanted wall's one-cell step (PlannerOptions.refine_full_share reads only these)."""
 """The outward normal of the face each angle layer sees: east, north, west, south."""
 UNSEEN_RGB = (150, 150, 150)
 LOW_RGB = (220, 40, 40)
@@ -157,13 +160,27 @@ def poorly_imaged_share(
     min_length_m: float = 0.0,
 ) -> float | None:
     """compute_quality(...).summary["share_seen_under_threshold"] without the map's cell
-    image: what the mission core's planner asks (MissionCore.poorly_imaged); min_length_m:
-    count only the segments at least this long (not a run's end or a slanted wall's step)."""
+    image; min_length_m: count only the segments at least this long (not a run's end or a
+    slanted wall's step)."""
+    return poorly_imaged_shares(grid, captures_xy, (min_length_m,), threshold_px)[0]
+
+
+def poorly_imaged_shares(
+    grid: AngleGrid,
+    captures_xy,
+    min_lengths_m=(0.0, FULL_SEGMENT_M),
+    threshold_px: float = DEFAULT_THRESHOLD_PX,
+) -> tuple[float | None, ...]:
+    """poorly_imaged_share for each of min_lengths_m, from one scoring of the known walls:
+    what the mission core's planner asks (MissionCore.poorly_imaged)."""
     captures = np.asarray(captures_xy, dtype=float).reshape(-1, 2)
     segments, pixels = _known_wall_pixels(grid, grid.collapsed(), captures, PAPER_WIDTH_PX)
-    if min_length_m > 0:
-        pixels = pixels[segments.length_m >= min_length_m]
-    return quality_summary(pixels, threshold_px)["share_seen_under_threshold"]
+    return tuple(
+        quality_summary(pixels[segments.length_m >= m] if m > 0 else pixels, threshold_px)[
+            "share_seen_under_threshold"
+        ]
+        for m in min_lengths_m
+    )
 
 
 @dataclass(frozen=True)

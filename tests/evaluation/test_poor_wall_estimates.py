@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from server.evaluation.runs import run_again, stored_summaries
-from server.missions.quality_map import poorly_imaged_share
+from server.missions.quality_map import FULL_SEGMENT_M, poorly_imaged_share
 
 ROOT = Path(__file__).parents[2]
 SCRIPT = ROOT / "examples" / "12_poor_wall_estimates.py"
@@ -30,7 +30,7 @@ def test_the_count_is_the_live_maps_share_and_the_truth_is_the_runs(script, quic
     line = script.estimates(summary)
     assert line["true"] == summary["share_seen_under_threshold"]
     assert line["count"] == round(poorly_imaged_share(grid, captures), 4)
-    long = poorly_imaged_share(grid, captures, min_length_m=script.LONG_M)
+    long = poorly_imaged_share(grid, captures, min_length_m=FULL_SEGMENT_M)
     assert line["long"] == (None if long is None else round(long, 4))
     for key in ("count", "length", "long", "fragments"):
         assert 0.0 <= line[key] <= 1.0

@@ -500,6 +500,65 @@ def test_poorly_imaged_walls_lower_the_refine_bar_only_when_the_planner_would_st
         PlannerOptions(refine_poor_share=1.5)
 
 
+def test_the_full_segments_lower_the_bar_further_when_the_count_does_not(lattice_only):
+    """refine_full_share: where no candidate is worth refine_reward, nor refine_poor_reward
+    by the count, one worth refine_full_reward is taken while the full segments' share under
+    20 px is at least refine_full_share. The count is asked first and the full segments only
+    if it does not lower the bar; a stop names both shares."""
+    grid = AngleGrid(ROOM, 4)
+    start = (1.5, 1.5)
+    _observe(grid, _room_solid(), start)
+    probe = CsqmiPlanner(PlannerOptions(candidate_stride=2, frontier_reach_m=0.0, top_k=100_000))
+    rewards = sorted(c.reward for c in probe.plan(PlanRequest(grid, start)).candidates)
+    best = rewards[-1]  # the richest refining view: bars are set around it
+    asked = []
+
+    def request(count, full):
+        def ask(name, share):
+            def answer():
+                asked.append(name)
+                return share
+
+            return answer
+
+        return PlanRequest(
+            grid, start, captures=(start,), poorly_imaged=ask("count", count),
+            full_poorly_imaged=ask("full", full),
+        )  # fmt: skip
+
+    bars = dict(
+        candidate_stride=2, frontier_reach_m=0.0, refine_reward=2 * best,
+        refine_poor_reward=0.5 * best, refine_poor_share=0.14,
+        refine_full_reward=0.25 * best, refine_full_share=0.005,
+    )  # fmt: skip
+    both = PlannerOptions(**bars)
+    by_count = CsqmiPlanner(both).plan(request(0.20, 0.0))
+    assert by_count.threshold == 0.5 * best and asked == ["count"]
+    asked.clear()
+    by_full = CsqmiPlanner(both).plan(request(0.05, 0.01))
+    assert by_full.goal_xy is not None and by_full.phase == "refine"
+    assert by_full.threshold == 0.25 * best and asked == ["count", "full"]
+    asked.clear()
+    stopped = CsqmiPlanner(both).plan(request(0.05, 0.001))
+    assert stopped.goal_xy is None
+    assert stopped.stop_detail.endswith(
+        " (5.0 % of known wall is under 20 px, < 14 %)"
+        " (0.1 % of the full known wall segments is under 20 px, < 0.5 %)"
+    )
+    asked.clear()
+    # Off by default; and a bar no refining candidate reaches is never asked about.
+    off = PlannerOptions(**{**bars, "refine_full_share": None})
+    assert CsqmiPlanner(off).plan(request(0.05, 0.01)).goal_xy is None and asked == ["count"]
+    asked.clear()
+    out_of_reach = PlannerOptions(**{**bars, "refine_full_reward": 1.5 * best})
+    assert CsqmiPlanner(out_of_reach).plan(request(0.05, 0.01)).goal_xy is None
+    assert asked == ["count"]
+    with pytest.raises(ValueError, match="refine full share"):
+        PlannerOptions(refine_full_share=2.0)
+    with pytest.raises(ValueError, match="refine full reward"):
+        PlannerOptions(refine_full_reward=0.0)
+
+
 def test_counting_the_drive_more_never_takes_a_farther_goal(lattice_only):
     """drive_weight: the mission-time cost counts each second of driving this many times.
     Under each weight the goal is the best reward / cost among the candidates worth a

@@ -148,7 +148,8 @@ def test_the_core_reports_its_known_walls_quality_and_only_from_the_angle_layers
 
 def test_the_core_can_count_only_full_segments_of_known_wall():
     """With refine_poor_min_m the share counts only the known wall segments at least that
-    long: seen ones under 20 px over seen ones, among them, by hand from the map's segments."""
+    long: seen ones under 20 px over seen ones, among them, by hand from the map's segments.
+    full_poorly_imaged counts the full 10 cm ones (9 cm or more) whatever that option."""
     import numpy as np
 
     from server.explore.registry import planner_spec
@@ -171,6 +172,10 @@ def test_the_core_can_count_only_full_segments_of_known_wall():
     seen = full & (px > 0)
     expected = round(int((seen & (px < 20)).sum()) / int(seen.sum()), 4)
     assert core.poorly_imaged() == expected
+    assert core.full_poorly_imaged() == expected  # FULL_SEGMENT_M: the same 9 cm
+    default = MissionCore.for_team(lab.geometry, "angle", [("a", x, y, 0.0)])
+    default.grid, default.captures = core.grid, core.captures  # the same map and captures
+    assert default.full_poorly_imaged() == expected != default.poorly_imaged()
     with pytest.raises(ValueError, match=r"refine poor min must be 0-0\.1 m"):
         planner_spec("angle").options(refine_poor_min_m=0.5)
 
