@@ -84,7 +84,7 @@ class PlannerOptions:
     """When no candidate is worth refine_reward, refining candidates worth this much are
     still taken while at least refine_poor_share of the team's known wall is imaged under
     20 px (its live quality map: server/missions/quality_map.py, read from the angle
-    layers, so a one-layer grid never lowers the bar); None: stop at refine_reward. Open
+    layers, so a one-layer grid never lowers the bar); None: no such bar. Open
     halls end with many walls seen only askew and refine on; corridors, whose walls are
     seen well, stop at refine_reward and keep their panorama count (docs/results.md).
     Without opaque_walls the bar was 75."""
@@ -97,14 +97,16 @@ class PlannerOptions:
     refine_poor_share 0.005 and refine_poor_reward 20, willow's seen-share bound was met
     (10.7 % against 12.3 %) and hall-5's lost, the halls' lower bar coming from the count
     (docs/results.md, "The same night: willow's seen share")."""
-    refine_full_share: float | None = None
+    refine_full_share: float | None = 0.005
     """When no candidate is worth refine_reward, nor refine_poor_reward by the count above,
     refining candidates worth refine_full_reward are still taken while at least this share
     of the full known wall segments (10 cm ones, quality_map.FULL_SEGMENT_M) is imaged under
     20 px; None: off. The count reads the fragments at a run's end or a slanted wall's step
     as poorly imaged: it puts willow below the open halls, where the truth has it two to
-    four times theirs, and the full segments' share is the one reading higher on willow
-    (docs/results.md, "The same night: willow's seen share")."""
+    four times theirs, and the full segments' share is the one reading higher on willow. On
+    the 44 plans of docs/results.md this bar met willow's seen-share bound (10.7 % against
+    12.3 %; 13.4 % without it) and moved only small_house and clutter-3 besides ("The same
+    night: willow's seen share")."""
     refine_full_reward: float = 20.0
     """The bar refine_full_share lowers refining to."""
     refine_while_exploring: bool = True
@@ -363,10 +365,15 @@ class PlannerOptions:
         return path_m + self.cost_offset_m
 
 
-PLAIN_LAYERS = {"opaque_walls": False, "refine_reward": 90.0, "refine_poor_reward": 75.0}
+PLAIN_LAYERS = {
+    "opaque_walls": False,
+    "refine_reward": 90.0,
+    "refine_poor_reward": 75.0,
+    "refine_full_share": None,
+}
 """The angle planner's refining before 2026-12-24, on the plain layers at their bars
-(`--set opaque_walls=false refine_reward=90 refine_poor_reward=75`): what the earlier
-rounds of docs/results.md measured."""
+(`--set opaque_walls=false refine_reward=90 refine_poor_reward=75 refine_full_share=none`):
+what the earlier rounds of docs/results.md measured."""
 
 
 @dataclass(frozen=True)

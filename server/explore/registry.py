@@ -134,7 +134,7 @@ PLANNERS: dict[str, PlannerSpec] = {
             "CSQMI on the 4-layer angle grid per second of mission time: explores while "
             "frontiers remain, then refines views of known walls (known walls stopping its "
             "beams) while one is worth "
-            "refine_reward, or refine_poor_reward while the known walls are poorly imaged, "
+            "refine_reward, or a lower bar while the known walls are poorly imaged, "
             "taking the view that images the most poorly imaged known wall per second",
             CsqmiPlanner,
         ),
@@ -194,6 +194,7 @@ PLANNERS: dict[str, PlannerSpec] = {
                 ("cost", "path"),
                 ("refine_reward", 150.0),
                 ("refine_poor_reward", None),
+                ("refine_full_share", None),
                 ("refine_order", "csqmi"),
                 ("refine_while_exploring", False),
                 ("explore_first", False),
