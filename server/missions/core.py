@@ -171,7 +171,7 @@ class MissionCore:
     _poorly_imaged: tuple[int, tuple[float | None, float | None]] | None = field(
         default=None, init=False, repr=False
     )
-    """(captures, (share, full segments' share)) of the last poorly_imaged answer."""
+    """(captures, (share, full segments' share)) of the last _wall_quality answer."""
     _poor_walls: tuple[int, PoorWalls] | None = field(default=None, init=False, repr=False)
     """(captures when last found anew, the walls as of the last wall_gains call)."""
 
@@ -384,6 +384,7 @@ class MissionCore:
         return self._wall_quality()[1]
 
     def _wall_quality(self) -> tuple[float | None, float | None]:
+        """(poorly_imaged, full_poorly_imaged), scored anew once the cache is stale."""
         n = len(self.captures)
         if _stale(self._poorly_imaged, n):
             shares = (None, None)

@@ -38,10 +38,10 @@ from server.explore.grid import AngleGrid
 from server.missions import images
 
 SIDE_NORMALS = ((1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0))
+"""The outward normal of the face each angle layer sees: east, north, west, south."""
 FULL_SEGMENT_M = 0.09
 """A known wall segment at least this long is a full 10 cm one, not a run's end or a
 slanted wall's one-cell step (PlannerOptions.refine_full_share reads only these)."""
-"""The outward normal of the face each angle layer sees: east, north, west, south."""
 UNSEEN_RGB = (150, 150, 150)
 LOW_RGB = (220, 40, 40)
 GOOD_RGB = (40, 170, 70)
