@@ -297,13 +297,13 @@ class CsqmiPlanner(Planner):
         bars = (
             (o.refine_poor_reward, o.refine_poor_share, request.poorly_imaged, "known wall"),
             (
-                o.refine_full_reward if o.refine_full_share is not None else None,
-                o.refine_full_share, request.full_poorly_imaged, "the full known wall segments",
+                o.refine_full_reward, o.refine_full_share, request.full_poorly_imaged,
+                "the full known wall segments",
             ),
         )  # fmt: skip
         notes = []
         for bar, least, ask, what in bars:
-            if bar is None or ask is None or not (refining & (reward >= bar)).any():
+            if None in (bar, least, ask) or not (refining & (reward >= bar)).any():
                 continue
             share = ask()
             if share is not None and share >= least:

@@ -168,7 +168,7 @@ class MissionCore:
     """How robots that need a goal together share them out: GREEDY or AUCTION."""
     captures: list[TeamCapture] = field(default_factory=list)
     decisions: list[Decision] = field(default_factory=list)
-    _poorly_imaged: tuple[int, tuple[float | None, float | None]] | None = field(
+    _wall_shares: tuple[int, tuple[float | None, float | None]] | None = field(
         default=None, init=False, repr=False
     )
     """(captures, (share, full segments' share)) of the last _wall_quality answer."""
@@ -386,7 +386,7 @@ class MissionCore:
     def _wall_quality(self) -> tuple[float | None, float | None]:
         """(poorly_imaged, full_poorly_imaged), scored anew once the cache is stale."""
         n = len(self.captures)
-        if _stale(self._poorly_imaged, n):
+        if _stale(self._wall_shares, n):
             shares = (None, None)
             if self.grid.layers == 4 and self.captures:
                 from server.missions.quality_map import FULL_SEGMENT_M, poorly_imaged_shares
@@ -394,8 +394,8 @@ class MissionCore:
                 xy = [(c.x, c.y) for c in self.captures]
                 lengths = (self.options.refine_poor_min_m, FULL_SEGMENT_M)
                 shares = poorly_imaged_shares(self.grid, xy, lengths)
-            self._poorly_imaged = (n, shares)
-        return self._poorly_imaged[1]
+            self._wall_shares = (n, shares)
+        return self._wall_shares[1]
 
     def wall_gains(self, candidates_xy) -> np.ndarray | None:
         """int (k,): how many known wall segments (the faces PlannerOptions.refine_walls

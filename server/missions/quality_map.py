@@ -153,34 +153,20 @@ def _known_wall_pixels(
     return segments, segment_pixels(occupied, grid.geometry, segments, captures, width_px)
 
 
-def poorly_imaged_share(
-    grid: AngleGrid,
-    captures_xy,
-    threshold_px: float = DEFAULT_THRESHOLD_PX,
-    min_length_m: float = 0.0,
-) -> float | None:
-    """compute_quality(...).summary["share_seen_under_threshold"] without the map's cell
-    image; min_length_m: count only the segments at least this long (not a run's end or a
-    slanted wall's step)."""
-    return poorly_imaged_shares(grid, captures_xy, (min_length_m,), threshold_px)[0]
-
-
 def poorly_imaged_shares(
     grid: AngleGrid,
     captures_xy,
     min_lengths_m=(0.0, FULL_SEGMENT_M),
     threshold_px: float = DEFAULT_THRESHOLD_PX,
 ) -> tuple[float | None, ...]:
-    """poorly_imaged_share for each of min_lengths_m, from one scoring of the known walls:
-    what the mission core's planner asks (MissionCore.poorly_imaged)."""
+    """compute_quality(...).summary["share_seen_under_threshold"] without the map's cell
+    image, counting for each of min_lengths_m only the segments at least that long (not a
+    run's end or a slanted wall's step), from one scoring of the known walls: what the
+    mission core's planner asks (MissionCore.poorly_imaged and full_poorly_imaged)."""
     captures = np.asarray(captures_xy, dtype=float).reshape(-1, 2)
     segments, pixels = _known_wall_pixels(grid, grid.collapsed(), captures, PAPER_WIDTH_PX)
-    return tuple(
-        quality_summary(pixels[segments.length_m >= m] if m > 0 else pixels, threshold_px)[
-            "share_seen_under_threshold"
-        ]
-        for m in min_lengths_m
-    )
+    shares = (quality_summary(pixels[segments.length_m >= m], threshold_px) for m in min_lengths_m)
+    return tuple(share["share_seen_under_threshold"] for share in shares)
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from server.evaluation.runs import run_again, stored_summaries
-from server.missions.quality_map import FULL_SEGMENT_M, poorly_imaged_share
+from server.missions.quality_map import poorly_imaged_shares
 
 ROOT = Path(__file__).parents[2]
 SCRIPT = ROOT / "examples" / "12_poor_wall_estimates.py"
@@ -22,15 +22,15 @@ def script(example):
 
 def test_the_count_is_the_live_maps_share_and_the_truth_is_the_runs(script, quick_benchmark):
     """The run taken again (server.evaluation.runs.run_again) ends where the folder's did;
-    its "count" is what the mission core's planner reads (quality_map.poorly_imaged_share),
+    its "count" is what the mission core's planner reads (quality_map.poorly_imaged_shares),
     and so is "long" with the full segments' length; "true" is the run's own metric."""
     (summary,) = stored_summaries(quick_benchmark, ("angle",))
     result = run_again(summary)  # raises unless it takes the folder's panoramas
     grid, captures = result.team_grid, [(c.x, c.y) for c in result.captures]
     line = script.estimates(summary)
     assert line["true"] == summary["share_seen_under_threshold"]
-    assert line["count"] == round(poorly_imaged_share(grid, captures), 4)
-    long = poorly_imaged_share(grid, captures, min_length_m=FULL_SEGMENT_M)
+    count, long = poorly_imaged_shares(grid, captures)  # all, and the full segments
+    assert line["count"] == round(count, 4)
     assert line["long"] == (None if long is None else round(long, 4))
     for key in ("count", "length", "long", "fragments"):
         assert 0.0 <= line[key] <= 1.0
