@@ -32,7 +32,14 @@ class Ground:
 
 
 def robot_ground(grid: AngleGrid, robot_xy, options: PlannerOptions) -> Ground:
-    """The robot's ground at its clearance; in a pocket, at half of it.
+    """The robot's ground at its clearance; shut in where it stands, or in a pocket, at half
+    of it.
+
+    Shut in: no cell within start_snap_m of the robot is traversable at the full clearance.
+    The robot stands there, so the map is wrong about the cells round it: a speckle, or a
+    cell beside it that no scan has seen (on willow one robot of five stood so for 44 % of a
+    mission). It then plans from its own cell at half the clearance, for goals that are poses
+    at the full clearance only; it is blocked only if half the clearance leaves it no ground.
 
     A pocket: the ground the robot can reach is smaller than a disc of the capture spacing,
     so it holds no pose for another panorama. The robot drove in, so the way out is there;
@@ -43,7 +50,13 @@ def robot_ground(grid: AngleGrid, robot_xy, options: PlannerOptions) -> Ground:
     g = grid.geometry
     collapsed = grid.collapsed()
     ground = _ground_at(grid, collapsed, robot_xy, options, options.robot_radius_m)
-    if ground.start is None or not _in_pocket(ground, options, g.resolution_m):
+    if ground.start is None:
+        wider = _ground_at(grid, collapsed, robot_xy, options, options.robot_radius_m / 2)
+        if wider.start is None:
+            return ground
+        poses = np.where(ground.traversable, wider.costs, np.inf)
+        return Ground(collapsed, wider.traversable, wider.start, poses)
+    if not _in_pocket(ground, options, g.resolution_m):
         return ground
     wider = _ground_at(grid, collapsed, robot_xy, options, options.robot_radius_m / 2)
     if wider.start is None or np.isfinite(wider.costs).sum() <= np.isfinite(ground.costs).sum():

@@ -168,3 +168,53 @@ def test_a_robot_the_map_closed_in_with_nothing_left_plans_its_way_out():
         alone = planner.plan(_trap(False))
         assert alone.goal_xy is None, planner.name
     assert ground_out_of_trap(_trap(False).grid, ground, _trap(False), o) is None
+
+
+def _speckled(robot_xy=(1.5, 1.5)):
+    """A known 3 x 3 m room beside an unknown 3 x 3 m one, the robot in the first amid
+    speckle: occupied cells on a lattice 0.3 m apart in rows and 0.2 m in columns, within
+    0.9 m of it. Every cell within start_snap_m of the robot is then nearer than 0.2 m to a
+    speckle; the rows halfway between the lattice's are 0.15 m from it."""
+    from server.explore.decision import PlanRequest
+    from server.explore.geometry import GridGeometry
+    from server.explore.grid import AngleGrid
+
+    grid = AngleGrid(GridGeometry(0.0, 0.0, 0.05, 60, 120), 4)
+    grid.log_odds[:] = -5.0
+    grid.log_odds[:, :, 60:] = 0.0  # the far room, unknown
+    row, col = grid.geometry.cell_of_point(*robot_xy)
+    for r in range(row - 15, row + 16, 6):
+        for c in range(col - 16, col + 17, 4):
+            grid.log_odds[:, r, c] = 5.0
+    return PlanRequest(grid, robot_xy, (), (robot_xy,), 0), (row, col)
+
+
+def test_a_robot_shut_in_where_it_stands_plans_from_its_cell_at_half_its_clearance():
+    """Speckle round the robot leaves no cell within 0.5 m of it at the full clearance, which
+    blocked it for good; it now plans from its own cell at half the clearance, for goals at
+    the full clearance only, and both planners send it on. Where half the clearance leaves it
+    no ground either, it is blocked."""
+    from server.explore.decision import ROBOT_BLOCKED, PlannerOptions
+    from server.explore.ground import _ground_at, robot_ground
+    from server.explore.planners import CsqmiPlanner, FrontierPlanner
+
+    o = PlannerOptions()
+    request, cell = _speckled()
+    grid = request.grid
+    strict = _ground_at(grid, grid.collapsed(), request.robot_xy, o, o.robot_radius_m)
+    assert strict.start is None
+    ground = robot_ground(grid, request.robot_xy, o)
+    assert ground.start == cell
+    reached = np.isfinite(ground.costs)
+    assert reached[30, 55]  # beyond the speckle, at the full clearance
+    np.testing.assert_array_equal(reached & ~strict.traversable, False)
+    for planner in (CsqmiPlanner(o), FrontierPlanner(o)):
+        decision = planner.plan(request)
+        assert decision.goal_xy is not None, (planner.name, decision.stop_reason)
+        goal = grid.geometry.cell_of_point(*decision.goal_xy)
+        assert strict.traversable[goal], planner.name
+
+    r, c = cell
+    grid.log_odds[:, r - 14 : r + 15, c - 14 : c + 15] = 5.0  # 0.7 m of wall all round it
+    for planner in (CsqmiPlanner(o), FrontierPlanner(o)):
+        assert planner.plan(request).stop_reason == ROBOT_BLOCKED, planner.name
