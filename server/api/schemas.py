@@ -410,6 +410,9 @@ class DecisionPublic(Body):
     """With explore_order: why another exploring view went before the best by reward / cost,
     e.g. "first of 3 exploring views in the shortest drive through them; the best by reward
     / cost, at (4.2, 1.0) m, is view 2"."""
+    ground_detail: str | None = None
+    """Why the robot planned at half its clearance: shut in where it stands by the map, in a
+    pocket too small for another panorama, or cut off from the team's panorama places."""
     seconds: dict[str, float]
     """Wall time of the decision's steps (e.g. ground, reward, total), seconds."""
     time: str

@@ -5,7 +5,7 @@ robots' goals and the team's earlier panoramas."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numba import njit
@@ -29,6 +29,9 @@ class Ground:
     traversable: np.ndarray
     start: tuple[int, int] | None
     costs: np.ndarray
+    note: str | None = None
+    """Why the robot plans at half its clearance, for its decision record; None at the full
+    clearance."""
 
 
 def robot_ground(grid: AngleGrid, robot_xy, options: PlannerOptions) -> Ground:
@@ -55,13 +58,26 @@ def robot_ground(grid: AngleGrid, robot_xy, options: PlannerOptions) -> Ground:
         if wider.start is None:
             return ground
         poses = np.where(ground.traversable, wider.costs, np.inf)
-        return Ground(collapsed, wider.traversable, wider.start, poses)
+        note = (
+            f"shut in where it stands: no cell within {options.start_snap_m:g} m is clear at "
+            f"{_clearance(options)}, so it plans at half that, for a goal clear at the full one"
+        )
+        return Ground(collapsed, wider.traversable, wider.start, poses, note)
     if not _in_pocket(ground, options, g.resolution_m):
         return ground
     wider = _ground_at(grid, collapsed, robot_xy, options, options.robot_radius_m / 2)
     if wider.start is None or np.isfinite(wider.costs).sum() <= np.isfinite(ground.costs).sum():
         return ground
-    return wider
+    area_m2 = np.isfinite(ground.costs).sum() * g.resolution_m**2
+    note = (
+        f"in a pocket of {area_m2:.1f} m2 at {_clearance(options)}, too small for another "
+        "panorama, so it plans at half that"
+    )
+    return replace(wider, note=note)
+
+
+def _clearance(o: PlannerOptions) -> str:
+    return f"{o.robot_radius_m:g} m clearance"
 
 
 def ground_out_of_trap(grid: AngleGrid, ground: Ground, request: PlanRequest, o: PlannerOptions):
@@ -91,7 +107,11 @@ def ground_out_of_trap(grid: AngleGrid, ground: Ground, request: PlanRequest, o:
     # Goals: poses at the full clearance, off the ground the robot has (one there would
     # not get it out, and one by a wall only the half clearance allows is no better).
     outside = np.where(ground.traversable & ~np.isfinite(ground.costs), wider.costs, np.inf)
-    return Ground(wider.collapsed, wider.traversable, wider.start, outside)
+    note = (
+        f"cut off at {_clearance(o)} from {int(cut.sum())} of the team's panorama places, so "
+        "it plans at half that, for a goal clear at the full one beyond the ground it had"
+    )
+    return Ground(wider.collapsed, wider.traversable, wider.start, outside, note)
 
 
 @njit(cache=True, nogil=True)

@@ -74,14 +74,14 @@ class Planner(ABC):
         ground = robot_ground(request.grid, request.robot_xy, self.options)
         if ground.start is None:
             return _stop(self.name, request, ROBOT_BLOCKED)
-        decision = self.decide(request, ground, t0)
+        decision = _noting(self.decide(request, ground, t0), ground)
         if decision.goal_xy is not None:
             return decision
         wider = ground_out_of_trap(request.grid, ground, request, self.options)
         if wider is None:
             return decision
         escape = self.decide(request, wider, t0)  # its seconds count both attempts
-        return escape if escape.goal_xy is not None else decision
+        return _noting(escape, wider) if escape.goal_xy is not None else decision
 
     @abstractmethod
     def decide(self, request: PlanRequest, ground: Ground, t0: float) -> Decision:
@@ -89,6 +89,11 @@ class Planner(ABC):
 
     def observe(self, changed: np.ndarray) -> None:  # noqa: B027 - optional hook
         """Tell the planner which cells of its grid changed (bool (rows, cols), from apply)."""
+
+
+def _noting(decision: Decision, ground: Ground) -> Decision:
+    """The decision with its ground's note (why it planned at half the clearance), if any."""
+    return decision if ground.note is None else replace(decision, ground_detail=ground.note)
 
 
 def _stop(

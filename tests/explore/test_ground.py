@@ -100,6 +100,11 @@ def test_a_robot_in_a_pocket_plans_at_half_its_clearance():
     assert not np.isfinite(strict.costs[20, 60])  # at full clearance: stuck
     assert np.isfinite(strict.costs).sum() < np.pi * 20**2
     assert np.isfinite(inside.costs[20, 60])  # at half: through the gap
+    area = np.isfinite(strict.costs).sum() * 0.05**2
+    assert inside.note == (
+        f"in a pocket of {area:.1f} m2 at 0.2 m clearance, too small for another panorama, "
+        "so it plans at half that"
+    )
     np.testing.assert_array_equal(
         inside.traversable, _ground_at(grid, grid.collapsed(), (1.0, 1.0), o, 0.1).traversable
     )
@@ -107,6 +112,7 @@ def test_a_robot_in_a_pocket_plans_at_half_its_clearance():
     np.testing.assert_array_equal(
         outside.costs, _ground_at(grid, grid.collapsed(), (4.0, 1.0), o, o.robot_radius_m).costs
     )
+    assert outside.note is None
 
 
 @settings(deadline=None, max_examples=200)
@@ -165,8 +171,13 @@ def test_a_robot_the_map_closed_in_with_nothing_left_plans_its_way_out():
     for planner in (CsqmiPlanner(o), FrontierPlanner(o)):
         escape = planner.plan(shut)
         assert escape.goal_xy is not None and escape.goal_xy[0] > 3.2, planner.name
+        assert escape.ground_detail == (
+            "cut off at 0.2 m clearance from 1 of the team's panorama places, so it plans at "
+            "half that, for a goal clear at the full one beyond the ground it had"
+        )
+        assert escape.to_dict()["ground_detail"] == escape.ground_detail
         alone = planner.plan(_trap(False))
-        assert alone.goal_xy is None, planner.name
+        assert alone.goal_xy is None and alone.ground_detail is None, planner.name
     assert ground_out_of_trap(_trap(False).grid, ground, _trap(False), o) is None
 
 
@@ -208,11 +219,16 @@ def test_a_robot_shut_in_where_it_stands_plans_from_its_cell_at_half_its_clearan
     reached = np.isfinite(ground.costs)
     assert reached[30, 55]  # beyond the speckle, at the full clearance
     np.testing.assert_array_equal(reached & ~strict.traversable, False)
+    assert ground.note == (
+        "shut in where it stands: no cell within 0.5 m is clear at 0.2 m clearance, so it "
+        "plans at half that, for a goal clear at the full one"
+    )
     for planner in (CsqmiPlanner(o), FrontierPlanner(o)):
         decision = planner.plan(request)
         assert decision.goal_xy is not None, (planner.name, decision.stop_reason)
         goal = grid.geometry.cell_of_point(*decision.goal_xy)
         assert strict.traversable[goal], planner.name
+        assert decision.ground_detail == ground.note, planner.name
 
     r, c = cell
     grid.log_odds[:, r - 14 : r + 15, c - 14 : c + 15] = 5.0  # 0.7 m of wall all round it

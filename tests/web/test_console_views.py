@@ -126,6 +126,42 @@ def test_small_console_faults_are_fixed(page, server, client, finished_mission):
     assert fits, "the decision log (with its note column) fits a 1280 px window"
 
 
+def test_the_decision_note_says_why_a_robot_planned_at_half_its_clearance(
+    page, server, finished_mission
+):
+    """A decision planned at half the clearance shows its ground note, a goal's after its
+    phase and a stop's in brackets after its reason. No mission here has a robot the map
+    shuts in, so the server's own decision records are served with a note added to each."""
+    mission_id = finished_mission["id"]
+    note = "shut in where it stands: no cell within 0.5 m is clear at 0.2 m clearance"
+    served = []
+
+    def with_note(route):
+        response = route.fetch()
+        decisions = response.json()
+        assert decisions, "the finished mission has decisions"
+        # And a stop, with its numbers, as a shut-in robot's may be.
+        stop = {**decisions[0], "goal": None, "termination": "best reward below threshold"}
+        decisions.append({**stop, "id": stop["id"] + 1000, "stop_detail": "9.1 nats"})
+        for decision in decisions:
+            decision["ground_detail"] = note
+        served[:] = decisions
+        route.fulfill(response=response, json=decisions)
+
+    page.route(re.compile(rf"/api/missions/{mission_id}/decisions$"), with_note)
+    page.goto(f"{server.url}/#/missions/{mission_id}")
+    page.click("#tab-decisions")
+    notes = page.locator("#decision-log tbody td.note-cell")
+    expect(notes.first).to_be_visible()  # the log renders all its rows at once
+    assert notes.count() == len(served) == 2
+    texts = sorted(notes.all_inner_texts())
+    stop = f"best reward below threshold: 9.1 nats ({note})"
+    assert texts.count(stop) == 1
+    goals = [t for t in texts if t != stop]
+    assert len(goals) == len(served) - 1
+    assert all(t == note or t.endswith(f", {note}") for t in goals), goals
+
+
 def test_a_running_mission_keeps_its_figures_live(page, server, client):
     """The welcome text knows a mission runs; the archive size follows the panoramas; the
     elapsed time stands still while paused; the quality figure arrives with the panoramas."""

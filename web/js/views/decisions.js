@@ -110,15 +110,17 @@ function row(decision) {
 /** Why the planner chose this goal, or why it stopped, with its numbers. */
 function note(decision) {
   if (decision.termination) {
-    return decision.stop_detail
+    const stop = decision.stop_detail
       ? `${decision.termination}: ${decision.stop_detail}`
       : decision.termination;
+    return decision.ground_detail ? `${stop} (${decision.ground_detail})` : stop;
   }
   const parts = [];
   if (decision.phase) parts.push(decision.phase);
   if (decision.threshold != null) parts.push(`worth ≥ ${formatNumber(decision.threshold, 0)} nats`);
   if (decision.lift != null) parts.push(`lifts ${decision.lift} poorly imaged wall segments to 20 px`);
   if (decision.order_detail) parts.push(decision.order_detail);
+  if (decision.ground_detail) parts.push(decision.ground_detail);
   if (decision.retry) parts.push("tries a goal it failed to reach again: nothing else is worth a panorama");
   return parts.join(", ");
 }
