@@ -146,7 +146,8 @@ class PlannerOptions:
     setting but the mean curve rose 0.7 pp; at 0.03 the time target gained three plans of
     the held-out twenty, but over all 44 plans only 3 seeds of 132, all on those twenty,
     and the curves were 0.1-0.25 pp higher on every set (docs/results.md, "A later round
-    (2026-12-24, afternoon)")."""
+    (2026-12-24, afternoon)"); on ten fresh plans it gained nothing ("A fresh check
+    (2026-12-25)")."""
     explore_rich_margin: float | None = None
     """While exploring, the cheapest exploring candidate whose reward is at least (1 - this)
     x the chosen one's (the best by reward / cost) is taken instead; None: the best. Aimed
@@ -215,8 +216,10 @@ class PlannerOptions:
     Tried at 3-5 on the held-out plans and at 3 on all 44, and not kept: at 3 the time target
     was met on 26 plans instead of 22 and in 68 seeds instead of 64, with the mean curve by
     time 0.19 pp lower and by panoramas 0.15 pp higher, but on the 24 plans it was not
-    chosen on it gained one plan and two seeds and lost an every-budget gap
-    (docs/results.md, "A later round (2026-12-24, night)")."""
+    chosen on it gained one plan and two seeds (docs/results.md, "A later round (2026-12-24,
+    night)"). Against the default's own baselines it meets the every-budget gap on 24 of
+    the 44 plans instead of 40, and on ten fresh plans on 5 instead of 8, while gaining 2
+    time plans there ("A fresh check (2026-12-25)")."""
     explore_order_by: str = "reward"
     """How explore_order orders its views: "reward", the order that takes their reward
     soonest; "drive", the shortest open drive through them. "drive" met the time target on
