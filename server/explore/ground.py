@@ -53,25 +53,24 @@ def robot_ground(grid: AngleGrid, robot_xy, options: PlannerOptions) -> Ground:
     g = grid.geometry
     collapsed = grid.collapsed()
     ground = _ground_at(grid, collapsed, robot_xy, options, options.robot_radius_m)
+    if ground.start is not None and not _in_pocket(ground, options, g.resolution_m):
+        return ground
+    wider = _ground_at(grid, collapsed, robot_xy, options, options.robot_radius_m / 2)
+    if wider.start is None:
+        return ground
     if ground.start is None:
-        wider = _ground_at(grid, collapsed, robot_xy, options, options.robot_radius_m / 2)
-        if wider.start is None:
-            return ground
         poses = np.where(ground.traversable, wider.costs, np.inf)
         note = (
             f"shut in where it stands: no cell within {options.start_snap_m:g} m is clear at "
             f"{_clearance(options)}, so it plans at half that, for a goal clear at the full one"
         )
         return Ground(collapsed, wider.traversable, wider.start, poses, note)
-    if not _in_pocket(ground, options, g.resolution_m):
+    reached = np.isfinite(ground.costs).sum()
+    if np.isfinite(wider.costs).sum() <= reached:
         return ground
-    wider = _ground_at(grid, collapsed, robot_xy, options, options.robot_radius_m / 2)
-    if wider.start is None or np.isfinite(wider.costs).sum() <= np.isfinite(ground.costs).sum():
-        return ground
-    area_m2 = np.isfinite(ground.costs).sum() * g.resolution_m**2
     note = (
-        f"in a pocket of {area_m2:.1f} m2 at {_clearance(options)}, too small for another "
-        "panorama, so it plans at half that"
+        f"in a pocket of {reached * g.resolution_m**2:.1f} m2 at {_clearance(options)}, too "
+        "small for another panorama, so it plans at half that"
     )
     return replace(wider, note=note)
 
