@@ -117,10 +117,12 @@ class PanoramaSensor:
 
 @njit(cache=True, nogil=True)
 def _scan_codes(
-    gx, gy, angles, ranges_cells, z_max_cells, rows, cols, layer_of_beam, codes, r0, c0
+    gx, gy, angles, ranges_cells, z_max_cells, rows, cols, layer_of_beam, codes, r0, c0, touched
 ):
-    """Fill codes (L, h, w) for one scan; occupied beats free, each cell updated once per layer."""
-    n_layers = codes.shape[0]
+    """Fill codes (L, h, w), zero on entry, for one scan; occupied beats free, each cell
+    updated once per layer. Returns how many codes it set, their flat indices in touched."""
+    n_layers, h, w = codes.shape
+    n_touched = 0
     size = int(2 * z_max_cells) + 8
     out_r = np.empty(size, dtype=np.int64)
     out_c = np.empty(size, dtype=np.int64)
@@ -153,8 +155,17 @@ def _scan_codes(
             for layer in range(n_layers):
                 if codes[layer, rr, cc] == 0:
                     codes[layer, rr, cc] = -1
+                    touched[n_touched] = (layer * h + rr) * w + cc
+                    n_touched += 1
         if hit and last_in_grid:
-            codes[layer_of_beam[k], out_r[n - 1] - r0, out_c[n - 1] - c0] = 1
+            layer = layer_of_beam[k]
+            rr = out_r[n - 1] - r0
+            cc = out_c[n - 1] - c0
+            if codes[layer, rr, cc] == 0:
+                touched[n_touched] = (layer * h + rr) * w + cc
+                n_touched += 1
+            codes[layer, rr, cc] = 1
+    return n_touched
 
 
 @njit(cache=True, nogil=True)
@@ -173,12 +184,19 @@ def _window_counts(
     free_count,
     occupied_count,
 ):
-    """Accumulate, over the frames' windows, one scan's codes each into the counts."""
+    """Accumulate, over the frames' windows, one scan's codes each into the counts.
+
+    Only the codes a scan set are counted and cleared again: a frame's beams cross a small
+    part of the panorama's window, and a pass over the whole window per frame (108 of them)
+    took most of a panorama's update."""
     codes = np.zeros(free_count.shape, dtype=np.int8)
+    flat_codes = codes.reshape(-1)
+    flat_free = free_count.reshape(-1)
+    flat_occupied = occupied_count.reshape(-1)
+    touched = np.empty(codes.size, dtype=np.int64)
     for f in range(windows.shape[0]):
-        codes[...] = 0
         sel = np.flatnonzero(windows[f])
-        _scan_codes(
+        n_touched = _scan_codes(
             gx,
             gy,
             angles[sel],
@@ -190,15 +208,15 @@ def _window_counts(
             codes,
             r0,
             c0,
+            touched,
         )
-        n_layers, h, w = codes.shape
-        for layer in range(n_layers):
-            for i in range(h):
-                for j in range(w):
-                    if codes[layer, i, j] > 0:
-                        occupied_count[layer, i, j] += 1
-                    elif codes[layer, i, j] < 0:
-                        free_count[layer, i, j] += 1
+        for t in range(n_touched):
+            i = touched[t]
+            if flat_codes[i] > 0:
+                flat_occupied[i] += 1
+            else:
+                flat_free[i] += 1
+            flat_codes[i] = 0
 
 
 @njit(cache=True, nogil=True)
@@ -249,16 +267,24 @@ def _block_leaks(log_odds, occupied, free, prob):
     """On each cell whose largest log-odds is above `occupied` (a known wall), the layers
     below `free` take the probability of its largest layer, in place."""
     layers, rows, cols = log_odds.shape
+    top = np.empty(cols, dtype=log_odds.dtype)
     for r in range(rows):
+        # The largest layer row by row, along memory (as _collapse); the few wall cells are
+        # then patched one by one.
+        top[:] = log_odds[0, r]
+        for k in range(1, layers):
+            line = log_odds[k, r]
+            for c in range(cols):
+                top[c] = max(top[c], line[c])
         for c in range(cols):
-            top = 0
-            for k in range(1, layers):
-                if log_odds[k, r, c] > log_odds[top, r, c]:
-                    top = k
-            if log_odds[top, r, c] > occupied:
+            if top[c] > occupied:
+                first = 0
+                for k in range(1, layers):
+                    if log_odds[k, r, c] > log_odds[first, r, c]:
+                        first = k
                 for k in range(layers):
                     if log_odds[k, r, c] < free:
-                        prob[k, r, c] = prob[top, r, c]
+                        prob[k, r, c] = prob[first, r, c]
 
 
 class AngleGrid:

@@ -14,6 +14,7 @@ from server.explore.grid import (
     HIT_NUDGE_CELLS,
     AngleGrid,
     LogOddsModel,
+    PanoramaSensor,
     incidence_layer,
     layer_from_direction,
     logistic,
@@ -287,6 +288,35 @@ def test_scan_update_matches_the_per_beam_oracle(x, y, beams, layers):
     # the row above for 20 cells, which this oracle counted and the kernel did not.
     np.testing.assert_array_equal(got_free[:, ~grazed], free[:, ~grazed])
     assert update.free_count.max(initial=0) <= 1 and update.occupied_count.max(initial=0) <= 1
+
+
+@settings(deadline=None, max_examples=60)
+@given(
+    st.floats(-1.5, 1.6),
+    st.floats(-1.5, 1.2),
+    st.floats(-4.0, 4.0),
+    st.lists(st.tuples(st.floats(0, 2 * math.pi), ranges_st), min_size=1, max_size=60),
+    st.integers(1, 24),
+    st.floats(5.0, 360.0),
+    st.sampled_from([1, 4]),
+)
+def test_a_panoramas_update_is_the_sum_of_its_frames_scans(x, y, yaw, beams, scans, fov, layers):
+    """Each frame counts once per cell and layer (the per-beam oracle above checks one
+    scan); the panorama adds its frames up, whatever the earlier frames left behind."""
+    angles = np.array([a for a, _ in beams])
+    ranges = np.array([r for _, r in beams])
+    sensor = PanoramaSensor(scans, fov)
+    grid = AngleGrid(FINE, layers=layers)
+    update = grid.panorama_update(x, y, yaw, angles, ranges, 1.5, sensor)
+    free = np.zeros_like(update.free_count, dtype=np.int64)
+    occupied = np.zeros_like(free)
+    for seen in sensor.windows(yaw, angles):
+        scan = grid.scan_update(x, y, angles[seen], ranges[seen], 1.5)
+        assert (scan.row0, scan.col0) == (update.row0, update.col0)
+        free += scan.free_count
+        occupied += scan.occupied_count
+    np.testing.assert_array_equal(update.free_count, free)
+    np.testing.assert_array_equal(update.occupied_count, occupied)
 
 
 # --- collapsed view -------------------------------------------------------------------------
