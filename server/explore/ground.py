@@ -17,15 +17,59 @@ from server.explore.planning import (
     astar_path,
     nearest_traversable,
     path_costs,
+    regions,
     traversable_mask,
 )
+
+
+class MapViews:
+    """What planning reads of one state of the map that is the same for every robot: the
+    collapsed grid, the traversable mask and its regions at each clearance, and the frontier
+    groups, each built when first asked for.
+
+    A planner keeps the last one while the collapsed grid stays the same (`of`), so the
+    robots a core plans against one map build them once: after a teammate's panorama near a
+    mission's end, every robot that had stopped plans again (on willow with 20 robots, up to
+    19 at a time).
+    """
+
+    def __init__(self, collapsed: np.ndarray):
+        self.collapsed = collapsed
+        self._traversable: dict[float, np.ndarray] = {}
+        self._regions: dict[float, np.ndarray] = {}
+        self._groups: dict[int, list] = {}
+
+    @classmethod
+    def of(cls, grid: AngleGrid, last: MapViews | None = None) -> MapViews:
+        """The views of the grid as it is now: `last` if its collapsed grid is the same."""
+        collapsed = grid.collapsed()
+        if last is not None and np.array_equal(last.collapsed, collapsed):
+            return last
+        return cls(collapsed)
+
+    def traversable(self, radius_cells: float) -> np.ndarray:
+        """traversable_mask at this radius. Shared: read it, never write to it."""
+        if radius_cells not in self._traversable:
+            self._traversable[radius_cells] = traversable_mask(self.collapsed, radius_cells)
+        return self._traversable[radius_cells]
+
+    def regions(self, radius_cells: float) -> np.ndarray:
+        """planning.regions of the traversable mask at this radius."""
+        if radius_cells not in self._regions:
+            self._regions[radius_cells] = regions(self.traversable(radius_cells))
+        return self._regions[radius_cells]
+
+    def frontier_groups(self, min_size: int) -> list:
+        if min_size not in self._groups:
+            self._groups[min_size] = frontier_groups(self.collapsed, min_size)
+        return self._groups[min_size]
 
 
 @dataclass(frozen=True)
 class Ground:
     """Where the robot can go: traversable mask, its start cell and path costs."""
 
-    collapsed: np.ndarray
+    views: MapViews
     traversable: np.ndarray
     start: tuple[int, int] | None
     costs: np.ndarray
@@ -33,8 +77,14 @@ class Ground:
     """Why the robot plans at half its clearance, for its decision record; None at the full
     clearance."""
 
+    @property
+    def collapsed(self) -> np.ndarray:
+        return self.views.collapsed
 
-def robot_ground(grid: AngleGrid, robot_xy, options: PlannerOptions) -> Ground:
+
+def robot_ground(
+    grid: AngleGrid, robot_xy, options: PlannerOptions, views: MapViews | None = None
+) -> Ground:
     """The robot's ground at its clearance; shut in where it stands, or in a pocket, at half
     of it.
 
@@ -49,13 +99,15 @@ def robot_ground(grid: AngleGrid, robot_xy, options: PlannerOptions) -> Ground:
     the map around it filled in after it passed (a doorway's jambs, laser speckle) and
     closed it at the full clearance. The robot then plans at half its radius, for as long
     as it stands in the pocket.
+
+    views: the map's views (MapViews.of(grid)), shared with other robots planned on it.
     """
     g = grid.geometry
-    collapsed = grid.collapsed()
-    ground = _ground_at(grid, collapsed, robot_xy, options, options.robot_radius_m)
+    views = views or MapViews.of(grid)
+    ground = _ground_at(grid, views, robot_xy, options, options.robot_radius_m)
     if ground.start is not None and not _in_pocket(ground, options, g.resolution_m):
         return ground
-    wider = _ground_at(grid, collapsed, robot_xy, options, options.robot_radius_m / 2)
+    wider = _ground_at(grid, views, robot_xy, options, options.robot_radius_m / 2)
     if wider.start is None:
         return ground
     if ground.start is None:
@@ -64,7 +116,7 @@ def robot_ground(grid: AngleGrid, robot_xy, options: PlannerOptions) -> Ground:
             f"shut in where it stands: no cell within {options.start_snap_m:g} m is clear at "
             f"{_clearance(options)}, so it plans at half that, for a goal clear at the full one"
         )
-        return Ground(collapsed, wider.traversable, wider.start, poses, note)
+        return Ground(views, wider.traversable, wider.start, poses, note)
     reached = np.isfinite(ground.costs).sum()
     if np.isfinite(wider.costs).sum() <= reached:
         return ground
@@ -97,12 +149,19 @@ def ground_out_of_trap(grid: AngleGrid, ground: Ground, request: PlanRequest, o:
         return None
     cells = np.stack(g.cell_from_world(captures[:, 0], captures[:, 1]), axis=1).astype(np.int64)
     window = math.ceil(o.start_snap_m / g.resolution_m)
-    cut = _cut_off(ground.costs, cells, window)
+    cut = _cut_off(np.isfinite(ground.costs), cells, window)
     if not cut.any():
         return None
-    wider = _ground_at(grid, ground.collapsed, request.robot_xy, o, o.robot_radius_m / 2)
-    if wider.start is None or _cut_off(wider.costs, cells[cut], window).all():
+    # Whether half the clearance reaches a place cut off, from the map's regions: the search
+    # below costs as much as the rest of a decision, and it mostly finds none.
+    half = _radius_cells(o.robot_radius_m / 2, g.resolution_m)
+    start = _start_cell(g, ground.views.traversable(half), request.robot_xy, o)
+    if start is None:
         return None
+    labels = ground.views.regions(half)
+    if _cut_off(labels == labels[start], cells[cut], window).all():
+        return None
+    wider = _ground_at(grid, ground.views, request.robot_xy, o, o.robot_radius_m / 2)
     # Goals: poses at the full clearance, off the ground the robot has (one there would
     # not get it out, and one by a wall only the half clearance allows is no better).
     outside = np.where(ground.traversable & ~np.isfinite(ground.costs), wider.costs, np.inf)
@@ -110,32 +169,22 @@ def ground_out_of_trap(grid: AngleGrid, ground: Ground, request: PlanRequest, o:
         f"cut off at {_clearance(o)} from {int(cut.sum())} of the team's panorama places, so "
         "it plans at half that, for a goal clear at the full one beyond the ground it had"
     )
-    return Ground(wider.collapsed, wider.traversable, wider.start, outside, note)
+    return Ground(wider.views, wider.traversable, wider.start, outside, note)
 
 
 @njit(cache=True, nogil=True)
-def _cut_off(costs, cells, window):
-    """bool (n,): no cell within window cells (a square) of cells[i] has a finite cost;
-    a cell off the grid is cut off."""
-    rows, cols = costs.shape
+def _cut_off(reached, cells, window):
+    """bool (n,): no cell within window cells (a square) of cells[i] is reached (bool
+    (rows, cols)); a cell off the grid is cut off."""
+    rows, cols = reached.shape
     out = np.ones(cells.shape[0], dtype=np.bool_)
     for i in range(cells.shape[0]):
         r, c = cells[i, 0], cells[i, 1]
         if 0 <= r < rows and 0 <= c < cols:
             r0, r1 = max(0, r - window), min(rows, r + window + 1)
             c0, c1 = max(0, c - window), min(cols, c + window + 1)
-            out[i] = not _any_finite(costs, r0, r1, c0, c1)
+            out[i] = not reached[r0:r1, c0:c1].any()
     return out
-
-
-@njit(cache=True, nogil=True)
-def _any_finite(costs, r0, r1, c0, c1):
-    """Whether costs[r0:r1, c0:c1] holds a finite value; stops at the first."""
-    for r in range(r0, r1):
-        for c in range(c0, c1):
-            if costs[r, c] < np.inf:
-                return True
-    return False
 
 
 def _in_pocket(ground: Ground, o: PlannerOptions, resolution_m: float) -> bool:
@@ -155,23 +204,31 @@ def _finite_at_least(values, count):
     return seen >= count
 
 
-def _ground_at(grid: AngleGrid, collapsed, robot_xy, options: PlannerOptions, radius_m) -> Ground:
+def _ground_at(grid: AngleGrid, views: MapViews, robot_xy, options: PlannerOptions, radius_m):
     g = grid.geometry
-    radius_cells = round(radius_m / g.resolution_m, 6)
-    traversable = traversable_mask(collapsed, radius_cells)
-    row, col = g.cell_of_point(*robot_xy)
-    start: tuple[int, int] | None = (row, col)
-    if not (g.contains(row, col) and traversable[row, col]):
-        start = nearest_traversable(traversable, (row, col), options.start_snap_m / g.resolution_m)
+    traversable = views.traversable(_radius_cells(radius_m, g.resolution_m))
+    start = _start_cell(g, traversable, robot_xy, options)
     if start is None:
-        return Ground(collapsed, traversable, None, np.full(g.shape, np.inf))
-    return Ground(collapsed, traversable, start, path_costs(traversable, start, g.resolution_m))
+        return Ground(views, traversable, None, np.full(g.shape, np.inf))
+    return Ground(views, traversable, start, path_costs(traversable, start, g.resolution_m))
+
+
+def _radius_cells(radius_m: float, resolution_m: float) -> float:
+    return round(radius_m / resolution_m, 6)
+
+
+def _start_cell(g, traversable, robot_xy, options: PlannerOptions) -> tuple[int, int] | None:
+    """The robot's cell if traversable, else the nearest within start_snap_m, else None."""
+    row, col = g.cell_of_point(*robot_xy)
+    if g.contains(row, col) and traversable[row, col]:
+        return (row, col)
+    return nearest_traversable(traversable, (row, col), options.start_snap_m / g.resolution_m)
 
 
 def open_frontiers(grid: AngleGrid, ground: Ground, request: PlanRequest, o: PlannerOptions):
     """Reachable frontier goals, nearest by path first, each with its group's size and
     whether it is excluded (see excluded_mask)."""
-    groups = frontier_groups(ground.collapsed, o.frontier_min_size)
+    groups = ground.views.frontier_groups(o.frontier_min_size)
     radius = o.snap_radius_m / grid.geometry.resolution_m
     goals = choose_frontier_goal(groups, ground.traversable, ground.costs, radius)
     goals = _away_from_captures(goals, groups, grid.geometry, ground, request, o)

@@ -31,6 +31,7 @@ from server.explore.decision import (
 from server.explore.grid import AngleGrid
 from server.explore.ground import (
     Ground,
+    MapViews,
     excluded_mask,
     ground_out_of_trap,
     near_any,
@@ -65,13 +66,16 @@ class Planner(ABC):
 
     def __init__(self, options: PlannerOptions | None = None):
         self.options = options or PlannerOptions()
+        self._views: MapViews | None = None
+        """The map's views at the last plan, for the next robot planned on the same map."""
 
     def plan(self, request: PlanRequest) -> Decision:
         """The next goal from the robot's ground; if there is none and the map has closed
         the robot off from the team's earlier panoramas, a goal outside its trap
         (ground.ground_out_of_trap)."""
         t0 = time.perf_counter()
-        ground = robot_ground(request.grid, request.robot_xy, self.options)
+        self._views = MapViews.of(request.grid, self._views)
+        ground = robot_ground(request.grid, request.robot_xy, self.options, self._views)
         if ground.start is None:
             return _stop(self.name, request, ROBOT_BLOCKED)
         decision = _noting(self.decide(request, ground, t0), ground)

@@ -358,6 +358,75 @@ def path_costs(traversable: np.ndarray, start: tuple[int, int], resolution_m: fl
     return _dijkstra(traversable, r, c, float(resolution_m))
 
 
+def regions(traversable: np.ndarray) -> np.ndarray:
+    """int32 (rows, cols): a label per set of cells the searches here can reach from one
+    another (1, 2, ...), 0 where not traversable.
+
+    A diagonal step needs both straight cells it passes between, so two cells reach each
+    other exactly when they are 4-connected: np.isfinite(path_costs(t, s, res)) equals
+    regions(t) == regions(t)[s] for every traversable start s, from one pass over the grid
+    instead of a search per start.
+    """
+    return _label_4(_as_traversable(traversable))
+
+
+@njit(cache=True, nogil=True)
+def _label_4(traversable):
+    """4-connected labels, 1.. in row-major order of each set's first cell, by runs: each
+    row's runs of traversable cells are joined (union-find) to the runs of the row above
+    that share a column with them, then written out."""
+    rows, cols = traversable.shape
+    run_row = np.empty(rows * ((cols + 1) // 2) + 1, dtype=np.int64)
+    run_lo = np.empty_like(run_row)
+    run_hi = np.empty_like(run_row)
+    parent = np.empty_like(run_row)
+    n = 0
+    above_first = above_last = 0  # the previous row's runs: [above_first, above_last)
+    for r in range(rows):
+        first = n
+        c = 0
+        while c < cols:
+            if not traversable[r, c]:
+                c += 1
+                continue
+            lo = c
+            while c < cols and traversable[r, c]:
+                c += 1
+            run_row[n], run_lo[n], run_hi[n], parent[n] = r, lo, c, n
+            # Runs above overlapping [lo, c): both lists are sorted by column.
+            while above_first < above_last and run_hi[above_first] <= lo:
+                above_first += 1
+            k = above_first
+            while k < above_last and run_lo[k] < c:
+                a, b = _root(parent, k), _root(parent, n)
+                if a != b:
+                    parent[max(a, b)] = min(a, b)
+                k += 1
+            n += 1
+        above_first, above_last = first, n
+    labels = np.zeros((rows, cols), dtype=np.int32)
+    label_of = np.zeros(n, dtype=np.int32)
+    count = 0
+    for k in range(n):
+        root = _root(parent, k)
+        if root == k:
+            count += 1
+            label_of[k] = count
+        else:
+            label_of[k] = label_of[root]
+        labels[run_row[k], run_lo[k] : run_hi[k]] = label_of[k]
+    return labels
+
+
+@njit(cache=True, nogil=True)
+def _root(parent, k):
+    """The root of k's set, halving the path on the way."""
+    while parent[k] != k:
+        parent[k] = parent[parent[k]]
+        k = parent[k]
+    return k
+
+
 def astar_path(
     traversable: np.ndarray, start: tuple[int, int], goal: tuple[int, int], resolution_m: float
 ) -> np.ndarray:

@@ -87,7 +87,7 @@ def test_a_robot_in_a_pocket_plans_at_half_its_clearance():
     from server.explore.decision import PlannerOptions
     from server.explore.geometry import GridGeometry
     from server.explore.grid import AngleGrid
-    from server.explore.ground import _ground_at, robot_ground
+    from server.explore.ground import MapViews, _ground_at, robot_ground
 
     geometry = GridGeometry(0.0, 0.0, 0.05, 40, 120)
     grid = AngleGrid(geometry, 4)
@@ -96,7 +96,8 @@ def test_a_robot_in_a_pocket_plans_at_half_its_clearance():
     grid.log_odds[0, 18:24, 40:42] = -2.0  # ...with a 0.3 m gap
     o = PlannerOptions()
     inside = robot_ground(grid, (1.0, 1.0), o)
-    strict = _ground_at(grid, grid.collapsed(), (1.0, 1.0), o, o.robot_radius_m)
+    views = MapViews(grid.collapsed())
+    strict = _ground_at(grid, views, (1.0, 1.0), o, o.robot_radius_m)
     assert not np.isfinite(strict.costs[20, 60])  # at full clearance: stuck
     assert np.isfinite(strict.costs).sum() < np.pi * 20**2
     assert np.isfinite(inside.costs[20, 60])  # at half: through the gap
@@ -106,11 +107,11 @@ def test_a_robot_in_a_pocket_plans_at_half_its_clearance():
         "so it plans at half that"
     )
     np.testing.assert_array_equal(
-        inside.traversable, _ground_at(grid, grid.collapsed(), (1.0, 1.0), o, 0.1).traversable
+        inside.traversable, _ground_at(grid, views, (1.0, 1.0), o, 0.1).traversable
     )
     outside = robot_ground(grid, (4.0, 1.0), o)
     np.testing.assert_array_equal(
-        outside.costs, _ground_at(grid, grid.collapsed(), (4.0, 1.0), o, o.robot_radius_m).costs
+        outside.costs, _ground_at(grid, views, (4.0, 1.0), o, o.robot_radius_m).costs
     )
     assert outside.note is None
 
@@ -121,16 +122,15 @@ def test_a_robot_in_a_pocket_plans_at_half_its_clearance():
     st.integers(0, 10).flatmap(lambda n: arrays(np.int64, (n, 2), elements=st.integers(-3, 17))),
     st.integers(0, 4),
 )
-def test_cut_off_equals_a_search_of_the_window(finite, cells, window):
+def test_cut_off_equals_a_search_of_the_window(reached, cells, window):
     from server.explore.ground import _cut_off
 
-    costs = np.where(finite, 1.0, np.inf)
     expected = []
     for r, c in cells:
         inside = 0 <= r < 12 and 0 <= c < 15
-        near = finite[max(0, r - window) : r + window + 1, max(0, c - window) : c + window + 1]
+        near = reached[max(0, r - window) : r + window + 1, max(0, c - window) : c + window + 1]
         expected.append(not (inside and near.any()))
-    np.testing.assert_array_equal(_cut_off(costs, cells, window), np.array(expected, bool))
+    np.testing.assert_array_equal(_cut_off(reached, cells, window), np.array(expected, bool))
 
 
 def _trap(team_capture_in_far_room: bool):
@@ -206,13 +206,13 @@ def test_a_robot_shut_in_where_it_stands_plans_from_its_cell_at_half_its_clearan
     the full clearance only, and both planners send it on. Where half the clearance leaves it
     no ground either, it is blocked."""
     from server.explore.decision import ROBOT_BLOCKED, PlannerOptions
-    from server.explore.ground import _ground_at, robot_ground
+    from server.explore.ground import MapViews, _ground_at, robot_ground
     from server.explore.planners import CsqmiPlanner, FrontierPlanner
 
     o = PlannerOptions()
     request, cell = _speckled()
     grid = request.grid
-    strict = _ground_at(grid, grid.collapsed(), request.robot_xy, o, o.robot_radius_m)
+    strict = _ground_at(grid, MapViews(grid.collapsed()), request.robot_xy, o, o.robot_radius_m)
     assert strict.start is None
     ground = robot_ground(grid, request.robot_xy, o)
     assert ground.start == cell
@@ -234,3 +234,48 @@ def test_a_robot_shut_in_where_it_stands_plans_from_its_cell_at_half_its_clearan
     grid.log_odds[:, r - 14 : r + 15, c - 14 : c + 15] = 5.0  # 0.7 m of wall all round it
     for planner in (CsqmiPlanner(o), FrontierPlanner(o)):
         assert planner.plan(request).stop_reason == ROBOT_BLOCKED, planner.name
+
+
+def test_a_team_panorama_beyond_a_gap_too_narrow_at_half_the_clearance_proves_nothing():
+    """A 0.15 m gap is shut at half the clearance too: the half-clearance ground's regions
+    say so without a search, as the search itself would, and the robot stays as it was."""
+    from server.explore.decision import PlannerOptions
+    from server.explore.ground import (
+        MapViews,
+        _cut_off,
+        _ground_at,
+        ground_out_of_trap,
+        robot_ground,
+    )
+
+    o = PlannerOptions()
+    shut = _trap(True)
+    shut.grid.log_odds[:, 20:26, 62:64] = 5.0
+    shut.grid.log_odds[:, 22:25, 62:64] = -5.0
+    ground = robot_ground(shut.grid, shut.robot_xy, o)
+    half = _ground_at(shut.grid, MapViews(shut.grid.collapsed()), shut.robot_xy, o, 0.1)
+    beyond = np.array([shut.grid.geometry.cell_of_point(4.5, 1.1)], dtype=np.int64)
+    assert _cut_off(np.isfinite(half.costs), beyond, 10).all()
+    assert ground_out_of_trap(shut.grid, ground, shut, o) is None
+
+
+def test_robots_planned_on_one_map_share_its_views_and_a_changed_map_gets_its_own():
+    """The views a planner keeps are the map's as it is: a second robot on the same map
+    reuses them, and once the map changes the planner decides as a new planner would."""
+    from dataclasses import replace
+
+    from server.explore.planners import FrontierPlanner
+
+    request = _trap(True)
+    planner = FrontierPlanner()
+    out = planner.plan(request)
+    views = planner._views
+    assert out.goal_xy is not None and out.goal_xy[0] > 3.2  # out through the gap
+    planner.plan(replace(request, robot_xy=(2.0, 1.5), robot=1))
+    assert planner._views is views
+    request.grid.log_odds[:, 20:26, 62:64] = 5.0  # the gap closes
+    after = planner.plan(request)
+    assert planner._views is not views
+    fresh = FrontierPlanner().plan(request)
+    assert after.goal_xy is None and fresh.goal_xy is None
+    assert (after.stop_reason, after.candidates) == (fresh.stop_reason, fresh.candidates)
