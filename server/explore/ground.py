@@ -17,15 +17,14 @@ from server.explore.planning import (
     astar_path,
     nearest_traversable,
     path_costs,
-    regions,
     traversable_mask,
 )
 
 
 class MapViews:
     """What planning reads of one state of the map that is the same for every robot: the
-    collapsed grid, the traversable mask and its regions at each clearance, and the frontier
-    groups, each built when first asked for.
+    collapsed grid, the traversable mask at each clearance and the frontier groups, each
+    built when first asked for.
 
     A planner keeps the last one while the collapsed grid stays the same (`of`), so the
     robots a core plans against one map build them once: after a teammate's panorama near a
@@ -36,7 +35,6 @@ class MapViews:
     def __init__(self, collapsed: np.ndarray):
         self.collapsed = collapsed
         self._traversable: dict[float, np.ndarray] = {}
-        self._regions: dict[float, np.ndarray] = {}
         self._groups: dict[int, list] = {}
 
     @classmethod
@@ -52,12 +50,6 @@ class MapViews:
         if radius_cells not in self._traversable:
             self._traversable[radius_cells] = traversable_mask(self.collapsed, radius_cells)
         return self._traversable[radius_cells]
-
-    def regions(self, radius_cells: float) -> np.ndarray:
-        """planning.regions of the traversable mask at this radius."""
-        if radius_cells not in self._regions:
-            self._regions[radius_cells] = regions(self.traversable(radius_cells))
-        return self._regions[radius_cells]
 
     def frontier_groups(self, min_size: int) -> list:
         if min_size not in self._groups:
@@ -149,19 +141,12 @@ def ground_out_of_trap(grid: AngleGrid, ground: Ground, request: PlanRequest, o:
         return None
     cells = np.stack(g.cell_from_world(captures[:, 0], captures[:, 1]), axis=1).astype(np.int64)
     window = math.ceil(o.start_snap_m / g.resolution_m)
-    cut = _cut_off(np.isfinite(ground.costs), cells, window)
+    cut = _cut_off(ground.costs, cells, window)
     if not cut.any():
         return None
-    # Whether half the clearance reaches a place cut off, from the map's regions: the search
-    # below costs as much as the rest of a decision, and it mostly finds none.
-    half = _radius_cells(o.robot_radius_m / 2, g.resolution_m)
-    start = _start_cell(g, ground.views.traversable(half), request.robot_xy, o)
-    if start is None:
-        return None
-    labels = ground.views.regions(half)
-    if _cut_off(labels == labels[start], cells[cut], window).all():
-        return None
     wider = _ground_at(grid, ground.views, request.robot_xy, o, o.robot_radius_m / 2)
+    if wider.start is None or _cut_off(wider.costs, cells[cut], window).all():
+        return None
     # Goals: poses at the full clearance, off the ground the robot has (one there would
     # not get it out, and one by a wall only the half clearance allows is no better).
     outside = np.where(ground.traversable & ~np.isfinite(ground.costs), wider.costs, np.inf)
@@ -173,18 +158,28 @@ def ground_out_of_trap(grid: AngleGrid, ground: Ground, request: PlanRequest, o:
 
 
 @njit(cache=True, nogil=True)
-def _cut_off(reached, cells, window):
-    """bool (n,): no cell within window cells (a square) of cells[i] is reached (bool
-    (rows, cols)); a cell off the grid is cut off."""
-    rows, cols = reached.shape
+def _cut_off(costs, cells, window):
+    """bool (n,): no cell within window cells (a square) of cells[i] has a finite cost;
+    a cell off the grid is cut off."""
+    rows, cols = costs.shape
     out = np.ones(cells.shape[0], dtype=np.bool_)
     for i in range(cells.shape[0]):
         r, c = cells[i, 0], cells[i, 1]
         if 0 <= r < rows and 0 <= c < cols:
             r0, r1 = max(0, r - window), min(rows, r + window + 1)
             c0, c1 = max(0, c - window), min(cols, c + window + 1)
-            out[i] = not reached[r0:r1, c0:c1].any()
+            out[i] = not _any_finite(costs, r0, r1, c0, c1)
     return out
+
+
+@njit(cache=True, nogil=True)
+def _any_finite(costs, r0, r1, c0, c1):
+    """Whether costs[r0:r1, c0:c1] holds a finite value; stops at the first."""
+    for r in range(r0, r1):
+        for c in range(c0, c1):
+            if costs[r, c] < np.inf:
+                return True
+    return False
 
 
 def _in_pocket(ground: Ground, o: PlannerOptions, resolution_m: float) -> bool:
@@ -206,23 +201,14 @@ def _finite_at_least(values, count):
 
 def _ground_at(grid: AngleGrid, views: MapViews, robot_xy, options: PlannerOptions, radius_m):
     g = grid.geometry
-    traversable = views.traversable(_radius_cells(radius_m, g.resolution_m))
-    start = _start_cell(g, traversable, robot_xy, options)
+    traversable = views.traversable(round(radius_m / g.resolution_m, 6))
+    row, col = g.cell_of_point(*robot_xy)
+    start: tuple[int, int] | None = (row, col)
+    if not (g.contains(row, col) and traversable[row, col]):
+        start = nearest_traversable(traversable, (row, col), options.start_snap_m / g.resolution_m)
     if start is None:
         return Ground(views, traversable, None, np.full(g.shape, np.inf))
     return Ground(views, traversable, start, path_costs(traversable, start, g.resolution_m))
-
-
-def _radius_cells(radius_m: float, resolution_m: float) -> float:
-    return round(radius_m / resolution_m, 6)
-
-
-def _start_cell(g, traversable, robot_xy, options: PlannerOptions) -> tuple[int, int] | None:
-    """The robot's cell if traversable, else the nearest within start_snap_m, else None."""
-    row, col = g.cell_of_point(*robot_xy)
-    if g.contains(row, col) and traversable[row, col]:
-        return (row, col)
-    return nearest_traversable(traversable, (row, col), options.start_snap_m / g.resolution_m)
 
 
 def open_frontiers(grid: AngleGrid, ground: Ground, request: PlanRequest, o: PlannerOptions):

@@ -122,15 +122,16 @@ def test_a_robot_in_a_pocket_plans_at_half_its_clearance():
     st.integers(0, 10).flatmap(lambda n: arrays(np.int64, (n, 2), elements=st.integers(-3, 17))),
     st.integers(0, 4),
 )
-def test_cut_off_equals_a_search_of_the_window(reached, cells, window):
+def test_cut_off_equals_a_search_of_the_window(finite, cells, window):
     from server.explore.ground import _cut_off
 
+    costs = np.where(finite, 1.0, np.inf)
     expected = []
     for r, c in cells:
         inside = 0 <= r < 12 and 0 <= c < 15
-        near = reached[max(0, r - window) : r + window + 1, max(0, c - window) : c + window + 1]
+        near = finite[max(0, r - window) : r + window + 1, max(0, c - window) : c + window + 1]
         expected.append(not (inside and near.any()))
-    np.testing.assert_array_equal(_cut_off(reached, cells, window), np.array(expected, bool))
+    np.testing.assert_array_equal(_cut_off(costs, cells, window), np.array(expected, bool))
 
 
 def _trap(team_capture_in_far_room: bool):
@@ -237,8 +238,7 @@ def test_a_robot_shut_in_where_it_stands_plans_from_its_cell_at_half_its_clearan
 
 
 def test_a_team_panorama_beyond_a_gap_too_narrow_at_half_the_clearance_proves_nothing():
-    """A 0.15 m gap is shut at half the clearance too: the half-clearance ground's regions
-    say so without a search, as the search itself would, and the robot stays as it was."""
+    """A 0.15 m gap is shut at half the clearance too: the robot stays on the ground it has."""
     from server.explore.decision import PlannerOptions
     from server.explore.ground import (
         MapViews,
@@ -255,7 +255,7 @@ def test_a_team_panorama_beyond_a_gap_too_narrow_at_half_the_clearance_proves_no
     ground = robot_ground(shut.grid, shut.robot_xy, o)
     half = _ground_at(shut.grid, MapViews(shut.grid.collapsed()), shut.robot_xy, o, 0.1)
     beyond = np.array([shut.grid.geometry.cell_of_point(4.5, 1.1)], dtype=np.int64)
-    assert _cut_off(np.isfinite(half.costs), beyond, 10).all()
+    assert _cut_off(half.costs, beyond, 10).all()
     assert ground_out_of_trap(shut.grid, ground, shut, o) is None
 
 

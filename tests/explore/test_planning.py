@@ -25,7 +25,6 @@ from server.explore.planning import (
     nearest_traversable,
     path_costs,
     path_length_m,
-    regions,
     skeleton_cells,
     traversable_mask,
 )
@@ -121,27 +120,6 @@ def test_dijkstra_equals_bellman_ford(case):
     assert costs.shape == traversable.shape and costs.dtype == np.float64
     assert np.array_equal(np.isinf(costs), np.isinf(expected))
     np.testing.assert_allclose(costs[np.isfinite(costs)], expected[np.isfinite(expected)])
-
-
-@settings(deadline=None, max_examples=300)
-@given(
-    st.tuples(st.integers(1, 9), st.integers(1, 9)).flatmap(
-        lambda shape: arrays(np.bool_, shape, elements=st.sampled_from([True, True, False]))
-    )
-)
-def test_regions_are_what_bellman_ford_reaches_from_each_cell(traversable):
-    """Two cells share a label exactly when the move model connects them (diagonal steps
-    only between two open sides), labels run 1.. in row-major order of first cells, and
-    blocked cells are 0."""
-    labels = regions(traversable)
-    assert labels.dtype == np.int32 and labels.shape == traversable.shape
-    np.testing.assert_array_equal(labels == 0, ~traversable)
-    for start in zip(*np.nonzero(traversable), strict=True):
-        reached = np.isfinite(bellman_ford(traversable, start))
-        np.testing.assert_array_equal(labels == labels[start], reached)
-    flat = labels.reshape(-1)
-    in_order_met = list(dict.fromkeys(flat[flat > 0].tolist()))
-    assert in_order_met == list(range(1, len(in_order_met) + 1))
 
 
 @settings(deadline=None, max_examples=300)
