@@ -116,13 +116,35 @@ class PanoramaSensor:
 
 
 @njit(cache=True, nogil=True)
-def _scan_codes(
-    gx, gy, angles, ranges_cells, z_max_cells, rows, cols, layer_of_beam, codes, r0, c0, touched
+def _window_counts(
+    gx,
+    gy,
+    angles,
+    ranges_cells,
+    z_max_cells,
+    rows,
+    cols,
+    layer_of_beam,
+    windows,
+    r0,
+    c0,
+    free_count,
+    occupied_count,
 ):
-    """Fill codes (L, h, w), zero on entry, for one scan; occupied beats free, each cell
-    updated once per layer. Returns how many codes it set, their flat indices in touched."""
-    n_layers, h, w = codes.shape
-    n_touched = 0
+    """Add to each cell and layer one count per frame (a scan of the beams its window sees)
+    that updates it: occupied in the incidence layer of a hit's end cell, free in every
+    layer of a cell a beam crosses; occupied beats free within a frame, and a frame counts a
+    cell's layer once.
+
+    Each beam is traced once, and marks the frames that see it (at most 127: two 64-bit
+    words) in a set per cell: the frames whose beams crossed it, and per layer those whose
+    beams hit it there. A cell's counts are then the sizes of those sets. (A frame at a time
+    traced every beam about 17 times, once per frame that sees it.)
+    """
+    n_layers, h, w = free_count.shape
+    crossed = np.zeros((h, w, 2), dtype=np.uint64)
+    hits = np.zeros((n_layers, h, w, 2), dtype=np.uint64)
+    frames = np.zeros(2, dtype=np.uint64)
     size = int(2 * z_max_cells) + 8
     out_r = np.empty(size, dtype=np.int64)
     out_c = np.empty(size, dtype=np.int64)
@@ -130,6 +152,12 @@ def _scan_codes(
         rng = ranges_cells[k]
         if not (rng > 0.0) or math.isnan(rng):
             continue  # no return, or too close to tell: the beam says nothing
+        frames[0] = frames[1] = 0
+        for f in range(windows.shape[0]):
+            if windows[f, k]:
+                frames[f >> 6] |= np.uint64(1) << np.uint64(f & 63)
+        if frames[0] == 0 and frames[1] == 0:
+            continue
         hit = rng < z_max_cells
         # A hit's end cell is the one just behind the measured surface, and a no-return ends
         # just short of z_max: an end exactly on a cell edge does not depend on rounding.
@@ -150,73 +178,29 @@ def _scan_codes(
             offset = (out_c[i] + 0.5 - gx) * sin_a - (out_r[i] + 0.5 - gy) * cos_a
             if i > 0 and abs(offset) >= half_width:  # the sensor's own cell is always crossed
                 continue
-            rr = out_r[i] - r0
-            cc = out_c[i] - c0
-            for layer in range(n_layers):
-                if codes[layer, rr, cc] == 0:
-                    codes[layer, rr, cc] = -1
-                    touched[n_touched] = (layer * h + rr) * w + cc
-                    n_touched += 1
+            cell = crossed[out_r[i] - r0, out_c[i] - c0]
+            cell[0] |= frames[0]
+            cell[1] |= frames[1]
         if hit and last_in_grid:
-            layer = layer_of_beam[k]
-            rr = out_r[n - 1] - r0
-            cc = out_c[n - 1] - c0
-            if codes[layer, rr, cc] == 0:
-                touched[n_touched] = (layer * h + rr) * w + cc
-                n_touched += 1
-            codes[layer, rr, cc] = 1
-    return n_touched
+            cell = hits[layer_of_beam[k], out_r[n - 1] - r0, out_c[n - 1] - c0]
+            cell[0] |= frames[0]
+            cell[1] |= frames[1]
+    for layer in range(n_layers):
+        for i in range(h):
+            for j in range(w):
+                hit_0, hit_1 = hits[layer, i, j, 0], hits[layer, i, j, 1]
+                free_0, free_1 = crossed[i, j, 0] & ~hit_0, crossed[i, j, 1] & ~hit_1
+                occupied_count[layer, i, j] += np.int8(_bit_count(hit_0) + _bit_count(hit_1))
+                free_count[layer, i, j] += np.int8(_bit_count(free_0) + _bit_count(free_1))
 
 
 @njit(cache=True, nogil=True)
-def _window_counts(
-    gx,
-    gy,
-    angles,
-    ranges_cells,
-    z_max_cells,
-    rows,
-    cols,
-    layer_of_beam,
-    windows,
-    r0,
-    c0,
-    free_count,
-    occupied_count,
-):
-    """Accumulate, over the frames' windows, one scan's codes each into the counts.
-
-    Only the codes a scan set are counted and cleared again: a frame's beams cross a small
-    part of the panorama's window, and a pass over the whole window per frame (108 of them)
-    took most of a panorama's update."""
-    codes = np.zeros(free_count.shape, dtype=np.int8)
-    flat_codes = codes.reshape(-1)
-    flat_free = free_count.reshape(-1)
-    flat_occupied = occupied_count.reshape(-1)
-    touched = np.empty(codes.size, dtype=np.int64)
-    for f in range(windows.shape[0]):
-        sel = np.flatnonzero(windows[f])
-        n_touched = _scan_codes(
-            gx,
-            gy,
-            angles[sel],
-            ranges_cells[sel],
-            z_max_cells,
-            rows,
-            cols,
-            layer_of_beam[sel],
-            codes,
-            r0,
-            c0,
-            touched,
-        )
-        for t in range(n_touched):
-            i = touched[t]
-            if flat_codes[i] > 0:
-                flat_occupied[i] += 1
-            else:
-                flat_free[i] += 1
-            flat_codes[i] = 0
+def _bit_count(x):
+    """The number of set bits of a uint64, by adding neighbouring fields of bits."""
+    x = x - ((x >> np.uint64(1)) & np.uint64(0x5555555555555555))
+    x = (x & np.uint64(0x3333333333333333)) + ((x >> np.uint64(2)) & np.uint64(0x3333333333333333))
+    x = (x + (x >> np.uint64(4))) & np.uint64(0x0F0F0F0F0F0F0F0F)
+    return (x * np.uint64(0x0101010101010101)) >> np.uint64(56)
 
 
 @njit(cache=True, nogil=True)

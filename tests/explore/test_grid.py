@@ -296,13 +296,13 @@ def test_scan_update_matches_the_per_beam_oracle(x, y, beams, layers):
     st.floats(-1.5, 1.2),
     st.floats(-4.0, 4.0),
     st.lists(st.tuples(st.floats(0, 2 * math.pi), ranges_st), min_size=1, max_size=60),
-    st.integers(1, 24),
+    st.sampled_from([1, 2, 17, 63, 64, 65, 108, 127]),
     st.floats(5.0, 360.0),
     st.sampled_from([1, 4]),
 )
 def test_a_panoramas_update_is_the_sum_of_its_frames_scans(x, y, yaw, beams, scans, fov, layers):
     """Each frame counts once per cell and layer (the per-beam oracle above checks one
-    scan); the panorama adds its frames up, whatever the earlier frames left behind."""
+    scan), and the panorama adds its frames up, up to the 127 a sensor may have."""
     angles = np.array([a for a, _ in beams])
     ranges = np.array([r for _, r in beams])
     sensor = PanoramaSensor(scans, fov)

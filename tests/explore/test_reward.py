@@ -333,18 +333,23 @@ def test_the_surface_recomputes_only_the_beams_that_read_changed_cells():
     assert surface.invalidate(np.zeros(geometry.shape, dtype=bool)) == 0
 
 
-def test_the_beam_check_matches_a_brute_force_oracle():
+@pytest.mark.parametrize("patch", [(0, 60, 0, 60), (44, 52, 3, 9)], ids=["scattered", "a patch"])
+def test_the_beam_check_matches_a_brute_force_oracle(patch):
     """Which beams go stale after a change, against walking every template beam in Python:
-    a beam is stale exactly when one of the cells it read changed."""
-    geometry = GridGeometry(0.0, 0.0, RES, rows=60, cols=60)
+    a beam is stale exactly when one of the cells it read changed. The changes are scattered
+    over the grid, or all in one corner (as a panorama's are), where most poses are out of
+    their reach."""
+    size = 60 if patch[1] == 60 else 150
+    geometry = GridGeometry(0.0, 0.0, RES, rows=size, cols=size)
     rng = np.random.default_rng(3)
-    prob = rng.choice([0.0067, 0.5, 0.9933], size=(4, 60, 60)).astype(np.float32)
+    prob = rng.choice([0.0067, 0.5, 0.9933], size=(4, size, size)).astype(np.float32)
     surface = RewardSurface.for_grid(geometry, beams=72)
-    poses = rng.integers(0, 60, size=(40, 2))
+    poses = rng.integers(0, size, size=(40 if size == 60 else 300, 2))
     poses = np.unique(poses, axis=0)
     surface.evaluate(prob, poses)
-    changed = np.zeros((60, 60), dtype=bool)
-    changed[rng.integers(0, 60, 12), rng.integers(0, 60, 12)] = True
+    changed = np.zeros((size, size), dtype=bool)
+    r0, r1, c0, c1 = patch
+    changed[rng.integers(r0, r1, 12), rng.integers(c0, c1, 12)] = True
     reads, _ = surface.beam_state(poses)
     surface.invalidate(changed)
     _, dirty = surface.beam_state(poses)
@@ -354,7 +359,7 @@ def test_the_beam_check_matches_a_brute_force_oracle():
         for b in range(t.beam_count):
             cells = t.beam_cells(b)[: reads[i, b]]
             rr, cc = r0 + cells[:, 0], c0 + cells[:, 1]
-            inside = (rr >= 0) & (rr < 60) & (cc >= 0) & (cc < 60)
+            inside = (rr >= 0) & (rr < size) & (cc >= 0) & (cc < size)
             expected[i, b] = changed[rr[inside], cc[inside]].any()
     np.testing.assert_array_equal(dirty, expected)
     assert expected.any() and not expected.all()
