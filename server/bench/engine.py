@@ -228,13 +228,15 @@ def exploration_state(world: OccupancyMap, start_xy, panoramas: int, options: Pl
 
 
 def bench_incremental(world, start_xy, panoramas, options, log) -> dict:
-    """One more panorama: apply, invalidate and re-evaluate vs recomputing every candidate."""
+    """One more panorama: apply, invalidate and re-evaluate vs recomputing every candidate;
+    the panorama's grid update (its 108 frames' counts, applied) is also timed alone."""
     grid, planner, xy, captures, angles = exploration_state(world, start_xy, panoramas, options)
     z_max = options.model.z_max_m
     ranges = ground_truth_scan(world.obstacles, world.geometry, *xy, angles, z_max)
     request = PlanRequest(grid, xy, captures=tuple(captures))
     t0 = time.perf_counter()
     changed = grid.apply(grid.panorama_update(*xy, 0.0, angles, ranges, z_max))
+    update = time.perf_counter() - t0
     invalidated = planner.surface(grid).invalidate(changed)
     stale_beams = planner.surface(grid).stale_beams
     decision = planner.plan(request)
@@ -248,7 +250,7 @@ def bench_incremental(world, start_xy, panoramas, options, log) -> dict:
     log(
         f"after {len(captures)} panoramas: {decision.candidate_count} candidates, "
         f"{invalidated} with stale beams ({stale_beams} beams recomputed); "
-        f"incremental {incremental:.3f} s, full {full:.3f} s; "
+        f"incremental {incremental:.3f} s (the grid update {update:.4f} s), full {full:.3f} s; "
         f"same rewards: {same}, same goal: {decision.goal_xy == full_decision.goal_xy}"
     )
     return {
@@ -257,6 +259,7 @@ def bench_incremental(world, start_xy, panoramas, options, log) -> dict:
         "recomputed": invalidated,
         "recomputed_beams": stale_beams,
         "incremental_seconds": round(incremental, 4),
+        "update_seconds": round(update, 4),
         "full_seconds": round(full, 4),
         "same_rewards": bool(same),
     }

@@ -236,12 +236,15 @@ class RewardSurface:
         self._cells = np.empty((0, 2), dtype=np.int64)
         self._used = 0
         self._crossings = beam_crossings(templates)
-        self.stale_beams = 0
-        """Beams waiting to be recomputed, after the last invalidate."""
 
     @classmethod
     def for_grid(cls, geometry: GridGeometry, beams=360, model=None, subset="all"):
         return cls(geometry, beam_templates(beams, geometry.resolution_m, model, subset))
+
+    @property
+    def stale_beams(self) -> int:
+        """Beams waiting to be recomputed."""
+        return int(self._dirty[: self._used].sum())
 
     @property
     def cache_bytes(self) -> int:
@@ -262,12 +265,12 @@ class RewardSurface:
             return 0
         cells = self._cells[: self._used]
         changed_cells, tiles = changed_tiles(changed)
-        mark_dirty(changed_cells, tiles, cells, self._crossings, self._reads, self._dirty)
-        dirty = self._dirty[: self._used]
-        stale = dirty.any(axis=1)
-        self.rewards[cells[stale, 0], cells[stale, 1]] = np.nan
-        self.stale_beams = int(dirty.sum())
-        return int(stale.sum())
+        newly = np.zeros(self._used, dtype=bool)
+        mark_dirty(changed_cells, tiles, cells, self._crossings, self._reads, self._dirty, newly)
+        # A cached pose's reward is NaN exactly while one of its beams is stale, so only the
+        # poses that just lost a beam change: no pass over the whole beam table.
+        self.rewards[cells[newly, 0], cells[newly, 1]] = np.nan
+        return int(np.isnan(self.rewards[cells[:, 0], cells[:, 1]]).sum())
 
     def evaluate(self, prob, cells: np.ndarray) -> np.ndarray:
         """Rewards at cells (n, 2), computing only the beams not cached.

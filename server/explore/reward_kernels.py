@@ -319,8 +319,9 @@ def sum_rows(values, slots, out):
 
 
 @njit(parallel=True, cache=True, nogil=True)
-def mark_dirty(changed, tiles, cells, crossings, reads, dirty):
-    """Flag the beams of cached poses that read a changed cell.
+def mark_dirty(changed, tiles, cells, crossings, reads, dirty, newly):
+    """Flag the beams of cached poses that read a changed cell; newly[i]: pose i had a beam
+    flagged that was not already.
 
     cells: int64 (n, 2), the cached poses, row i of reads and dirty being pose i.
     changed: int64 (m, 2) changed cells, grouped by square tile; tiles: (tile size, tile
@@ -345,5 +346,6 @@ def mark_dirty(changed, tiles, cells, crossings, reads, dirty):
                     o = (dr + reach) * width + dc + reach
                     for e in range(cross_start[o], cross_start[o + 1]):
                         b = cross_beam[e]
-                        if cross_k[e] < reads[s, b]:
+                        if cross_k[e] < reads[s, b] and not dirty[s, b]:
                             dirty[s, b] = True
+                            newly[s] = True
