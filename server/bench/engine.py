@@ -239,6 +239,8 @@ def bench_incremental(world, start_xy, panoramas, options, log) -> dict:
     update = time.perf_counter() - t0
     invalidated = planner.surface(grid).invalidate(changed)
     stale_beams = planner.surface(grid).stale_beams
+    # Exploring candidates read the collapsed view's cache: it must forget too (as observe).
+    planner.collapsed_surface(grid).invalidate(changed)
     decision = planner.plan(request)
     incremental = time.perf_counter() - t0
     surface = planner.surface(grid)
@@ -262,6 +264,7 @@ def bench_incremental(world, start_xy, panoramas, options, log) -> dict:
         "update_seconds": round(update, 4),
         "full_seconds": round(full, 4),
         "same_rewards": bool(same),
+        "same_goal": decision.goal_xy == full_decision.goal_xy,
     }
 
 
