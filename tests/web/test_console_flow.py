@@ -272,9 +272,10 @@ def test_a_refused_action_is_explained(page, server, client):
     assert client.post(f"/api/missions/{mission_id}/stop").status_code == 200
     expect(page.locator("#mission-status")).to_have_text("stopped")
     expect(page.locator("#action-start")).to_be_disabled()
-    # As if the page had not heard of the stop yet: the button is enabled by hand.
-    page.eval_on_selector("#action-start", "button => { button.disabled = false; }")
-    page.click("#action-start")
+    # As if the page had not heard of the stop yet: the button is enabled by hand and
+    # clicked in the same script, so that no re-render from the live feed disables it again
+    # in between (a fresh-clone run caught that: the click fell on a disabled button).
+    page.eval_on_selector("#action-start", "button => { button.disabled = false; button.click(); }")
     refused = client.post(f"/api/missions/{mission_id}/start")
     assert refused.status_code == 409
     error = page.locator(".notice.error")
