@@ -237,10 +237,9 @@ def bench_incremental(world, start_xy, panoramas, options, log) -> dict:
     t0 = time.perf_counter()
     changed = grid.apply(grid.panorama_update(*xy, 0.0, angles, ranges, z_max))
     update = time.perf_counter() - t0
-    invalidated = planner.surface(grid).invalidate(changed)
+    planner.observe(changed)  # both reward caches, the collapsed view's included
+    invalidated = planner.surface(grid).stale_poses
     stale_beams = planner.surface(grid).stale_beams
-    # Exploring candidates read the collapsed view's cache: it must forget too (as observe).
-    planner.collapsed_surface(grid).invalidate(changed)
     decision = planner.plan(request)
     incremental = time.perf_counter() - t0
     surface = planner.surface(grid)
@@ -249,11 +248,12 @@ def bench_incremental(world, start_xy, panoramas, options, log) -> dict:
     full_decision, full = _timed(CsqmiPlanner(options, fresh).plan, request)
     known = ~np.isnan(cached)
     same = np.array_equal(fresh.rewards[known], cached[known])
+    same_goal = decision.goal_xy == full_decision.goal_xy
     log(
         f"after {len(captures)} panoramas: {decision.candidate_count} candidates, "
         f"{invalidated} with stale beams ({stale_beams} beams recomputed); "
         f"incremental {incremental:.3f} s (the grid update {update:.4f} s), full {full:.3f} s; "
-        f"same rewards: {same}, same goal: {decision.goal_xy == full_decision.goal_xy}"
+        f"same rewards: {same}, same goal: {same_goal}"
     )
     return {
         "panoramas": len(captures),
@@ -264,7 +264,7 @@ def bench_incremental(world, start_xy, panoramas, options, log) -> dict:
         "update_seconds": round(update, 4),
         "full_seconds": round(full, 4),
         "same_rewards": bool(same),
-        "same_goal": decision.goal_xy == full_decision.goal_xy,
+        "same_goal": same_goal,
     }
 
 

@@ -247,6 +247,12 @@ class RewardSurface:
         return int(self._dirty[: self._used].sum())
 
     @property
+    def stale_poses(self) -> int:
+        """Cached poses with a beam waiting to be recomputed (their rewards read NaN)."""
+        cells = self._cells[: self._used]
+        return int(np.isnan(self.rewards[cells[:, 0], cells[:, 1]]).sum())
+
+    @property
     def cache_bytes(self) -> int:
         tables = (self._values, self._reads, self._dirty, self._cells, self._slot)
         return sum(t.nbytes for t in tables)
@@ -270,7 +276,7 @@ class RewardSurface:
         # A cached pose's reward is NaN exactly while one of its beams is stale, so only the
         # poses that just lost a beam change: no pass over the whole beam table.
         self.rewards[cells[newly, 0], cells[newly, 1]] = np.nan
-        return int(np.isnan(self.rewards[cells[:, 0], cells[:, 1]]).sum())
+        return self.stale_poses
 
     def evaluate(self, prob, cells: np.ndarray) -> np.ndarray:
         """Rewards at cells (n, 2), computing only the beams not cached.
