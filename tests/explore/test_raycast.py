@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -37,14 +38,25 @@ def brute_force_cells(x0, y0, x1, y1) -> list[tuple[int, int]]:
     x = x0 + t * (x1 - x0)
     y = y0 + t * (y1 - y0)
     keep = ~((np.abs(x - np.round(x)) < SLACK) & (np.abs(y - np.round(y)) < SLACK))
-    rows = np.floor(y[keep]).astype(np.int64)
-    cols = np.floor(x[keep]).astype(np.int64)
+    rows = _exact_floor(y, y0, y1, n)[keep]
+    cols = _exact_floor(x, x0, x1, n)[keep]
     seen: dict[tuple[int, int], None] = {}
     change = np.ones(len(rows), dtype=bool)
     change[1:] = (rows[1:] != rows[:-1]) | (cols[1:] != cols[:-1])
     for r, c in zip(rows[change].tolist(), cols[change].tolist(), strict=True):
         seen.setdefault((r, c), None)
     return list(seen)
+
+
+def _exact_floor(v, a0, a1, n) -> np.ndarray:
+    """floor of the samples v[k] = a0 + (k + 0.5) / n * (a1 - a0): from the floats, except
+    within SLACK of an integer, where the sample's exact value decides (a float sample of a
+    segment 1e-16 below a grid line can round onto it)."""
+    out = np.floor(v).astype(np.int64)
+    for k in np.flatnonzero(np.abs(v - np.round(v)) < SLACK).tolist():
+        exact = Fraction(a0) + Fraction(2 * k + 1, 2 * n) * (Fraction(a1) - Fraction(a0))
+        out[k] = math.floor(exact)
+    return out
 
 
 def clipped_length(x0, y0, x1, y1, row, col, slack=SLACK) -> float:
@@ -80,6 +92,7 @@ def is_subsequence(needle, haystack) -> bool:
 @example((1.0, 3.0, 5.0, 3.0))  # along a grid line
 @example((1.25, 1.25, 1.25, 1.25))  # a point
 @example((-4.0, 0.0, 0.0, 5.999999999999999))  # passes 4e-16 from a corner
+@example((0.0, 5.999999999999999, 3.0, 6.0))  # 1e-16 below a grid line until its end
 def test_traversal_matches_the_supersampled_brute_force(seg):
     x0, y0, x1, y1 = seg
     cells = [tuple(rc) for rc in segment_cells(x0, y0, x1, y1).tolist()]
