@@ -16,6 +16,7 @@ from server.explore.grid import AngleGrid
 NO_REACHABLE_CANDIDATE = "no reachable candidate"
 EXPLORED = "best reward below threshold"
 LIFTS_LITTLE = "refining views lift little"
+REFINE_BUDGET_SPENT = "refining budget spent"
 NO_FRONTIER = "no reachable frontier"
 ROBOT_BLOCKED = "robot is not on traversable ground"
 
@@ -190,6 +191,14 @@ class PlannerOptions:
     at 3 on the benchmark and the held-out plans: it gained three end targets (two of them
     corridor panorama bounds) and lost three, with the curves a little worse
     (docs/results.md; examples/05_refine_lift_bar.py checks bars offline), so it is off."""
+    refine_budget: float | None = None
+    """Refining stops once the team's refining panoramas reach this many times its
+    exploring ones (a robot's first panorama, where it starts, counts as exploring); None:
+    no such budget. A cap on what refining may add to the mission, in the unit an operator
+    budgets in: at 0.75, a mission refines for at most three panoramas of every four it
+    explored with. Tried at 0.75 on 64 plans: every panorama bound met (64 against 60), the
+    gaps and the time target unmoved, but the final seen share 0.5-0.9 pp higher and the
+    hallway's bound below augmented frontier lost, so it is off (docs/results.md)."""
     refine_walls: str = "seen"
     """Which known wall faces refine_order "pixels" counts: "seen", the faces whose side a
     robot has seen (the live quality map's walls); "all", every face between a known wall
@@ -338,6 +347,8 @@ class PlannerOptions:
             raise ValueError(f"explore nearest must be >= 1, got {self.explore_nearest}")
         if self.refine_pool < 1:
             raise ValueError(f"refine pool must be >= 1, got {self.refine_pool}")
+        if self.refine_budget is not None and not self.refine_budget >= 0:
+            raise ValueError(f"refine budget must be >= 0, got {self.refine_budget}")
         if self.refine_min_lift is not None and self.refine_min_lift < 1:
             raise ValueError(f"refine min lift must be >= 1, got {self.refine_min_lift}")
         if self.leave_weight is not None and self.leave_weight < 0:
@@ -423,6 +434,9 @@ class PlanRequest:
     at 20 px or more (refine_order "pixels"); None, or a None answer: not known."""
     full_poorly_imaged: Callable[[], float | None] | None = None
     """The same share among the full 10 cm segments only (refine_full_share)."""
+    panoramas_by_phase: tuple[int, int] | None = None
+    """The team's panoramas taken at exploring and at refining goals (refine_budget);
+    None: not known."""
 
 
 @dataclass(frozen=True)

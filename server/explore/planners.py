@@ -22,6 +22,7 @@ from server.explore.decision import (
     LIFTS_LITTLE,
     NO_FRONTIER,
     NO_REACHABLE_CANDIDATE,
+    REFINE_BUDGET_SPENT,
     ROBOT_BLOCKED,
     Decision,
     PlannerOptions,
@@ -98,6 +99,14 @@ class Planner(ABC):
 def _noting(decision: Decision, ground: Ground) -> Decision:
     """The decision with its ground's note (why it planned at half the clearance), if any."""
     return decision if ground.note is None else replace(decision, ground_detail=ground.note)
+
+
+def _refine_budget_spent(request: PlanRequest, o: PlannerOptions) -> bool:
+    """Whether the team's refining panoramas have reached refine_budget x its exploring ones."""
+    if o.refine_budget is None or request.panoramas_by_phase is None:
+        return False
+    explored, refined = request.panoramas_by_phase
+    return refined >= o.refine_budget * explored
 
 
 def _stop(
@@ -249,6 +258,9 @@ class CsqmiPlanner(Planner):
         if best is not None and exploring[best] and o.explore_order > 1:
             pool = eligible & exploring
             best, ordered = _first_in_order(ground, cells, reward, ratio, pool, best, g, o)
+        spent = best is not None and not exploring[best] and _refine_budget_spent(request, o)
+        if spent:
+            best = None
         lift = None
         if (
             best is not None and not exploring[best] and o.refine_order == "pixels"
@@ -271,6 +283,13 @@ class CsqmiPlanner(Planner):
         )  # fmt: skip
         seconds = {"ground": t1 - t0, "reward": t2 - t1}
         counts = (len(cells), int(excluded.sum()))
+        if spent:
+            explored, refined = request.panoramas_by_phase
+            detail = f"{refined} refining panoramas >= {o.refine_budget:g} x {explored} exploring"
+            return _stop(
+                self.name, request, REFINE_BUDGET_SPENT, records, *counts, seconds, detail,
+                o.cost_unit,
+            )  # fmt: skip
         if best is None and lift is not None:
             detail = (
                 f"the best refining view lifts {lift} poorly imaged wall segments "

@@ -39,6 +39,7 @@ _CSQMI_OPTIONS = (
     "refine_order",
     "refine_pool",
     "refine_min_lift",
+    "refine_budget",
     "refine_drive_weight",
     "refine_walls",
     "refine_while_exploring",

@@ -98,6 +98,8 @@ class TeamRobot:
     travelled_m: float = 0.0
     stop_reason: str | None = None
     """Its planner's reason with its numbers, while DONE."""
+    refining_goal: bool = False
+    """Whether its goal is a refining one (the decision's phase)."""
     failed_goals: list[FailedGoal] = field(default_factory=list)
     """Goals it could not reach lately, one per place (the exclusion radius)."""
 
@@ -168,6 +170,9 @@ class MissionCore:
     """How robots that need a goal together share them out: GREEDY or AUCTION."""
     captures: list[TeamCapture] = field(default_factory=list)
     decisions: list[Decision] = field(default_factory=list)
+    refining_panoramas: int = 0
+    """Captures taken at refining goals (the rest explored, or were a robot's first); a
+    restored panorama counts as exploring, since its decision is not replayed."""
     _wall_shares: tuple[int, tuple[float | None, float | None]] | None = field(
         default=None, init=False, repr=False
     )
@@ -215,6 +220,7 @@ class MissionCore:
         """Robot `robot` took a panorama at pose (x, y, yaw) with this planning scan."""
         r = self.robots[robot]
         capture, update = self._insert(r, pose, angles_rad, ranges_m, z_max_m)
+        self.refining_panoramas += r.goal is not None and r.refining_goal
         r.goal = None
         if r.phase in ACTIVE:
             r.phase = Phase.IDLE
@@ -350,6 +356,7 @@ class MissionCore:
             self.grid, (r.x, r.y), self.goals_except(r.index),
             tuple((c.x, c.y) for c in self.captures), r.index, tuple(f.xy for f in failed),
             self.poorly_imaged, self.wall_gains, self.full_poorly_imaged,
+            (len(self.captures) - self.refining_panoramas, self.refining_panoramas),
         )  # fmt: skip
         return self.planner.plan(request)
 
@@ -361,6 +368,7 @@ class MissionCore:
             r.stop_reason = decision.stop_reason
             return self._hold(r, decision.stop_reason or ALL_IDLE, decision)
         r.phase, r.goal, r.stop_reason = Phase.DRIVING, tuple(decision.goal_xy), None
+        r.refining_goal = decision.phase == "refine"
         assignment = Assignment(r.index, r.goal, decision.path_xy, decision)
         r.travelled_m += assignment.path_m
         return assignment

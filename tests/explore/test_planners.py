@@ -18,6 +18,7 @@ from server.explore.planners import (
     EXPLORED,
     LIFTS_LITTLE,
     NO_FRONTIER,
+    REFINE_BUDGET_SPENT,
     ROBOT_BLOCKED,
     CsqmiPlanner,
     FrontierPlanner,
@@ -664,6 +665,41 @@ def test_a_lift_bar_stops_refining_once_no_pooled_view_lifts_enough(lattice_only
     assert CsqmiPlanner(PlannerOptions(**refining)).plan(request(0)).goal_xy is not None
     with pytest.raises(ValueError, match="refine min lift"):
         PlannerOptions(refine_min_lift=0)
+
+
+def test_a_refine_budget_stops_refining_once_spent_and_never_stops_exploring(lattice_only):
+    """refine_budget: a refining goal is refused, with the counts, once the team's refining
+    panoramas reach the budget times its exploring ones; below it the goal is the one taken
+    without a budget. An exploring goal is taken however many panoramas refined."""
+    grid = AngleGrid(ROOM, 4)
+    start = (1.5, 1.5)
+    _observe(grid, _room_solid(), start)
+
+    def plan(counts, budget=0.75, **options):
+        request = PlanRequest(grid, start, captures=(start,), panoramas_by_phase=counts)
+        return CsqmiPlanner(
+            PlannerOptions(candidate_stride=2, refine_budget=budget, **options)
+        ).plan(request)
+
+    refining = dict(frontier_reach_m=0.0, refine_reward=1.0)  # every candidate refines
+    free = CsqmiPlanner(PlannerOptions(candidate_stride=2, **refining)).plan(
+        PlanRequest(grid, start, captures=(start,))
+    )
+    assert free.phase == "refine"
+    for counts in ((4, 3), (4, 5), (0, 0)):
+        stopped = plan(counts, **refining)
+        assert stopped.goal_xy is None and stopped.termination == REFINE_BUDGET_SPENT
+        assert stopped.stop_detail == (
+            f"{counts[1]} refining panoramas >= 0.75 x {counts[0]} exploring"
+        )
+        assert stopped.candidates  # the decision record still shows what was scored
+    for counts in ((4, 2), (8, 5), None):  # under the budget, or counts not known
+        assert plan(counts, **refining).goal_xy == free.goal_xy
+    # Exploring is never held back by it (the room's door is still an open frontier).
+    exploring = plan((1, 100))
+    assert exploring.phase == "explore" and exploring.goal_xy == plan(None).goal_xy
+    with pytest.raises(ValueError, match="refine budget"):
+        PlannerOptions(refine_budget=-0.5)
 
 
 def test_refining_by_pixels_waits_while_a_teammate_explores(lattice_only):

@@ -8,9 +8,11 @@ import math
 import numpy as np
 import pytest
 
+from server.explore.decision import REFINE_BUDGET_SPENT
 from server.explore.geometry import FREE
 from server.explore.grid import AngleGrid
 from server.explore.patches import deserialize_patch
+from server.explore.registry import planner_spec
 from server.missions.core import BUDGET_REACHED
 from server.missions.outputs import run_metrics
 from server.missions.simulation import SimOptions, SimulatedMission
@@ -229,3 +231,20 @@ def test_the_angle_planner_covers_the_hallway():
     metrics = run_metrics(result)
     assert metrics["coverage_line_of_sight"] >= 0.95
     assert metrics["area_covered_m2"] >= 0.9 * metrics["reachable_free_m2"]
+
+
+def test_the_core_counts_the_panoramas_taken_at_refining_goals_for_the_refine_budget():
+    """A capture counts as refining when the robot's goal came from a refining decision;
+    a robot's first panorama and every exploring goal count as exploring. With
+    refine_budget the mission ends on the budget, at the counts its reason gives."""
+    world = load_world("small_house")
+    options = planner_spec("angle").options(refine_budget=0.5)
+    result = SimulatedMission(world, SimOptions(planner_options=options)).run()
+    goals = [d for d in result.decisions if d.goal_xy is not None]
+    refined = sum(d.phase == "refine" for d in goals)
+    explored = len(result.captures) - refined
+    assert refined >= 1 and explored == 1 + sum(d.phase == "explore" for d in goals)
+    last = result.decisions[-1]
+    assert last.termination == REFINE_BUDGET_SPENT
+    assert last.stop_detail == f"{refined} refining panoramas >= 0.5 x {explored} exploring"
+    assert refined == math.ceil(0.5 * explored)
