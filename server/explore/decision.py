@@ -196,9 +196,16 @@ class PlannerOptions:
     exploring ones (a robot's first panorama, where it starts, counts as exploring); None:
     no such budget. A cap on what refining may add to the mission, in the unit an operator
     budgets in: at 0.75, a mission refines for at most three panoramas of every four it
-    explored with. Tried at 0.75 on 64 plans: every panorama bound met (64 against 60), the
-    gaps and the time target unmoved, but the final seen share 0.5-0.9 pp higher and the
-    hallway's bound below augmented frontier lost, so it is off (docs/results.md)."""
+    explored with. Tried at 0.75 on 64 plans, with and without refine_budget_share 0.08:
+    every panorama bound met (64 against 60), the gaps and the time target unmoved, but the
+    final seen share 0.2-0.4 pp higher (0.5-0.9 without the share bar) and the hallway's
+    bound below augmented frontier lost, so it is off (docs/results.md)."""
+    refine_budget_share: float | None = None
+    """With refine_budget: the budget applies only while less than this share of the team's
+    known wall segments is seen under 20 px (the count refine_poor_share reads), so it stops
+    a team whose walls read well imaged, not one that still images them poorly; None: the
+    budget applies whatever the walls read. No share is known on a one-layer grid, so there
+    the budget never applies."""
     refine_walls: str = "seen"
     """Which known wall faces refine_order "pixels" counts: "seen", the faces whose side a
     robot has seen (the live quality map's walls); "all", every face between a known wall
@@ -349,6 +356,8 @@ class PlannerOptions:
             raise ValueError(f"refine pool must be >= 1, got {self.refine_pool}")
         if self.refine_budget is not None and not self.refine_budget >= 0:
             raise ValueError(f"refine budget must be >= 0, got {self.refine_budget}")
+        if self.refine_budget_share is not None and not 0 <= self.refine_budget_share <= 1:
+            raise ValueError(f"refine budget share must be 0-1, got {self.refine_budget_share}")
         if self.refine_min_lift is not None and self.refine_min_lift < 1:
             raise ValueError(f"refine min lift must be >= 1, got {self.refine_min_lift}")
         if self.leave_weight is not None and self.leave_weight < 0:

@@ -101,12 +101,22 @@ def _noting(decision: Decision, ground: Ground) -> Decision:
     return decision if ground.note is None else replace(decision, ground_detail=ground.note)
 
 
-def _refine_budget_spent(request: PlanRequest, o: PlannerOptions) -> bool:
-    """Whether the team's refining panoramas have reached refine_budget x its exploring ones."""
+def _refine_budget_spent(request: PlanRequest, o: PlannerOptions) -> str | None:
+    """Why the refining budget is spent (the counts, and the walls' share with
+    refine_budget_share), or None while it is not."""
     if o.refine_budget is None or request.panoramas_by_phase is None:
-        return False
+        return None
     explored, refined = request.panoramas_by_phase
-    return refined >= o.refine_budget * explored
+    if refined < o.refine_budget * explored:
+        return None
+    detail = f"{refined} refining panoramas >= {o.refine_budget:g} x {explored} exploring"
+    if o.refine_budget_share is None:
+        return detail
+    share = request.poorly_imaged() if request.poorly_imaged is not None else None
+    if share is None or share >= o.refine_budget_share:
+        return None
+    bar = 100 * o.refine_budget_share
+    return f"{detail}, and {100 * share:.1f} % of known wall is under 20 px, < {bar:g} %"
 
 
 def _stop(
@@ -258,8 +268,10 @@ class CsqmiPlanner(Planner):
         if best is not None and exploring[best] and o.explore_order > 1:
             pool = eligible & exploring
             best, ordered = _first_in_order(ground, cells, reward, ratio, pool, best, g, o)
-        spent = best is not None and not exploring[best] and _refine_budget_spent(request, o)
-        if spent:
+        spent = None
+        if best is not None and not exploring[best]:
+            spent = _refine_budget_spent(request, o)
+        if spent is not None:
             best = None
         lift = None
         if (
@@ -283,11 +295,9 @@ class CsqmiPlanner(Planner):
         )  # fmt: skip
         seconds = {"ground": t1 - t0, "reward": t2 - t1}
         counts = (len(cells), int(excluded.sum()))
-        if spent:
-            explored, refined = request.panoramas_by_phase
-            detail = f"{refined} refining panoramas >= {o.refine_budget:g} x {explored} exploring"
+        if spent is not None:
             return _stop(
-                self.name, request, REFINE_BUDGET_SPENT, records, *counts, seconds, detail,
+                self.name, request, REFINE_BUDGET_SPENT, records, *counts, seconds, spent,
                 o.cost_unit,
             )  # fmt: skip
         if best is None and lift is not None:

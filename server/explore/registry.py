@@ -40,6 +40,7 @@ _CSQMI_OPTIONS = (
     "refine_pool",
     "refine_min_lift",
     "refine_budget",
+    "refine_budget_share",
     "refine_drive_weight",
     "refine_walls",
     "refine_while_exploring",

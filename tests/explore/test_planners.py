@@ -700,6 +700,39 @@ def test_a_refine_budget_stops_refining_once_spent_and_never_stops_exploring(lat
     assert exploring.phase == "explore" and exploring.goal_xy == plan(None).goal_xy
     with pytest.raises(ValueError, match="refine budget"):
         PlannerOptions(refine_budget=-0.5)
+    with pytest.raises(ValueError, match="refine budget share"):
+        PlannerOptions(refine_budget_share=1.5)
+
+
+def test_a_refine_budget_with_a_share_stops_only_a_team_whose_walls_read_well_imaged(
+    lattice_only,
+):
+    """refine_budget_share: a spent budget stops refining only while less than that share
+    of the known wall reads under 20 px; at or above it, or with no share known, the
+    robot refines on as without a budget."""
+    grid = AngleGrid(ROOM, 4)
+    start = (1.5, 1.5)
+    _observe(grid, _room_solid(), start)
+    refining = dict(candidate_stride=2, frontier_reach_m=0.0, refine_reward=1.0)
+
+    def plan(share, ask=True):
+        request = PlanRequest(
+            grid, start, captures=(start,), panoramas_by_phase=(4, 3),
+            poorly_imaged=(lambda: share) if ask else None,
+        )  # fmt: skip
+        options = PlannerOptions(**refining, refine_budget=0.75, refine_budget_share=0.08)
+        return CsqmiPlanner(options).plan(request)
+
+    free = CsqmiPlanner(PlannerOptions(**refining)).plan(
+        PlanRequest(grid, start, captures=(start,))
+    )
+    stopped = plan(0.05)
+    assert stopped.goal_xy is None and stopped.termination == REFINE_BUDGET_SPENT
+    assert stopped.stop_detail == (
+        "3 refining panoramas >= 0.75 x 4 exploring, and 5.0 % of known wall is under 20 px, < 8 %"
+    )
+    for share, ask in ((0.08, True), (0.3, True), (None, True), (0.05, False)):
+        assert plan(share, ask).goal_xy == free.goal_xy is not None
 
 
 def test_refining_by_pixels_waits_while_a_teammate_explores(lattice_only):
