@@ -115,8 +115,12 @@ def _refine_budget_spent(request: PlanRequest, o: PlannerOptions) -> str | None:
     share = request.poorly_imaged() if request.poorly_imaged is not None else None
     if share is None or share >= o.refine_budget_share:
         return None
-    bar = 100 * o.refine_budget_share
-    return f"{detail}, and {100 * share:.1f} % of known wall is under 20 px, < {bar:g} %"
+    return f"{detail}, and {_under_20px(share, o.refine_budget_share, 'known wall')}"
+
+
+def _under_20px(share: float, bar: float, what: str) -> str:
+    """A wall share read against its bar, as the stop reasons give it."""
+    return f"{100 * share:.1f} % of {what} is under 20 px, < {100 * bar:g} %"
 
 
 def _stop(
@@ -347,9 +351,7 @@ class CsqmiPlanner(Planner):
             if share is not None and share >= least:
                 return bar, tuple(notes)
             if share is not None:
-                notes.append(
-                    f" ({100 * share:.1f} % of {what} is under 20 px, < {100 * least:g} %)"
-                )
+                notes.append(f" ({_under_20px(share, least, what)})")
         return None, tuple(notes)
 
     def _most_lifting(

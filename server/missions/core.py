@@ -220,7 +220,8 @@ class MissionCore:
         """Robot `robot` took a panorama at pose (x, y, yaw) with this planning scan."""
         r = self.robots[robot]
         capture, update = self._insert(r, pose, angles_rad, ranges_m, z_max_m)
-        self.refining_panoramas += r.goal is not None and r.refining_goal
+        if r.goal is not None and r.refining_goal:
+            self.refining_panoramas += 1
         r.goal = None
         if r.phase in ACTIVE:
             r.phase = Phase.IDLE
