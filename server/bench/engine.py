@@ -53,6 +53,11 @@ def _timed(fn, *args):
 def bench_reward(world, start_xy, radius_m, stride, beams, compare_reference, log) -> dict:
     """Time the full reward surface (after a warm-up); optionally the reference too."""
     scene = known_disk(world, start_xy, radius_m, stride)
+    if len(scene.poses) == 0:
+        raise ValueError(
+            f"no free cell on a stride of {stride} lies within {radius_m:g} m of the start "
+            f"({start_xy[0]:g}, {start_xy[1]:g}): nothing to time"
+        )
     templates = beam_templates(beams, scene.geometry.resolution_m)
     reward_at_cells(scene.prob, scene.poses[:64], templates)  # warm-up: JIT and caches
     (rewards, _), seconds = _timed(reward_at_cells, scene.prob, scene.poses, templates)

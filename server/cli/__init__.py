@@ -14,8 +14,15 @@ from server.cli.serve import add_robot, add_serve
 from server.cli.worlds import add_worlds
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors on one line, as every other error of the command is."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="vantage", description=__doc__)
+    parser = _Parser(prog="vantage", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True)
     # The order of `vantage --help`.
     for add in (

@@ -6,7 +6,16 @@ import argparse
 import json
 from pathlib import Path
 
-from server.cli.common import CliError, emit, log, parse_point, resolve_map, resolve_world
+from server.cli.common import (
+    CliError,
+    emit,
+    log,
+    parse_point,
+    positive_metres,
+    resolve_map,
+    resolve_world,
+    whole_number,
+)
 
 DEFAULT_BENCH_MAP = "small_house"
 
@@ -53,11 +62,16 @@ def _bench(args: argparse.Namespace) -> None:
         return
     world = resolve_map(args.map)
     start = args.start
+    if not world.geometry.contains(*world.geometry.cell_of_point(*start)):
+        raise CliError(f"--start {start[0]:g},{start[1]:g} is outside the map {args.map}")
     options = PlannerOptions(candidate_stride=args.candidate_stride)
     if args.what == "reward":
-        result = engine.bench_reward(
-            world, start, args.known_radius, args.stride, args.beams, args.reference, log
-        )
+        try:
+            result = engine.bench_reward(
+                world, start, args.known_radius, args.stride, args.beams, args.reference, log
+            )
+        except ValueError as exc:
+            raise CliError(str(exc)) from None
         if "reference_seconds" in result:
             ref = result.pop("reference_seconds")
             log(
@@ -116,22 +130,32 @@ def add_bench(commands) -> None:
     )
     bench.add_argument("--map", default=DEFAULT_BENCH_MAP, help="ROS map YAML or shipped map name")
     bench.add_argument("--start", type=parse_point, default=(0.33, -0.27), help="X,Y in metres")
-    bench.add_argument("--known-radius", type=float, default=6.0, help="metres (reward, kernel)")
-    bench.add_argument("--stride", type=int, default=1, help="pose stride in cells (reward)")
-    bench.add_argument("--beams", type=int, default=360, help="beams per panorama (reward)")
+    bench.add_argument(
+        "--known-radius", type=positive_metres, default=6.0, help="metres (reward, kernel)"
+    )
+    bench.add_argument(
+        "--stride", type=whole_number(1), default=1, help="pose stride in cells (reward)"
+    )
+    bench.add_argument(
+        "--beams", type=whole_number(1), default=360, help="beams per panorama (reward)"
+    )
     bench.add_argument(
         "--reference",
         action="store_true",
         help="also time the straightforward numba reward surface (reward)",
     )
-    bench.add_argument("--count", type=int, default=2000, help="beams (kernel), repeats (planner)")
+    bench.add_argument(
+        "--count", type=whole_number(1), default=2000, help="beams (kernel), repeats (planner)"
+    )
     bench.add_argument(
         "--panoramas",
-        type=int,
+        type=whole_number(1),
         default=12,
         help="panoramas explored before measuring (incremental, planner)",
     )
-    bench.add_argument("--candidate-stride", type=int, default=4, help="planner candidate stride")
+    bench.add_argument(
+        "--candidate-stride", type=whole_number(1), default=4, help="planner candidate stride"
+    )
     bench.add_argument(
         "--world",
         help="world for the camera (stitch: hallway), the missions (load: office) "

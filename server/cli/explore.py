@@ -7,7 +7,7 @@ import argparse
 import json
 from pathlib import Path
 
-from server.cli.common import CliError, log, parse_point, resolve_world
+from server.cli.common import CliError, log, parse_point, resolve_world, whole_number
 from server.explore.registry import DEFAULT_PLANNER, PLANNER_NAMES
 from server.missions.core import ASSIGNMENTS, GREEDY
 
@@ -84,7 +84,7 @@ def add_explore(commands) -> None:
         action="append",
         help="X,Y in metres, once per robot (default: the world's starts, then beside the first)",
     )
-    explore.add_argument("--seed", type=int, default=0)
+    explore.add_argument("--seed", type=whole_number(0), default=0)
     explore.add_argument(
         "--assignment",
         default=GREEDY,

@@ -33,6 +33,10 @@ from server.worlds.errors import WorldError
 
 MODES = ("trinary", "scale", "raw")
 MAX_MAP_PIXELS = 25_000_000
+MIN_RESOLUTION_M = 0.001
+MAX_RESOLUTION_M = 1.0
+"""The map resolutions (metres per pixel) read: a robot's clearance, a poster and a 10 cm wall
+segment are cells apart at any of them, and none makes a grid of terabytes."""
 
 
 class MapError(WorldError):
@@ -96,6 +100,11 @@ def parse_metadata(text: str, source: str = "map YAML") -> MapMetadata:
         raise MapError(f"{source}: 'origin' must be three finite numbers [x, y, yaw]")
     if not (math.isfinite(resolution) and resolution > 0):
         raise MapError(f"{source}: 'resolution' must be a positive number, got {resolution}")
+    if not MIN_RESOLUTION_M <= resolution <= MAX_RESOLUTION_M:
+        raise MapError(
+            f"{source}: 'resolution' {resolution:g} m per pixel is outside "
+            f"{MIN_RESOLUTION_M:g}-{MAX_RESOLUTION_M:g} (floor plans are 0.01-0.1)"
+        )
     if not 0.0 <= free < occ <= 1.0:
         raise MapError(f"{source}: need 0 <= free_thresh < occupied_thresh <= 1, got {free}, {occ}")
     mode = str(doc.get("mode", "trinary"))
@@ -263,7 +272,13 @@ def load_map(yaml_path: str | Path) -> OccupancyMap:
     path = Path(yaml_path)
     if not path.is_file():
         raise MapError(f"map YAML not found: {path}")
-    text = path.read_text()
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise MapError(
+            f"{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at {exc.start}); "
+            "give the map's YAML, not its image"
+        ) from None
     meta = parse_metadata(text, str(path))
     image_path = Path(meta.image)
     if not image_path.is_absolute():

@@ -151,8 +151,16 @@ def check_starts(world: World, starts, robot_radius_m: float = DEFAULT_ROBOT_RAD
         if not traversable[r, c]:
             if clearance_m is None:
                 clearance_m = distance_to_mask_cells(world.solid) * res
+            to_wall = clearance_m[r, c]
+            to_edge = min(r + 1, c + 1, geometry.rows - r, geometry.cols - c) * res
+            if to_edge < to_wall:
+                raise WorldError(
+                    f"{where}: too close to the edge of the map of '{world.name}': "
+                    f"{to_edge:.2f} m, the robot needs more than its radius "
+                    f"{robot_radius_m:.2f} m"
+                )
             raise WorldError(
-                f"{where}: too close to a wall: clearance {clearance_m[r, c]:.2f} m, "
+                f"{where}: too close to a wall: clearance {to_wall:.2f} m, "
                 f"the robot needs more than its radius {robot_radius_m:.2f} m"
             )
         for j, (xj, yj) in enumerate(starts[:i]):
@@ -203,7 +211,13 @@ def team_starts(
     if not given:
         given = [tuple(map(float, s)) for s in world.starts[:1]]
         if not given:
-            raise WorldError(f"world '{world.name}' has no default start to place a team by")
+            why = (
+                "it has no free cell, so robots could not stand anywhere"
+                if world.solid.all()
+                else f"no free cell is clear of walls and the map's edge by the robot's radius "
+                f"{robot_radius_m:g} m"
+            )
+            raise WorldError(f"world '{world.name}' has no default start to place a team by: {why}")
     check_starts(world, given[:1], robot_radius_m)
     geometry = world.geometry
     res = geometry.resolution_m

@@ -111,7 +111,6 @@ def test_map_without_free_cells_is_422(client):
 @pytest.mark.parametrize(
     "yaml",
     [
-        "image: a.pgm\nresolution: 1e300\norigin: [0.0, 0.0, 0.0]\n",
         "image: a.pgm\nresolution: 0.05\norigin: [1e300, 0.0, 0.0]\n",
         "image: a.pgm\nresolution: 0.05\norigin: [0.0, -2e6, 0.0]\n",
     ],
@@ -119,6 +118,14 @@ def test_map_without_free_cells_is_422(client):
 def test_map_far_from_the_origin_is_422(client, yaml):
     files = {"yaml": ("a.yaml", yaml), "image": ("a.pgm", room_pgm())}
     assert_message(client.post("/api/maps", data={"name": "far"}, files=files), 422, "within")
+
+
+@pytest.mark.parametrize("resolution", ["1e300", "0.000001"])
+def test_map_at_a_resolution_no_floor_plan_has_is_422(client, resolution):
+    yaml = f"image: a.pgm\nresolution: {resolution}\norigin: [0.0, 0.0, 0.0]\n"
+    files = {"yaml": ("a.yaml", yaml), "image": ("a.pgm", room_pgm())}
+    r = client.post("/api/maps", data={"name": "fine"}, files=files)
+    assert_message(r, 422, "m per pixel is outside 0.001-1")
 
 
 def test_same_map_name_uploaded_twice_at_once_is_one_201_and_one_409(client):

@@ -261,6 +261,7 @@ def test_the_command_prints_a_one_line_summary(tmp_path):
         (("--world", "lab", "--robots", "0"), ["at least one robot"]),
         (("--world", "lab", "--robots", "200"), ["starts fit 1.0 m apart", "not 200"]),
         (("--world", "lab", "--max-panoramas", "0"), ["max_panoramas"]),
+        (("--world", "lab", "--seed", "-5"), ["argument --seed: must be >= 0, got -5"]),
         (
             ("--world", "lab", "--planner", "augmented-frontier", "--match-panoramas", "0"),
             ["--match-panoramas"],
@@ -276,6 +277,7 @@ def test_the_command_prints_a_one_line_summary(tmp_path):
         "no-robots",
         "too-many-robots",
         "zero-budget",
+        "negative-seed",
         "zero-match",
     ],
 )
@@ -286,7 +288,8 @@ def test_bad_input_is_one_line_naming_the_problem(tmp_path, args, names):
     assert "Traceback" not in done.stderr
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1, done.stderr
-    assert lines[0].startswith("vantage: error: ")
+    # argparse's own refusals name the subcommand: "vantage explore: error: ...".
+    assert lines[0].startswith(("vantage: error: ", "vantage explore: error: "))
     for name in names:
         assert name in lines[0]
     assert not (tmp_path / "out" / "captures.json").exists()

@@ -137,6 +137,12 @@ BAD_YAML = {
     "missing required field 'image'": "resolution: 0.05\norigin: [0, 0, 0]\n",
     "'resolution' must be a positive": "image: m.pgm\nresolution: -1\norigin: [0, 0, 0]\n",
     "field 'resolution' has a bad value": "image: m.pgm\nresolution: fine\norigin: [0, 0, 0]\n",
+    "'resolution' 1e-06 m per pixel is outside 0.001-1": (
+        "image: m.pgm\nresolution: 0.000001\norigin: [0, 0, 0]\n"
+    ),
+    "'resolution' 1e+300 m per pixel is outside": (
+        "image: m.pgm\nresolution: 1e300\norigin: [0, 0, 0]\n"
+    ),
     "'origin' must be three": "image: m.pgm\nresolution: 0.05\norigin: [0, 0]\n",
     "free_thresh < occupied_thresh": (
         "image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n"
@@ -154,6 +160,17 @@ def test_bad_yaml_names_the_problem(tmp_path, problem):
     with pytest.raises(MapError, match=r"bad\.yaml") as info:
         load_map(path)
     assert problem in str(info.value)
+
+
+def test_a_yaml_that_is_not_utf8_text_names_the_byte(tmp_path):
+    """A Latin-1 comment, or the image given in the YAML's place."""
+    (tmp_path / "m.pgm").write_bytes(pgm([[254]]))
+    latin1 = tmp_path / "latin1.yaml"
+    latin1.write_bytes(b"# caf\xe9\nimage: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n")
+    with pytest.raises(MapError, match=r"latin1\.yaml: not UTF-8 text \(byte 0xe9 at 5\)"):
+        load_map(latin1)
+    with pytest.raises(MapError, match=r"m\.pgm: not UTF-8 text .*not its image"):
+        load_map(tmp_path / "m.pgm")
 
 
 def test_missing_yaml_and_missing_image(tmp_path):
