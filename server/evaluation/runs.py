@@ -388,7 +388,7 @@ def _explore(spec: RunSpec, world, folder: Path) -> tuple[dict, dict]:
     folder.mkdir(parents=True, exist_ok=True)
     if spec.planner == "frontier":
         _write_drive(spec, result, folder)
-    metrics = write_outputs(result, folder, extra)
+    metrics = write_outputs(result, folder, extra, quality=False)  # run_one scores it
     return captures_document(result), metrics
 
 

@@ -61,6 +61,27 @@ def run_metrics(result: MissionResult) -> dict:
     }
 
 
+QUALITY_FIELDS = (
+    "width_px", "threshold_px", "segment_m", "segments", "segments_seen",
+    "share_seen_under_threshold", "share_all_unseen_or_under", "median_px_seen",
+    "histogram_edges_px", "histogram_counts",
+)  # fmt: skip
+"""The fields of SPEC 1.6's report that metrics.json carries, named as `vantage evaluate`'s
+report.json names them (its area and panoramas are run_metrics' own)."""
+
+
+def quality_metrics(result: MissionResult) -> dict:
+    """SPEC 1.6 on the run's captures against its world's ground truth: the shares of 10 cm
+    wall segments under 20 px and the histogram of pixels per decimetre, as `vantage
+    evaluate` scores them. Empty for a run without captures."""
+    from server.evaluation.report import evaluate_captures
+
+    if not result.captures:
+        return {}
+    report = evaluate_captures(result.world, captures_document(result))
+    return {key: report[key] for key in QUALITY_FIELDS}
+
+
 def panorama_metadata(result: MissionResult, k: int) -> dict:
     capture = result.captures[k]
     meta = {"robot": capture.robot, "index": capture.index, "t": capture.t}
@@ -70,10 +91,17 @@ def panorama_metadata(result: MissionResult, k: int) -> dict:
     return meta
 
 
-def write_outputs(result: MissionResult, out_dir: Path, extra_metrics: dict | None = None) -> dict:
+def write_outputs(
+    result: MissionResult, out_dir: Path, extra_metrics: dict | None = None, quality: bool = True
+) -> dict:
+    """The SPEC 2.4 files. metrics.json holds the run statistics and, with `quality`, the
+    SPEC 1.6 report (quality_metrics); the benchmark passes False and writes the full
+    report beside it as report.json."""
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "captures.json").write_text(json.dumps(captures_document(result), indent=1))
     metrics = run_metrics(result)
+    if quality:
+        metrics.update(quality_metrics(result))
     metrics.update(extra_metrics or {})
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=1))
     write_map(out_dir / "map.yaml", result.team_grid.collapsed(), result.world.geometry)

@@ -83,7 +83,8 @@ def parse_metadata(text: str, source: str = "map YAML") -> MapMetadata:
     try:
         doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise MapError(f"{source}: not valid YAML ({exc})") from exc
+        detail = " ".join(str(exc).split())  # the parser's message spans lines
+        raise MapError(f"{source}: not valid YAML ({detail})") from exc
     if not isinstance(doc, dict):
         raise MapError(f"{source}: expected a mapping of map_server fields")
     for key in ("image", "resolution", "origin"):

@@ -90,6 +90,22 @@ def test_metrics_json_has_paths_bytes_time_panoramas_and_area(lab_scans):
     assert metrics["termination"] == BUDGET_REACHED
 
 
+def test_metrics_json_holds_the_spec_quality_metric_as_evaluate_scores_it(lab_scans):
+    """SPEC 2.4: metrics.json holds 1.6 (the shares under 20 px and the histogram) as well
+    as the run statistics; the same numbers as `vantage evaluate` on captures.json."""
+    from server.evaluation.report import evaluate_captures
+
+    metrics = read_json(lab_scans / "metrics.json")
+    report = evaluate_captures(load_world("lab"), read_json(lab_scans / "captures.json"))
+    for key in ("segments", "segments_seen", "share_seen_under_threshold",
+                "share_all_unseen_or_under", "histogram_edges_px", "histogram_counts"):  # fmt: skip
+        assert metrics[key] == report[key], key
+    assert (metrics["width_px"], metrics["threshold_px"], metrics["segment_m"]) == (8229, 20, 0.1)
+    assert 0 < metrics["segments_seen"] <= metrics["segments"]
+    assert sum(metrics["histogram_counts"]) == metrics["segments_seen"]
+    assert 0 <= metrics["share_seen_under_threshold"] <= metrics["share_all_unseen_or_under"] <= 1
+
+
 def test_no_images_writes_no_panoramas(lab_scans):
     assert not (lab_scans / "panoramas").exists()
 

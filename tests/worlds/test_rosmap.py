@@ -160,6 +160,7 @@ def test_bad_yaml_names_the_problem(tmp_path, problem):
     with pytest.raises(MapError, match=r"bad\.yaml") as info:
         load_map(path)
     assert problem in str(info.value)
+    assert "\n" not in str(info.value)
 
 
 def test_a_yaml_that_is_not_utf8_text_names_the_byte(tmp_path):
