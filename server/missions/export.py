@@ -178,7 +178,8 @@ def _problems(robots: dict, panoramas, undecodable: list[dict], missing: set[str
 
 
 def _captures_document(mission, robots: dict, panoramas) -> dict:
-    """captures.json (SPEC 2.4), with each capture's robot name too."""
+    """captures.json, in SPEC 2.4's schema exactly: a capture names its robot by index (the
+    manifest's `parameters.robots` gives each index its name)."""
     return {
         "world": mission.world,
         "planner": mission.planner,
@@ -187,7 +188,6 @@ def _captures_document(mission, robots: dict, panoramas) -> dict:
         "captures": [
             {
                 "robot": robots[p.robot_id].index,
-                "robot_name": robots[p.robot_id].name,
                 "index": p.index,
                 "x": round(p.x, 4),
                 "y": round(p.y, 4),
@@ -270,7 +270,7 @@ def _manifest(
             "panorama_width": mission.panorama_width,
             "max_panoramas": mission.max_panoramas,
             "robots": [
-                {"name": r.name, "kind": r.kind, "start": [r.start_x, r.start_y]}
+                {"index": r.index, "name": r.name, "kind": r.kind, "start": [r.start_x, r.start_y]}
                 for r in robots.values()
             ],
             "voxel_m": voxel_m,

@@ -106,7 +106,10 @@ def test_mission_flow_end_to_end(client, server):
     captures = json.loads(zf.read("captures.json"))
     assert captures["world"] == "lab" and captures["termination"] == "panorama budget reached"
     assert len(captures["captures"]) == 5
-    assert set(captures["captures"][0]) >= {"robot", "index", "x", "y", "yaw", "t"}
+    assert set(captures) == {"world", "planner", "seed", "start", "captures", "termination"}
+    assert all(set(c) == {"robot", "index", "x", "y", "yaw", "t"} for c in captures["captures"])
+    names = {r["index"]: r["name"] for r in manifest["parameters"]["robots"]}
+    assert {names[c["robot"]] for c in captures["captures"]} <= {p["robot"] for p in panoramas}
     layers = np.load(io.BytesIO(zf.read("map/layers.npy")))
     assert layers.shape[0] == 4
     ply = zf.read("pointcloud.ply")

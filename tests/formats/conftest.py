@@ -43,7 +43,7 @@ def client(server):
 def mission(client, tmp_path_factory) -> dict:
     """A completed lab mission (robots a and b, 4 panoramas at W = 128) and what the server
     gives for it: {"id", "zip" (ZipFile, include=mcap,e57), "mcap", "e57" (paths),
-    "decisions", "captures", "ply" (vertices)}."""
+    "decisions", "captures", "robot_names" (index to name), "ply" (vertices)}."""
     body = lab_mission("formats", max_panoramas=4)
     created = client.post("/api/missions", json=body).json()
     assert client.post(f"/api/missions/{created['id']}/start").status_code == 200
@@ -62,11 +62,14 @@ def mission(client, tmp_path_factory) -> dict:
         files[kind].write_bytes(download.content)
     import json
 
+    manifest = json.loads(zf.read("manifest.json"))
     return {
         "id": mid,
         "zip": zf,
         **files,
         "decisions": client.get(f"/api/missions/{mid}/decisions").json(),
         "captures": json.loads(zf.read("captures.json")),
+        # captures.json names a robot by its index (SPEC 2.4); the manifest has the names.
+        "robot_names": {r["index"]: r["name"] for r in manifest["parameters"]["robots"]},
         "ply": read_ply(zf.read("pointcloud.ply")),
     }

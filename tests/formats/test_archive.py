@@ -48,7 +48,9 @@ def test_readme_names_every_file_and_this_missions_projection(mission):
 def test_each_panorama_has_a_camera_model_and_its_pose_matrix(mission):
     zf = mission["zip"]
     for c in mission["captures"]["captures"]:
-        doc = json.loads(zf.read(f"panoramas/{c['robot_name']}/{c['index']}.json"))
+        doc = json.loads(
+            zf.read(f"panoramas/{mission['robot_names'][c['robot']]}/{c['index']}.json")
+        )
         T = np.array(doc["T_map_panorama"])
         assert T.shape == (4, 4)
         np.testing.assert_allclose(T[:3, 3], [doc["x"], doc["y"], doc["camera_height_m"]])

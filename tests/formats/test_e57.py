@@ -24,7 +24,7 @@ def test_a_scan_per_panorama_at_its_pose(mission, e57):
     assert e57.scan_count == len(captures)
     for k, c in enumerate(captures):
         header = e57.get_header(k)
-        assert header["name"].value() == f"{c['robot_name']}/{c['index']}"
+        assert header["name"].value() == f"{mission['robot_names'][c['robot']]}/{c['index']}"
         np.testing.assert_allclose(header.translation, [c["x"], c["y"], 0.5], atol=1e-4)
         w, x, y, z = header.rotation
         assert (x, y) == (0.0, 0.0)
@@ -75,5 +75,5 @@ def test_each_panorama_is_a_cylindrical_image_of_its_scan(mission, e57):
         assert cylinder["pixelHeight"].value() * height == pytest.approx(2 * tan_half)
         assert cylinder["principalPointY"].value() == pytest.approx(height / 2)
         png = bytes(cylinder["pngImage"].read_buffer())
-        folder = f"panoramas/{c['robot_name']}/{c['index']}"
+        folder = f"panoramas/{mission['robot_names'][c['robot']]}/{c['index']}"
         assert png == mission["zip"].read(f"{folder}_color.png")

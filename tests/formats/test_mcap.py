@@ -57,7 +57,7 @@ def rosbags_bag(mission) -> dict[str, list]:
 
 def expected_counts(mission) -> dict[str, int]:
     captures = mission["captures"]["captures"]
-    per_robot = Counter(c["robot_name"] for c in captures)
+    per_robot = Counter(mission["robot_names"][c["robot"]] for c in captures)
     goals = Counter(d["robot"] for d in mission["decisions"] if d["goal"] is not None)
     counts = {
         "/map": len(captures),
@@ -106,9 +106,9 @@ def test_robot_frames_follow_the_captures(mission, bag, rosbags_bag):
         base, camera = tf.transforms
         assert (base.header.frame_id, base.child_frame_id) == (
             "map",
-            f"{c['robot_name']}/base_link",
+            f"{mission['robot_names'][c['robot']]}/base_link",
         )
-        assert camera.child_frame_id == f"{c['robot_name']}/panorama"
+        assert camera.child_frame_id == f"{mission['robot_names'][c['robot']]}/panorama"
         assert (base.transform.translation.x, base.transform.translation.y) == pytest.approx(
             (c["x"], c["y"]), abs=1e-4
         )
@@ -139,22 +139,24 @@ def test_goals_and_candidates_are_the_decision_log(mission, bag, rosbags_bag):
 
 def test_images_are_the_archives_pngs(mission, bag, rosbags_bag):
     c = mission["captures"]["captures"][0]
-    folder = f"panoramas/{c['robot_name']}/{c['index']}"
+    folder = f"panoramas/{mission['robot_names'][c['robot']]}/{c['index']}"
     for kind in ("color", "depth"):
-        topic = topic_of(kind, c["robot_name"])
+        topic = topic_of(kind, mission["robot_names"][c["robot"]])
         _, _, image = bag[topic][0]
         assert image.format == "png"
-        assert image.header.frame_id == f"{c['robot_name']}/panorama"
+        assert image.header.frame_id == f"{mission['robot_names'][c['robot']]}/panorama"
         assert bytes(image.data) == mission["zip"].read(f"{folder}_{kind}.png")
         assert bytes(rosbags_bag[topic][0][2].data) == bytes(image.data)
     depth = np.asarray(
-        Image.open(io.BytesIO(bytes(bag[topic_of("depth", c["robot_name"])][0][2].data)))
+        Image.open(
+            io.BytesIO(bytes(bag[topic_of("depth", mission["robot_names"][c["robot"]])][0][2].data))
+        )
     )
     assert depth.dtype == np.uint16 or depth.max() > 255  # 16-bit millimetres
 
 
 def test_clouds_and_scans_decode(mission, bag, rosbags_bag):
-    robot = mission["captures"]["captures"][0]["robot_name"]
+    robot = mission["robot_names"][mission["captures"]["captures"][0]["robot"]]
     _, _, cloud = bag[topic_of("points", robot)][0]
     assert [f.name for f in cloud.fields] == ["x", "y", "z", "rgb"]
     block = np.frombuffer(bytes(cloud.data), dtype="<f4").reshape(cloud.width, 4)

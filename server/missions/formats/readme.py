@@ -9,8 +9,9 @@ FILES = (
     ("manifest.json", "SHA-256 and size of every other member; mission parameters, including "
      "every planner option and threshold (`parameters.planner_options`); files that could not "
      "be used (`problems`)"),
-    ("captures.json", "every panorama's robot, index, pose (x, y metres; yaw radians, map "
-     "frame) and time t (simulated seconds since the start); SPEC 2.4"),
+    ("captures.json", "every panorama's robot (its index; manifest.json's `parameters.robots` "
+     "names it), index, pose (x, y metres; yaw radians, map frame) and time t (seconds since "
+     "the mission started, wall clock, pauses included); SPEC 2.4"),
     ("metrics.json", "area known free (m2), path lengths (m), bytes shared, decisions, "
      "termination"),
     ("map/map.yaml, map/map.pgm", "the team's explored grid as a ROS map_server map "
