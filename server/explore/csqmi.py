@@ -85,7 +85,7 @@ def beam_csqmi(occ, dist, sigma, z_min, z_max) -> float:
     to far. Works in logs so long beams do not underflow. The three logs cancel to within
     about 1e-16 nats, so a beam worth less than about 1e-9 nats (cells within 1e-5 of 0 or
     1) has that absolute error, not a small relative one: one cell at 1e-6 gives 3.0e-12
-    nats to about 3e-5 of its value (checked against 50-digit arithmetic).
+    nats to about 3e-5 of its value (checked against 60-digit decimal arithmetic).
     """
     o, d = _validated(occ, dist, sigma, z_min, z_max)
     mu = np.append(beam_means(d, z_min, z_max), z_max)  # e_1..e_C, then e_0
