@@ -102,6 +102,9 @@ class TeamRobot:
     """Whether its goal is a refining one (the decision's phase)."""
     failed_goals: list[FailedGoal] = field(default_factory=list)
     """Goals it could not reach lately, one per place (the exclusion radius)."""
+    first_failures: int = 0
+    """Times it reported its first goal, the panorama where it stands, failed (it could not
+    turn, say). After FAILED_GOAL_TRIES its planner chooses that goal too."""
 
 
 @dataclass(frozen=True)
@@ -259,9 +262,13 @@ class MissionCore:
 
     def fail_goal(self, robot: int) -> tuple[int, ...]:
         """The robot could not reach its goal: release it (IDLE, planning again) and exclude
-        that goal for this robot for FAILED_GOAL_CAPTURES team panoramas. Returns release's
-        robots that may now get a goal."""
+        that goal for this robot for FAILED_GOAL_CAPTURES team panoramas. Its first goal, the
+        panorama where it stands, is counted instead (first_failures): after FAILED_GOAL_TRIES
+        its planner chooses, and a robot it finds no goal for stops, saying so. Returns
+        release's robots that may now get a goal."""
         r = self.robots[robot]
+        if r.goal is None and r.captures == 0 and r.phase is Phase.DRIVING:
+            r.first_failures += 1  # its first panorama, where it stands
         if r.goal is not None:
             until = len(self.captures) + FAILED_GOAL_CAPTURES
             radius = self.options.exclusion_radius_m
@@ -299,7 +306,7 @@ class MissionCore:
             r = self.robots[i]
             if self._budget_full(r):
                 out[i] = self._hold(r, BUDGET_REACHED)
-            elif r.captures == 0:
+            elif r.captures == 0 and r.first_failures < FAILED_GOAL_TRIES:
                 # The first panorama is taken where the robot stands.
                 r.phase, r.goal = Phase.DRIVING, None
                 here = (r.x, r.y)
@@ -367,6 +374,12 @@ class MissionCore:
         if decision.goal_xy is None:
             r.phase, r.goal = Phase.DONE, None
             r.stop_reason = decision.stop_reason
+            if r.captures == 0 and r.first_failures:
+                r.stop_reason = (
+                    f"its first panorama, where it stands, failed {r.first_failures} times, "
+                    f"and its planner found no other goal: {decision.stop_reason}"
+                )
+                return self._hold(r, r.stop_reason, decision)
             return self._hold(r, decision.stop_reason or ALL_IDLE, decision)
         r.phase, r.goal, r.stop_reason = Phase.DRIVING, tuple(decision.goal_xy), None
         r.refining_goal = decision.phase == "refine"

@@ -313,8 +313,13 @@ class LiveMission:
     async def on_panorama(self, r, link, header: protocol.PanoramaUpload, payloads) -> None:
         """Store, acknowledge and plan from an upload; a re-sent index is acknowledged again.
 
-        Raises ProtocolError for a bad upload before anything is stored or acknowledged.
+        Raises ProtocolError for a bad upload before anything is stored or acknowledged, and
+        for any upload before the mission has started: goals come only while it runs.
         """
+        if self.status is S.CREATED:
+            raise protocol.ProtocolError(
+                "the mission has not started: panoramas are taken only once it runs"
+            )
         if header.index > r.team.captures:
             raise protocol.ProtocolError(
                 f"index {header.index} skips ahead: the next index is {r.team.captures}"

@@ -578,3 +578,71 @@ def test_a_robot_that_keeps_sending_bad_messages_is_closed_and_its_mission_goes_
     assert reason.startswith(f"{sockets.MAX_REFUSALS + 1} refused messages in 60 s, last: ")
     assert refusals[-1].message.startswith(reason)
     client.post(f"/api/missions/{mid}/stop").raise_for_status()
+
+
+def test_a_panorama_before_the_mission_starts_is_refused_and_the_team_completes(server, client):
+    """An upload before `start` was stored and acknowledged, and one that filled the budget
+    ended the mission from `created`, an illegal transition: the mission failed, with its
+    simulated teammate's work, and could neither start nor stop."""
+    body = team_mission("early", [{"name": "early", "kind": "remote"}, {"name": "sim"}], 3)
+    created = client.post("/api/missions", json=body).json()
+    mid = created["id"]
+    token = next(r["token"] for r in created["robots"] if r["name"] == "early")
+
+    async def early_robot():
+        async with websockets.connect(f"{server.ws_url}/api/robots/connect") as ws:
+            await ws.send(protocol.encode_text(protocol.Hello(protocol=1, token=token)))
+            welcome = protocol.parse_server_text(await ws.recv())
+            driver = SimulatedDriver(OFFICE, welcome.panorama_width)
+            await driver.start(welcome.pose)
+            capture = await driver.capture()
+            await ws.send(capture_frame(capture, welcome.next_index))
+            refused = await answer(ws)
+            stored = await asyncio.to_thread(robot_rows, client, mid, "early")
+            status = (await asyncio.to_thread(client.get, f"/api/missions/{mid}")).json()
+            (await asyncio.to_thread(client.post, f"/api/missions/{mid}/start")).raise_for_status()
+            return refused, stored, status["status"], await serve(ws, driver, 0)
+
+    refused, stored, status, reason = asyncio.run(asyncio.wait_for(early_robot(), 240))
+    assert isinstance(refused, protocol.Error)
+    assert refused.message == (
+        "panorama 0 refused: the mission has not started: panoramas are taken only once it runs"
+    )
+    assert stored == [] and status == "created"
+    assert reason == "panorama budget reached"
+    done = wait_status(client, mid, {"completed", "failed"})
+    assert done["status"] == "completed" and done["panorama_count"] == 3
+
+
+def test_a_robot_that_cannot_take_its_first_panorama_is_stopped_not_sent_it_forever(server, client):
+    """goal_failed on the first goal (the robot's own place) sent the same goal back at
+    once, without end (200 goals in half a second, each one a stored event)."""
+    body = team_mission("stuck", [{"name": "stuck", "kind": "remote"}], None)
+    created = client.post("/api/missions", json=body).json()
+    mid, token = created["id"], created["robots"][0]["token"]
+
+    async def stuck_robot():
+        goals = []
+        async with websockets.connect(f"{server.ws_url}/api/robots/connect") as ws:
+            await ws.send(protocol.encode_text(protocol.Hello(protocol=1, token=token)))
+            welcome = protocol.parse_server_text(await ws.recv())
+            (await asyncio.to_thread(client.post, f"/api/missions/{mid}/start")).raise_for_status()
+            while True:
+                raw = await asyncio.wait_for(ws.recv(), 30)
+                message = protocol.parse_server_text(raw) if isinstance(raw, str) else None
+                if isinstance(message, protocol.Goal):
+                    goals.append((message.x, message.y))
+                    failed = protocol.GoalFailed(goal_id=message.goal_id, reason="cannot turn")
+                    await ws.send(protocol.encode_text(failed))
+                elif isinstance(message, protocol.Hold | protocol.Stop):
+                    return welcome, goals, message
+
+    welcome, goals, last = asyncio.run(asyncio.wait_for(stuck_robot(), 120))
+    from server.missions.core import FAILED_GOAL_TRIES
+
+    assert goals == [tuple(welcome.pose[:2])] * FAILED_GOAL_TRIES
+    assert last.reason.startswith(
+        f"its first panorama, where it stands, failed {FAILED_GOAL_TRIES} times"
+    )
+    done = wait_status(client, mid, {"completed", "failed"})
+    assert done["status"] == "completed" and done["termination"] == last.reason

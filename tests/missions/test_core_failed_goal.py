@@ -253,3 +253,42 @@ def test_poor_walls_lifted_by_later_captures_are_those_found_again():
 
     assert len(again.segments) < len(first.segments)  # the later captures lifted some
     assert key(lifted) == key(again) and lifted.captures == again.captures == 3
+
+
+def test_a_first_panorama_that_fails_where_the_robot_stands_is_not_sent_again_forever():
+    """The first goal is the robot's own place and has no planned goal to exclude; a robot
+    that could not take its panorama there was sent the same goal again at once, forever
+    (200 goals in half a second over the robot protocol). It is tried FAILED_GOAL_TRIES
+    times; then the planner chooses, and on a map nobody has seen it stops, saying why."""
+    lab = load_world("lab")
+    (x, y) = lab.starts[0]
+    core = MissionCore.for_team(lab.geometry, "angle", [("a", x, y, 0.0)])
+    for _ in range(FAILED_GOAL_TRIES):
+        first = core.assign(0)
+        assert first.go and first.goal_xy == (x, y) and first.decision is None
+        assert core.fail_goal(0) == ()
+    stopped = core.assign(0)
+    assert not stopped.go and stopped.decision is not None
+    r = core.robots[0]
+    assert r.phase is Phase.DONE and r.first_failures == FAILED_GOAL_TRIES
+    assert stopped.hold_reason.startswith(
+        f"its first panorama, where it stands, failed {FAILED_GOAL_TRIES} times, and its "
+        "planner found no other goal: "
+    )
+    assert stopped.hold_reason.endswith(stopped.decision.stop_reason)
+    assert core.termination() == stopped.hold_reason  # the mission ends, and says why
+
+
+def test_a_robot_whose_first_panorama_failed_plans_a_goal_on_its_teammates_map():
+    lab = load_world("lab")
+    sensor = SimulatedSensor(lab, Camera(), None)
+    starts = [("a", *lab.starts[0], 0.0), ("b", *lab.starts[1], 0.0)]
+    core = MissionCore.for_team(lab.geometry, "angle", starts)
+    core.assign(1)
+    capture(core, sensor, 1)  # b's panorama maps the room round both
+    for _ in range(FAILED_GOAL_TRIES):
+        assert core.assign(0).goal_xy == lab.starts[0]
+        core.fail_goal(0)
+    planned = core.assign(0)
+    assert planned.go and planned.decision is not None  # a planned goal, not its own place
+    assert core.robots[0].goal == planned.goal_xy
