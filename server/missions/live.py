@@ -223,7 +223,11 @@ class LiveMission:
             return None
         r = self.robots[robot_id]
         if r.link is not None and r.link is not link:
-            await r.link.close(protocol.CLOSE_REPLACED, "replaced by a newer connection")
+            # Unlinked first, so the old connection's detach (it ends as it closes) does not
+            # mark the robot lost under its new one; its goal is released as a drop's is.
+            old, r.link = r.link, None
+            await old.close(protocol.CLOSE_REPLACED, "replaced by a newer connection")
+            await self._release(r, Phase.IDLE)
         await self._work(self.core.connect, r.index)
         link.activate()
         settings = self.service.settings

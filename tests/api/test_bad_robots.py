@@ -646,3 +646,38 @@ def test_a_robot_that_cannot_take_its_first_panorama_is_stopped_not_sent_it_fore
     )
     done = wait_status(client, mid, {"completed", "failed"})
     assert done["status"] == "completed" and done["termination"] == last.reason
+
+
+@pytest.mark.parametrize("when", ["before start", "while running"])
+def test_a_robot_replaced_by_its_newer_connection_is_not_lost_and_gets_a_goal(server, client, when):
+    """The old connection's end used to mark the robot lost under its new connection (5 of
+    6 tries before start), so starting the mission gave it no goal."""
+    body = team_mission("twice", [{"name": "twice", "kind": "remote"}], None)
+    created = client.post("/api/missions", json=body).json()
+    mid, token = created["id"], created["robots"][0]["token"]
+    url = f"{server.ws_url}/api/robots/connect"
+    hello = protocol.encode_text(protocol.Hello(protocol=1, token=token))
+    connect = websockets.sync.client.connect
+    with connect(url) as first:
+        first.send(hello)
+        assert isinstance(protocol.parse_server_text(first.recv(timeout=30)), protocol.Welcome)
+        if when == "while running":
+            client.post(f"/api/missions/{mid}/start").raise_for_status()
+        with connect(url) as second:
+            second.send(hello)
+            with pytest.raises(websockets.ConnectionClosed) as closed:
+                while True:
+                    first.recv(timeout=30)
+            assert closed.value.rcvd.code == protocol.CLOSE_REPLACED
+            replies = [protocol.parse_server_text(second.recv(timeout=30))]
+            time.sleep(0.5)  # the old connection's end has been handled by now
+            robot = client.get(f"/api/missions/{mid}").json()["robots"][0]
+            assert robot["state"] != "lost", robot
+            if when == "before start":
+                client.post(f"/api/missions/{mid}/start").raise_for_status()
+            while not isinstance(replies[-1], protocol.Goal):
+                raw = second.recv(timeout=30)
+                if isinstance(raw, str):
+                    replies.append(protocol.parse_server_text(raw))
+    assert isinstance(replies[0], protocol.Welcome)
+    client.post(f"/api/missions/{mid}/stop").raise_for_status()
