@@ -155,6 +155,37 @@ def test_a_bad_after_closes_the_event_stream_with_the_reason(server, client, aft
     assert rcvd.reason == "?after= must be an event id: an integer from 0 to 2^63 - 1"
 
 
+@pytest.mark.parametrize("mission", ["abc", "0", "-1", str(2**63), "9" * 40, "1.5"])
+def test_an_event_stream_for_a_mission_id_that_cannot_be_one_closes_with_the_reason(
+    server, mission
+):
+    """2^63 reached the database driver (OverflowError, a traceback and a reasonless 1000);
+    "abc" was a bare 403 at the handshake."""
+
+    async def attempt():
+        url = f"{server.ws_url}/api/missions/{quote(mission)}/events"
+        async with websockets.connect(url) as ws:
+            with pytest.raises(websockets.ConnectionClosed) as closed:
+                await asyncio.wait_for(ws.recv(), 10)
+            return closed.value.rcvd
+
+    rcvd = asyncio.run(attempt())
+    assert rcvd.code == 4400
+    assert rcvd.reason.endswith("a mission id is an integer from 1 to 2^63 - 1")
+    assert rcvd.reason.startswith(f"no mission {mission[:40]!r}")
+
+
+def test_an_event_stream_for_a_mission_there_is_not_closes_4404(server):
+    async def attempt():
+        async with websockets.connect(f"{server.ws_url}/api/missions/{2**63 - 1}/events") as ws:
+            with pytest.raises(websockets.ConnectionClosed) as closed:
+                await asyncio.wait_for(ws.recv(), 10)
+            return closed.value.rcvd
+
+    rcvd = asyncio.run(attempt())
+    assert (rcvd.code, rcvd.reason) == (4404, f"no mission {2**63 - 1}")
+
+
 def test_a_good_after_replays_the_events_after_it(server, client):
     mid = client.post("/api/missions", json={**GOOD, "name": "after ok"}).json()["id"]
 

@@ -168,11 +168,18 @@ async def _on_robot_message(runner, robot, link: RobotLink, message: dict) -> No
 
 
 @router.websocket("/missions/{mission_id}/events")
-async def mission_events(websocket: WebSocket, mission_id: int) -> None:
+async def mission_events(websocket: WebSocket, mission_id: str) -> None:
     """Snapshot, stored events after ?after=<id>, then live events, one JSON per message."""
     app = websocket.app
     service = app.state.service
     if not await accept_with_key(websocket):
+        return
+    given = mission_id
+    mission_id = _whole_number(given)
+    if mission_id is None or mission_id < 1:
+        # Read here, not by FastAPI: its refusal is a bare 403 at the handshake.
+        reason = f"no mission {given[:40]!r}: a mission id is an integer from 1 to 2^63 - 1"
+        await websocket.close(CLOSE_BAD_QUERY, reason)
         return
     if service.bus.count() >= service.settings.max_event_streams:
         await websocket.close(1013, "too many event streams")
@@ -217,11 +224,15 @@ async def mission_events(websocket: WebSocket, mission_id: int) -> None:
 
 def _after_id(text: str) -> int | None:
     """The ?after= event id (empty: 0), or None when it is not one."""
-    text = text.strip() or "0"
+    return _whole_number(text.strip() or "0")
+
+
+def _whole_number(text: str) -> int | None:
+    """A database id written in decimal digits, 0 to MAX_EVENT_ID; None when it is not."""
     if not (text.isascii() and text.isdigit()) or len(text) > 19:  # no sign, "1_000", "²"
         return None
-    after = int(text)
-    return after if after <= MAX_EVENT_ID else None
+    value = int(text)
+    return value if value <= MAX_EVENT_ID else None
 
 
 async def _until_disconnect(websocket: WebSocket) -> None:
