@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import io
 import struct
+import zlib
 from typing import NamedTuple
 
 import numpy as np
@@ -72,6 +73,51 @@ def _check_png_header(part: str, data: bytes, header: PanoramaUpload) -> None:
         raise ProtocolError(f"panorama part {part} is a {bits}-bit {kind} PNG, not {want}")
 
 
+_ADAM7 = ((0, 0, 8, 8), (4, 0, 8, 8), (0, 4, 4, 8), (2, 0, 4, 4), (0, 2, 2, 4), (1, 0, 2, 2),
+          (0, 1, 1, 2))  # fmt: skip
+"""Adam7's passes: (first column, first row, column step, row step)."""
+
+
+def _filtered_bytes(width: int, height: int, pixel_bytes: int, interlaced: bool) -> int:
+    """The length of a PNG's decompressed image data: each row of each pass, plus its
+    filter byte."""
+    if not interlaced:
+        return height * (1 + width * pixel_bytes)
+    total = 0
+    for c0, r0, dc, dr in _ADAM7:
+        cols, rows = -(-(width - c0) // dc), -(-(height - r0) // dr)
+        if cols > 0 and rows > 0:
+            total += rows * (1 + cols * pixel_bytes)
+    return total
+
+
+def _check_png_rows(part: str, data: bytes, header: PanoramaUpload) -> None:
+    """The PNG's IDAT data holds every row its IHDR declares, no fewer and no more.
+
+    Pillow decodes a zlib stream that ends early (a complete stream of a few rows) without
+    complaint and fills the rest of the image with zeros, so the length is counted here.
+    """
+    pixel_bytes = _PNG_KIND[part][0] // 8 * (3 if part == "color" else 1)
+    want = _filtered_bytes(header.width, header.height, pixel_bytes, data[28] == 1)
+    inflate = zlib.decompressobj()
+    got, at = 0, 8
+    while at + 8 <= len(data):
+        length, kind = struct.unpack(">I4s", data[at : at + 8])
+        if kind == b"IDAT":
+            try:
+                got += len(inflate.decompress(data[at + 8 : at + 8 + length], want + 1 - got))
+            except zlib.error as exc:
+                raise ProtocolError(f"panorama part {part} is not a valid PNG ({exc})") from None
+            if got > want:
+                break
+        at += 12 + length
+    if got != want:
+        raise ProtocolError(
+            f"panorama part {part} is not a valid PNG (its image data holds {got} bytes "
+            f"of the {want} its {header.width} x {header.height} px need)"
+        )
+
+
 def check_panorama_parts(
     header: PanoramaUpload, payloads: dict[str, bytes]
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -96,6 +142,7 @@ def check_panorama_images(header: PanoramaUpload, payloads: dict[str, bytes]) ->
     """
     for part, modes in _PIL_MODES.items():
         _check_png_header(part, payloads[part], header)
+        _check_png_rows(part, payloads[part], header)
         try:
             with Image.open(io.BytesIO(payloads[part]), formats=("PNG",)) as image:
                 size, mode = image.size, image.mode

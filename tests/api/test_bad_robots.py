@@ -200,6 +200,11 @@ def bad_messages(c: CaptureResult, token: str) -> list[tuple[str, str | bytes, s
             "part depth is not a valid PNG",
         ),
         (
+            "colour with rows missing",  # a complete zlib stream of 3 rows
+            upload(c, color=raw_png(w, h, 8, 2, rows=bytes((1 + 3 * w) * 3))),
+            f"holds {(1 + 3 * w) * 3} bytes of the {(1 + 3 * w) * h} its {w} x {h} px need",
+        ),
+        (
             "colour of the wrong size",
             upload(c, color=png_of(rgb[:, 1:])),
             f"part color is {w - 1} x {h} px, the header says {w} x {h}",

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import io
 import json
 import re
 import struct
+import zlib
 
 import numpy as np
 import pytest
+from PIL import Image
 from pngs import png_of, raw_png
 
 from server.robots import checks
@@ -291,6 +294,12 @@ def _garbage_png() -> bytes:
     return checks.PNG_MAGIC + np.random.default_rng(1).bytes(300)
 
 
+def _with_byte(data: bytes, at: int, value: int) -> bytes:
+    changed = bytearray(data)
+    changed[at] = value
+    return bytes(changed)
+
+
 def _truncated_png() -> bytes:
     noisy = np.random.default_rng(2).integers(0, 255, (4, 16, 3), dtype=np.uint8)
     data = png_of(noisy)
@@ -338,6 +347,9 @@ def test_image_parts_are_held_to_the_header_before_decoding(images, reason):
         _truncated_png(),
         raw_png(16, 4, 8, 2, rows=b"\x07" * 10),  # too few rows, bad filter type
         raw_png(16, 4, 8, 2),  # no image data at all
+        raw_png(16, 4, 8, 2, rows=bytes(49 * 3)),  # a complete zlib stream of 3 rows of 4
+        raw_png(16, 4, 8, 2, rows=bytes(49 * 5)),  # a row too many
+        _with_byte(raw_png(16, 4, 8, 2, rows=bytes(49 * 4)), 45, 0x55),  # zlib's data broken
     ],
 )
 def test_pngs_are_decoded_completely(image):
@@ -371,3 +383,30 @@ def test_robots_may_build_messages_from_numpy_values():
         np.int64(2), np.float32(1.0), 2.0, 0.0, b"c", b"d", [0.0], [1.0], width=8, height=2
     )
     assert p.decode_binary(frame)[0].index == 2
+
+
+def test_a_png_with_rows_missing_says_how_much_image_data_it_holds():
+    """Pillow decodes a complete zlib stream that ends after 3 of 4 rows without a word and
+    zero-fills the last row; the check counts the rows."""
+    header, payloads = upload(color=raw_png(16, 4, 8, 2, rows=bytes(49 * 3)))
+    with pytest.raises(p.ProtocolError, match=re.escape("holds 147 bytes of the 196 its 16 x 4")):
+        checks.check_panorama_images(header, payloads)
+
+
+def test_an_interlaced_png_of_every_row_passes():
+    """Adam7: seven passes, each row with its filter byte; Pillow reads it back the same."""
+    rgb = np.random.default_rng(5).integers(0, 255, (4, 16, 3), dtype=np.uint8)
+    passes = ((0, 0, 8, 8), (4, 0, 8, 8), (0, 4, 4, 8), (2, 0, 4, 4), (0, 2, 2, 4),
+              (1, 0, 2, 2), (0, 1, 1, 2))  # fmt: skip
+    rows = b"".join(
+        b"\0" + row.tobytes()
+        for c0, r0, dc, dr in passes
+        for row in rgb[r0::dr, c0::dc]
+        if row.size
+    )
+    interlaced = bytearray(raw_png(16, 4, 8, 2, rows=rows))
+    interlaced[28] = 1  # the IHDR's interlace method, then its CRC again
+    interlaced[29:33] = struct.pack(">I", zlib.crc32(bytes(interlaced[12:29])))
+    header, payloads = upload(color=bytes(interlaced))
+    checks.check_panorama_images(header, payloads)
+    assert np.array_equal(np.asarray(Image.open(io.BytesIO(bytes(interlaced)))), rgb)
