@@ -59,4 +59,11 @@ def main(argv: list[str] | None = None) -> int:
     except CliError as exc:
         print(f"vantage: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(
+            "vantage: interrupted; what was written is kept (a benchmark resumes where it "
+            "stopped when run again)",
+            file=sys.stderr,
+        )
+        return 130
     return 0

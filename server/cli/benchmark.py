@@ -162,6 +162,8 @@ def _benchmark(args: argparse.Namespace) -> None:
         raise CliError("augmented-frontier needs angle in --planners (it matches its count)")
     if args.out.exists() and not args.out.is_dir():
         raise CliError(f"--out {args.out} is a file, not a folder")
+    if args.figures is not None and args.figures.exists() and not args.figures.is_dir():
+        raise CliError(f"--figures {args.figures} is a file, not a folder")
     options = _planner_options(args.set or [], planners)
     worlds = _benchmark_worlds(args)
     runner, where = _runner(args.ray), f"{jobs} processes"

@@ -41,6 +41,45 @@ def whole_number(minimum: int):
     return parse
 
 
+def finite_number(minimum: float):
+    """An argparse type: a finite number >= minimum."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not (math.isfinite(value) and value >= minimum):
+            raise argparse.ArgumentTypeError(f"must be a finite number >= {minimum:g}, got {text}")
+        return value
+
+    parse.__name__ = f"number >= {minimum:g}"
+    return parse
+
+
+def port_number(text: str) -> int:
+    """An argparse type: a TCP port, 0-65535 (0: one the system picks)."""
+    value = whole_number(0)(text)
+    if value > 65535:
+        raise argparse.ArgumentTypeError(f"a TCP port is 0-65535, got {value}")
+    return value
+
+
+MIN_PANORAMA_WIDTH = 8
+MAX_PANORAMA_WIDTH = 8229
+"""Stitched panorama widths the commands take: the API's bounds (8229 is the paper's)."""
+
+
+def panorama_width(text: str) -> int:
+    """An argparse type: a stitched panorama width in pixels."""
+    value = whole_number(MIN_PANORAMA_WIDTH)(text)
+    if value > MAX_PANORAMA_WIDTH:
+        raise argparse.ArgumentTypeError(
+            f"at most {MAX_PANORAMA_WIDTH} px (the paper's width), got {value}"
+        )
+    return value
+
+
 def positive_metres(text: str) -> float:
     """An argparse type: a finite distance > 0 in metres."""
     try:

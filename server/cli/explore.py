@@ -5,9 +5,17 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
-from server.cli.common import CliError, log, parse_point, resolve_world, whole_number
+from server.cli.common import (
+    CliError,
+    log,
+    panorama_width,
+    parse_point,
+    resolve_world,
+    whole_number,
+)
 from server.explore.registry import DEFAULT_PLANNER, PLANNER_NAMES
 from server.missions.core import ASSIGNMENTS, GREEDY
 
@@ -17,6 +25,8 @@ def _explore(args: argparse.Namespace) -> None:
 
     if args.out.exists() and not args.out.is_dir():
         raise CliError(f"--out {args.out} is a file, not a folder")
+    if args.match_panoramas is not None and args.planner != "augmented-frontier":
+        raise CliError(f"--match-panoramas is for augmented-frontier, not {args.planner}")
     world = resolve_world(args.world)
     try:
         summary = run_explore(world, args, log)
@@ -44,10 +54,15 @@ def _evaluate(args: argparse.Namespace) -> None:
         raise CliError(f"--out {out} is a file, not a folder")
     if (
         args.width <= 0
-        or args.threshold < 0
-        or (args.max_range is not None and args.max_range <= 0)
+        or not (math.isfinite(args.threshold) and args.threshold >= 0)
+        or (
+            args.max_range is not None
+            and not (math.isfinite(args.max_range) and args.max_range > 0)
+        )
     ):
-        raise CliError("--width and --max-range must be positive, --threshold >= 0")
+        raise CliError(
+            "--width and --max-range must be positive, --threshold >= 0, both finite numbers"
+        )
     try:
         report = write_evaluation(world, doc, out, args.width, args.threshold, args.max_range)
     except ValueError as exc:
@@ -100,7 +115,7 @@ def add_explore(commands) -> None:
     images = explore.add_mutually_exclusive_group()
     images.add_argument(
         "--panorama-width",
-        type=int,
+        type=panorama_width,
         default=2048,
         help="stitched width in pixels (8229 is paper grade)",
     )

@@ -10,7 +10,15 @@ import os
 import re
 from pathlib import Path
 
-from server.cli.common import CliError, log, resolve_world
+from server.cli.common import (
+    CliError,
+    finite_number,
+    log,
+    panorama_width,
+    port_number,
+    resolve_world,
+    whole_number,
+)
 
 
 class RedactKeys(logging.Filter):
@@ -48,6 +56,7 @@ def return_large_frees_to_the_os(threshold_bytes: int = 1 << 20) -> None:
 def _serve(args: argparse.Namespace) -> None:
     import uvicorn
     from pydantic import ValidationError
+    from sqlalchemy.exc import SQLAlchemyError
 
     from server.api.app import create_app
     from server.settings import Settings
@@ -59,11 +68,15 @@ def _serve(args: argparse.Namespace) -> None:
     except ValidationError as exc:
         messages = (e["msg"].removeprefix("Value error, ") for e in exc.errors())
         raise CliError("; ".join(messages)) from None
+    _check_data_dir(settings.data_dir)
+    _check_port_free(settings.host, settings.port)
     return_large_frees_to_the_os()
     try:
         app = create_app(settings)
     except DatabaseUnavailableError as exc:
         raise CliError(str(exc)) from None
+    except (OSError, SQLAlchemyError) as exc:
+        raise CliError(_database_problem(settings.database_url, exc)) from None
     config = uvicorn.Config(
         app,
         host=settings.host,
@@ -77,6 +90,39 @@ def _serve(args: argparse.Namespace) -> None:
     app.state.port = settings.port
     log(f"vantage: http://{settings.host}:{settings.port}, data in {settings.data_dir}")
     server.run()
+
+
+def _check_data_dir(folder: Path) -> None:
+    if folder.exists() and not folder.is_dir():
+        raise CliError(f"--data-dir {folder} is a file, not a folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CliError(f"cannot make the data folder {folder}: {exc.strerror}") from None
+
+
+def _check_port_free(host: str, port: int) -> None:
+    """One line before the banner when the HTTP port is taken (uvicorn would log it late)."""
+    import socket
+
+    try:
+        with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as probe:
+            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as uvicorn binds
+            probe.bind((host, port))
+    except OSError as exc:
+        raise CliError(f"cannot listen on {host}:{port}: {exc.strerror or exc}") from None
+
+
+def _database_problem(url: str, exc: Exception) -> str:
+    """One line for a database URL the server cannot open, its password hidden."""
+    from sqlalchemy.engine import make_url
+
+    try:
+        shown = make_url(url).render_as_string(hide_password=True)
+    except Exception:
+        shown = "(unreadable URL)"
+    reason = " ".join(str(getattr(exc, "orig", None) or exc).split())[:300]
+    return f"cannot open the database {shown} (VANTAGE_DATABASE_URL): {reason}"
 
 
 def _robot(args: argparse.Namespace) -> None:
@@ -93,6 +139,9 @@ def _robot(args: argparse.Namespace) -> None:
     if not give_up >= 0:
         raise CliError(f"--give-up-after must be 0 (never) or more seconds, not {give_up:g}")
 
+    if args.ros2 and args.sim:
+        raise CliError("give --sim or --ros2, not both")
+    _check_robot_server(args.server)
     if args.ros2:
         _ros2_robot(args)
         return
@@ -102,9 +151,7 @@ def _robot(args: argparse.Namespace) -> None:
         raise CliError("--sim needs --world")
     world = resolve_world(args.world)
     driver = SimulatedDriver(world, args.panorama_width, time_scale=args.time_scale, seed=args.seed)
-    token = args.token or os.environ.get("VANTAGE_ROBOT_TOKEN")
-    if not token:
-        raise CliError("give --token or set VANTAGE_ROBOT_TOKEN")
+    token = _robot_token(args)
     api_key = args.api_key or os.environ.get("VANTAGE_ROBOT_API_KEY")
     client = RobotClient(args.server, token, driver, api_key=api_key, give_up_after_s=give_up)
     try:
@@ -126,9 +173,7 @@ def _ros2_robot(args: argparse.Namespace) -> None:
         ) from None
     from server.robots.client import ClientError
 
-    token = args.token or os.environ.get("VANTAGE_ROBOT_TOKEN")
-    if not token:
-        raise CliError("give --token or set VANTAGE_ROBOT_TOKEN")
+    token = _robot_token(args)
     try:
         config = load_config(args.ros2_config)
     except ConfigError as exc:
@@ -142,11 +187,36 @@ def _ros2_robot(args: argparse.Namespace) -> None:
         raise CliError(str(exc)) from None
 
 
+def _check_robot_server(url: str) -> None:
+    if not url.startswith(("ws://", "wss://")):
+        hint = ""
+        if url.startswith(("http://", "https://")):
+            hint = f" (the robot endpoint of {url.split('/api')[0]} is {'ws' + url[4:]})"
+        raise CliError(f"--server must be a ws:// or wss:// URL, got {url!r}{hint}")
+
+
+def _robot_token(args: argparse.Namespace) -> str:
+    """--token or VANTAGE_ROBOT_TOKEN, checked as the server would read it."""
+    from pydantic import ValidationError
+
+    from server.robots import protocol
+
+    token = args.token or os.environ.get("VANTAGE_ROBOT_TOKEN")
+    if not token:
+        raise CliError("give --token or set VANTAGE_ROBOT_TOKEN")
+    try:
+        protocol.Hello(protocol=protocol.PROTOCOL_VERSION, token=token)
+    except ValidationError as exc:
+        problem = exc.errors()[0]["msg"]
+        raise CliError(f"--token is not a robot token ({problem.lower()})") from None
+    return token
+
+
 def add_serve(commands) -> None:
     serve = commands.add_parser("serve", help="run the mission server (SPEC 2.5)")
     serve.add_argument("--host", help="bind address (default 127.0.0.1, VANTAGE_HOST)")
-    serve.add_argument("--port", type=int, help="HTTP port (default 8000, VANTAGE_PORT)")
-    serve.add_argument("--viser-port", type=int, help="viewer port (default 8080)")
+    serve.add_argument("--port", type=port_number, help="HTTP port (default 8000, VANTAGE_PORT)")
+    serve.add_argument("--viser-port", type=port_number, help="viewer port (default 8080)")
     serve.add_argument("--data-dir", type=Path, help="database and blobs (default ./data)")
     serve.set_defaults(run=_serve)
 
@@ -163,9 +233,13 @@ def add_robot(commands) -> None:
     )
     robot.add_argument("--ros2-config", type=Path, help="YAML of topics, frames, camera (--ros2)")
     robot.add_argument("--world", help="the mission's world (simulated robots)")
-    robot.add_argument("--panorama-width", type=int, default=1024)
-    robot.add_argument("--time-scale", type=float, default=0.0, help="sim driving time factor")
-    robot.add_argument("--seed", type=int, default=0, help="depth noise seed (simulated robots)")
+    robot.add_argument("--panorama-width", type=panorama_width, default=1024)
+    robot.add_argument(
+        "--time-scale", type=finite_number(0), default=0.0, help="sim driving time factor"
+    )
+    robot.add_argument(
+        "--seed", type=whole_number(0), default=0, help="depth noise seed (simulated robots)"
+    )
     robot.add_argument("--api-key", help="the server's API key, if it has one")
     robot.add_argument(
         "--give-up-after",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import fields, replace
 
 from server.explore.planners import PlannerOptions
@@ -63,6 +64,9 @@ def parse_option(text: str) -> tuple[str, object]:
         return name, value.lower() in ("true", "1", "yes")
     convert = {"int": int, "float": float, "str": str}[kind.removesuffix(" | None")]
     try:
-        return name, convert(value)
+        converted = convert(value)
     except ValueError:
         raise ValueError(f"{name} takes a number, got {value!r}") from None
+    if isinstance(converted, float) and not math.isfinite(converted):
+        raise ValueError(f"{name} takes a finite number, got {value!r}")
+    return name, converted
