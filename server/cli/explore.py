@@ -69,6 +69,7 @@ def _evaluate(args: argparse.Namespace) -> None:
         raise CliError(f"{args.captures}: {exc}") from exc
     except OSError as exc:
         raise CliError(f"cannot write the report to {out}: {exc}") from exc
+    _note_blind_captures(world, doc)
     share = report["share_seen_under_threshold"]
     share_text = "n/a" if share is None else f"{100 * share:.1f} %"
     print(
@@ -78,6 +79,27 @@ def _evaluate(args: argparse.Namespace) -> None:
     )
     if args.json:
         print(json.dumps(report))
+
+
+def _note_blind_captures(world, doc: dict) -> None:
+    """A note for captures that can see nothing: none at all, or one inside a wall."""
+    import numpy as np
+
+    from server.evaluation.report import capture_points
+
+    xy = capture_points(doc)
+    if len(xy) == 0:
+        log("vantage: note: the captures list is empty, so every wall segment is unseen")
+        return
+    rows, cols = world.geometry.cell_from_world(xy[:, 0], xy[:, 1])
+    walled = np.flatnonzero(world.solid[rows, cols])
+    if len(walled):
+        k = walled[0]
+        log(
+            f"vantage: note: {len(walled)} capture(s) lie inside a wall or obstacle of "
+            f"'{world.name}' and see nothing (the first: capture {k} at "
+            f"({xy[k, 0]:g}, {xy[k, 1]:g}))"
+        )
 
 
 def add_explore(commands) -> None:

@@ -74,9 +74,13 @@ def _starts(world, captures_doc) -> list[tuple[float, float]]:
 
 
 def _check_inside(world, xy: np.ndarray) -> None:
+    """ValueError naming the first capture off the map (compared in metres, so 1e308 is
+    refused without a cell index that overflows)."""
     g = world.geometry
-    rows, cols = g.cell_from_world(xy[:, 0], xy[:, 1])
-    for k in np.flatnonzero(~g.contains(rows, cols)):
+    x0, y0 = g.origin_x_m, g.origin_y_m
+    x1, y1 = x0 + g.cols * g.resolution_m, y0 + g.rows * g.resolution_m
+    inside = (xy[:, 0] >= x0) & (xy[:, 0] < x1) & (xy[:, 1] >= y0) & (xy[:, 1] < y1)
+    for k in np.flatnonzero(~inside):
         raise ValueError(f"capture {k} at ({xy[k, 0]}, {xy[k, 1]}) is outside the map")
 
 

@@ -254,6 +254,12 @@ class Viewer:
         """Cloud voxel edge of new views (None: the cache's, 0.08 m); benchmarks set it."""
         self.server = viser.ViserServer(host=LOOPBACK, port=settings.viser_port, verbose=False)
         self.port = self.server.get_port()
+        if settings.viser_port and self.port != settings.viser_port:
+            log.warning(
+                "viser port %d is taken: the 3D view listens on %d (the /viewer/ proxy follows)",
+                settings.viser_port,
+                self.port,
+            )
         self.views: dict[int, MissionView] = {}
         self._views_lock = threading.Lock()
         self._wake = threading.Event()

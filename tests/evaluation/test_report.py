@@ -98,6 +98,7 @@ def test_figures_are_deterministic(lab_run: Path, tmp_path: Path):
         ('{"captures": [{"x": 1.0}]}', "lab", "capture 0 has no 'y'"),
         ('{"captures": [{"x": "a", "y": 1}]}', "lab", "capture 0 'x' must be a finite number"),
         ('{"captures": [{"x": 1, "y": 1}, {"x": 999, "y": 0}]}', "lab", "capture 1"),
+        ('{"captures": [{"x": 1e308, "y": 0}]}', "lab", "capture 0 at (1e+308, 0.0) is outside"),
         ('{"world": "lab"}', "lab", "no 'captures' list"),
         ("[1, 2]", "lab", "JSON object"),
         ('{"captures": []}', "no-such-world", "no-such-world"),
@@ -164,3 +165,22 @@ def test_a_runs_quality_curve_ends_at_its_reports_shares_and_steps_through_its_p
         assert fields["curve_seen"][k] == report["share_seen_under_threshold"]
     assert fields["curve_all"][0] == 1.0 and fields["curve_seen"][0] is None
     assert fields["curve_end_s"] == pytest.approx(max(metrics["sim_seconds"], ordered[-1]["t"]))
+
+
+@pytest.mark.parametrize(
+    "captures, note",
+    [
+        ([], "the captures list is empty, so every wall segment is unseen"),
+        (
+            [{"x": -2.0, "y": 0.0}, {"x": 0.6, "y": -0.4}],  # the second inside the lab's table
+            "1 capture(s) lie inside a wall or obstacle of 'lab' and see nothing (the first: "
+            "capture 1 at (0.6, -0.4))",
+        ),
+    ],
+)
+def test_captures_that_can_see_nothing_are_scored_with_a_note(tmp_path: Path, captures, note):
+    path = tmp_path / "captures.json"
+    path.write_text(json.dumps({"captures": captures}))
+    done = vantage("evaluate", "--world", "lab", "--captures", str(path))
+    assert done.returncode == 0, done.stderr
+    assert done.stderr.strip() == f"vantage: note: {note}"
