@@ -41,19 +41,22 @@ def whole_number(minimum: int):
     return parse
 
 
-def finite_number(minimum: float):
-    """An argparse type: a finite number >= minimum."""
+def finite_number(minimum: float, *, above: bool = False, what: str = "number"):
+    """An argparse type: a finite number >= minimum (> minimum when `above`)."""
+    relation = ">" if above else ">="
 
     def parse(text: str) -> float:
         try:
             value = float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-        if not (math.isfinite(value) and value >= minimum):
-            raise argparse.ArgumentTypeError(f"must be a finite number >= {minimum:g}, got {text}")
+            raise argparse.ArgumentTypeError(f"expected a {what}, got {text!r}") from None
+        if not (math.isfinite(value) and (value > minimum if above else value >= minimum)):
+            raise argparse.ArgumentTypeError(
+                f"must be a finite {what} {relation} {minimum:g}, got {text}"
+            )
         return value
 
-    parse.__name__ = f"number >= {minimum:g}"
+    parse.__name__ = f"{what} {relation} {minimum:g}"
     return parse
 
 
@@ -80,15 +83,8 @@ def panorama_width(text: str) -> int:
     return value
 
 
-def positive_metres(text: str) -> float:
-    """An argparse type: a finite distance > 0 in metres."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected metres, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a finite distance > 0, got {text}")
-    return value
+positive_metres = finite_number(0, above=True, what="distance")
+"""An argparse type: a finite distance > 0 in metres."""
 
 
 def resolve_map(text: str):

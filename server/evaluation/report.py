@@ -39,7 +39,8 @@ PAPER_FIGURES = {
 }
 
 
-def _number(value, what: str) -> float:
+def finite_value(value, what: str) -> float:
+    """value as a float; ValueError naming `what` unless it is a finite JSON number."""
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise ValueError(f"{what} must be a finite number, got {value!r}")
     return float(value)
@@ -59,7 +60,7 @@ def capture_points(captures_doc) -> np.ndarray:
         for j, key in enumerate("xy"):
             if key not in capture:
                 raise ValueError(f"capture {k} has no '{key}'")
-            xy[k, j] = _number(capture[key], f"capture {k} '{key}'")
+            xy[k, j] = finite_value(capture[key], f"capture {k} '{key}'")
     return xy
 
 

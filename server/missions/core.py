@@ -379,8 +379,7 @@ class MissionCore:
                     f"its first panorama, where it stands, failed {r.first_failures} times, "
                     f"and its planner found no other goal: {decision.stop_reason}"
                 )
-                return self._hold(r, r.stop_reason, decision)
-            return self._hold(r, decision.stop_reason or ALL_IDLE, decision)
+            return self._hold(r, r.stop_reason or ALL_IDLE, decision)
         r.phase, r.goal, r.stop_reason = Phase.DRIVING, tuple(decision.goal_xy), None
         r.refining_goal = decision.phase == "refine"
         assignment = Assignment(r.index, r.goal, decision.path_xy, decision)

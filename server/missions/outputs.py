@@ -61,25 +61,18 @@ def run_metrics(result: MissionResult) -> dict:
     }
 
 
-QUALITY_FIELDS = (
-    "width_px", "threshold_px", "segment_m", "segments", "segments_seen",
-    "share_seen_under_threshold", "share_all_unseen_or_under", "median_px_seen",
-    "histogram_edges_px", "histogram_counts",
-)  # fmt: skip
-"""The fields of SPEC 1.6's report that metrics.json carries, named as `vantage evaluate`'s
-report.json names them (its area and panoramas are run_metrics' own)."""
-
-
 def quality_metrics(result: MissionResult) -> dict:
     """SPEC 1.6 on the run's captures against its world's ground truth: the shares of 10 cm
-    wall segments under 20 px and the histogram of pixels per decimetre, as `vantage
-    evaluate` scores them. Empty for a run without captures."""
-    from server.evaluation.report import evaluate_captures
+    wall segments under 20 px and the histogram of pixels per decimetre, scored and named as
+    `vantage evaluate`'s report.json (its area and panoramas are run_metrics' own). Empty
+    for a run without captures."""
+    from server.evaluation.metric import PAPER_WIDTH_PX, SEGMENT_M, quality_summary
+    from server.evaluation.report import score_captures
 
     if not result.captures:
         return {}
-    report = evaluate_captures(result.world, captures_document(result))
-    return {key: report[key] for key in QUALITY_FIELDS}
+    _, pixels, _, _ = score_captures(result.world, captures_document(result))
+    return {"width_px": PAPER_WIDTH_PX, "segment_m": SEGMENT_M, **quality_summary(pixels)}
 
 
 def panorama_metadata(result: MissionResult, k: int) -> dict:

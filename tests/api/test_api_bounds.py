@@ -139,18 +139,22 @@ def test_same_map_name_uploaded_twice_at_once_is_one_201_and_one_409(client):
     assert statuses == [201, 409]
 
 
-@pytest.mark.parametrize("after", ["x", "-1", "1e3", "1.5", str(HUGE), "\u00b2", "9" * 40])
-def test_a_bad_after_closes_the_event_stream_with_the_reason(server, client, after):
-    mid = client.post("/api/missions", json={**GOOD, "name": f"after {after}"}).json()["id"]
+def _stream_close(url: str):
+    """The close frame an operator's event stream at url ends with (it sends nothing first)."""
 
     async def attempt():
-        url = f"{server.ws_url}/api/missions/{mid}/events?after={quote(after)}"
         async with websockets.connect(url) as ws:
             with pytest.raises(websockets.ConnectionClosed) as closed:
                 await asyncio.wait_for(ws.recv(), 10)
             return closed.value.rcvd
 
-    rcvd = asyncio.run(attempt())
+    return asyncio.run(attempt())
+
+
+@pytest.mark.parametrize("after", ["x", "-1", "1e3", "1.5", str(HUGE), "\u00b2", "9" * 40])
+def test_a_bad_after_closes_the_event_stream_with_the_reason(server, client, after):
+    mid = client.post("/api/missions", json={**GOOD, "name": f"after {after}"}).json()["id"]
+    rcvd = _stream_close(f"{server.ws_url}/api/missions/{mid}/events?after={quote(after)}")
     assert rcvd.code == 4400
     assert rcvd.reason == "?after= must be an event id: an integer from 0 to 2^63 - 1"
 
@@ -161,28 +165,14 @@ def test_an_event_stream_for_a_mission_id_that_cannot_be_one_closes_with_the_rea
 ):
     """2^63 reached the database driver (OverflowError, a traceback and a reasonless 1000);
     "abc" was a bare 403 at the handshake."""
-
-    async def attempt():
-        url = f"{server.ws_url}/api/missions/{quote(mission)}/events"
-        async with websockets.connect(url) as ws:
-            with pytest.raises(websockets.ConnectionClosed) as closed:
-                await asyncio.wait_for(ws.recv(), 10)
-            return closed.value.rcvd
-
-    rcvd = asyncio.run(attempt())
+    rcvd = _stream_close(f"{server.ws_url}/api/missions/{quote(mission)}/events")
     assert rcvd.code == 4400
     assert rcvd.reason.endswith("a mission id is an integer from 1 to 2^63 - 1")
     assert rcvd.reason.startswith(f"no mission {mission[:40]!r}")
 
 
 def test_an_event_stream_for_a_mission_there_is_not_closes_4404(server):
-    async def attempt():
-        async with websockets.connect(f"{server.ws_url}/api/missions/{2**63 - 1}/events") as ws:
-            with pytest.raises(websockets.ConnectionClosed) as closed:
-                await asyncio.wait_for(ws.recv(), 10)
-            return closed.value.rcvd
-
-    rcvd = asyncio.run(attempt())
+    rcvd = _stream_close(f"{server.ws_url}/api/missions/{2**63 - 1}/events")
     assert (rcvd.code, rcvd.reason) == (4404, f"no mission {2**63 - 1}")
 
 

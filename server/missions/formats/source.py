@@ -265,34 +265,31 @@ def from_folder(folder: Path) -> MissionRecord:
     )
 
 
-CAPTURE_NUMBERS = ("x", "y", "yaw", "t")
-
-
 def _check_captures(doc, path: Path) -> None:
-    """SPEC 2.4's schema, as far as an export reads it: SourceError naming the first fault."""
+    """SPEC 2.4's schema, as far as an export reads it: SourceError naming the first fault.
+    The positions are checked as `vantage evaluate` checks them (capture_points)."""
+    from server.evaluation.report import capture_points, finite_value
+
     if not isinstance(doc, dict) or not isinstance(doc.get("captures"), list):
         raise SourceError(f"{path}: not a captures document (an object with a 'captures' list)")
-    starts = doc.get("start", [])
-    if not isinstance(starts, list) or not all(
-        isinstance(s, list) and len(s) == 2 and all(_finite(v) for v in s) for s in starts
-    ):
-        raise SourceError(f"{path}: 'start' must be a list of [x, y] pairs of finite numbers")
-    for k, c in enumerate(doc["captures"]):
-        if not isinstance(c, dict):
-            raise SourceError(f"{path}: capture {k} is not an object")
-        for key in ("robot", "index", *CAPTURE_NUMBERS):
-            if key not in c:
-                raise SourceError(f"{path}: capture {k} has no '{key}'")
-        for key in ("robot", "index"):
-            if isinstance(c[key], bool) or not isinstance(c[key], int) or c[key] < 0:
-                raise SourceError(f"{path}: capture {k} '{key}' must be a whole number >= 0")
-        for key in CAPTURE_NUMBERS:
-            if not _finite(c[key]):
-                raise SourceError(f"{path}: capture {k} '{key}' must be a finite number")
-
-
-def _finite(value) -> bool:
-    return not isinstance(value, bool) and isinstance(value, int | float) and math.isfinite(value)
+    try:
+        for s in doc.get("start", []):
+            if not isinstance(s, list) or len(s) != 2:
+                raise ValueError("'start' must be a list of [x, y] pairs of finite numbers")
+            for v in s:
+                finite_value(v, "a 'start' coordinate")
+        capture_points(doc)  # each an object with finite x and y
+        for k, c in enumerate(doc["captures"]):
+            for key in ("robot", "index", "yaw", "t"):
+                if key not in c:
+                    raise ValueError(f"capture {k} has no '{key}'")
+            for key in ("robot", "index"):
+                if isinstance(c[key], bool) or not isinstance(c[key], int) or c[key] < 0:
+                    raise ValueError(f"capture {k} '{key}' must be a whole number >= 0")
+            for key in ("yaw", "t"):
+                finite_value(c[key], f"capture {k} '{key}'")
+    except (TypeError, ValueError) as exc:
+        raise SourceError(f"{path}: {exc}") from None
 
 
 def _folder_panorama(folder: Path, c: dict, z_max_m: float) -> PanoramaRecord:
