@@ -585,18 +585,24 @@ def _floor1(value: float) -> str:
     return f"{math.floor(value * 10) / 10:.1f}"
 
 
+def _taken(request: PlanRequest, o: PlannerOptions) -> str:
+    """Where excluded candidates lie, as the stop reasons say it (see excluded_mask)."""
+    goals = "a teammate's goal"
+    if request.failed_goals:
+        goals += ", a goal it failed to reach"
+    return (
+        f"within {o.exclusion_radius_m} m of {goals} "
+        f"or {o.capture_spacing_m} m of an earlier panorama"
+    )
+
+
 def _why_stopped(
     reward, threshold, excluded, request: PlanRequest, o: PlannerOptions
 ) -> tuple[str, str]:
     """The stop reason and its numbers, when no candidate is eligible."""
     if excluded.all():
-        goals = "a teammate's goal"
-        if request.failed_goals:
-            goals += ", a goal it failed to reach"
-        return NO_REACHABLE_CANDIDATE, (
-            f"all {len(reward)} candidates lie within {o.exclusion_radius_m} m of {goals} "
-            f"or {o.capture_spacing_m} m of an earlier panorama"
-        )
+        return NO_REACHABLE_CANDIDATE, f"all {len(reward)} candidates lie {_taken(request, o)}"
+
     free = np.flatnonzero(~excluded)
     i = free[np.argmax(reward[free] - threshold[free])]
     kind = "minimum" if threshold[i] == o.min_reward else "refine"
@@ -624,7 +630,10 @@ class FrontierPlanner(Planner):
         seconds = {"total": time.perf_counter() - t0}
         excluded = sum(r.excluded for r in records)
         if chosen is None:
-            return _stop(self.name, request, NO_FRONTIER, top, len(records), excluded, seconds)
+            detail = _why_no_frontier(ground, len(records), excluded, request, o)
+            return _stop(
+                self.name, request, NO_FRONTIER, top, len(records), excluded, seconds, detail
+            )
         x, y = g.world_from_cell(*chosen.goal_cell)
         path = path_xy(grid, ground, chosen.goal_cell)
         return Decision(
@@ -641,6 +650,23 @@ class FrontierPlanner(Planner):
             None,
             seconds,
         )
+
+
+def _why_no_frontier(ground: Ground, reachable: int, excluded: int, request, o) -> str:
+    """The numbers behind "no reachable frontier": the groups large enough to count, how
+    many of them the robot can reach and how many of those are taken, and the smaller
+    groups the size bar leaves out (an opening narrower than the bar is one of them)."""
+    counted = len(ground.views.frontier_groups(o.frontier_min_size))
+    parts = [f"{counted} frontier groups of >= {o.frontier_min_size} cells, {reachable} reachable"]
+    if excluded:
+        parts.append(f"{excluded} of those {_taken(request, o)}")
+    smaller = [g.size for g in ground.views.frontier_groups(1) if g.size < o.frontier_min_size]
+    if smaller:
+        parts.append(
+            f"{len(smaller)} smaller groups left out (the largest {max(smaller)} cells, "
+            f"frontier_min_size {o.frontier_min_size})"
+        )
+    return "; ".join(parts)
 
 
 class AugmentedFrontierPlanner(FrontierPlanner):

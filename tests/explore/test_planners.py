@@ -286,6 +286,33 @@ def test_frontier_planner_picks_the_nearest_frontier_then_stops():
     assert any(x > 3.1 for x, _ in seen), "the robot went through the door"
 
 
+def test_a_frontier_stop_names_the_groups_it_counted_and_those_too_small_to_count():
+    from server.explore.frontier import frontier_groups
+
+    grid = AngleGrid(ROOM, 4)
+    xy = (1.5, 1.5)
+    _observe(grid, _room_solid(), xy)
+    sizes = [g.size for g in frontier_groups(grid.collapsed(), 1)]
+    # Every group is under the bar: none counts, and the largest left out is named.
+    bar = max(sizes) + 1
+    stop = FrontierPlanner(PlannerOptions(frontier_min_size=bar)).plan(PlanRequest(grid, xy))
+    assert stop.termination == NO_FRONTIER
+    assert stop.stop_reason == (
+        f"{NO_FRONTIER}: 0 frontier groups of >= {bar} cells, 0 reachable; {len(sizes)} "
+        f"smaller groups left out (the largest {max(sizes)} cells, frontier_min_size {bar})"
+    )
+    # Groups that count but are all taken: each goal is already a teammate's.
+    planner = FrontierPlanner(PlannerOptions(frontier_min_size=1, top_k=10_000))
+    goals = planner.plan(PlanRequest(grid, xy)).candidates
+    request = PlanRequest(grid, xy, other_goals=tuple((c.x_m, c.y_m) for c in goals))
+    taken = planner.plan(request)
+    assert taken.termination == NO_FRONTIER and taken.excluded_count == len(goals)
+    assert taken.stop_detail == (
+        f"{len(sizes)} frontier groups of >= 1 cells, {len(goals)} reachable; {len(goals)} of "
+        "those within 1.0 m of a teammate's goal or 1.0 m of an earlier panorama"
+    )
+
+
 def test_evenly_spaced_points_follow_the_path():
     path = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]])
     points = evenly_spaced_points(path, 5)
