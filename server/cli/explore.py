@@ -74,7 +74,7 @@ def _evaluate(args: argparse.Namespace) -> None:
     share_text = "n/a" if share is None else f"{100 * share:.1f} %"
     print(
         f"{report['world']}: {report['panoramas']} panoramas, {report['area_covered_m2']} m2"
-        f" covered, {report['segments_seen']}/{report['segments']} segments seen,"
+        f" in line of sight, {report['segments_seen']}/{report['segments']} segments seen,"
         f" {share_text} of seen under {args.threshold:g} px; wrote {out}"
     )
     if args.json:
@@ -155,7 +155,9 @@ def add_evaluate(commands) -> None:
     evaluate.add_argument("--captures", required=True, type=Path, help="a captures.json (2.4)")
     evaluate.add_argument("--out", type=Path, help="folder (default: the captures file's)")
     evaluate.add_argument("--width", type=int, default=8229, help="panorama pixels per 360 deg")
-    evaluate.add_argument("--threshold", type=float, default=20.0, help="pixels per decimetre")
+    evaluate.add_argument(
+        "--threshold", type=float, default=20.0, help="pixels a wall segment must span"
+    )
     evaluate.add_argument("--max-range", type=float, help="metres; default: no limit")
     evaluate.add_argument("--json", action="store_true", help="also print the report as JSON")
     evaluate.set_defaults(run=_evaluate)

@@ -96,7 +96,7 @@ def write_figures(rows, summaries, root: Path, figures: Path) -> dict[str, list[
             for r in world_rows
         ]
         edges = world_rows[0]["histogram_edges_px"]
-        title = f"{world}, {robots} robot(s): pixels per decimetre, mean over seeds"
+        title = f"{world}, {robots} robot(s): pixels per 10 cm segment, mean over seeds"
         (figures / f"{key}_histograms.png").write_bytes(
             overlaid_histogram_png(series, edges, 20.0, title)
         )

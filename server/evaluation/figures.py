@@ -12,7 +12,7 @@ from PIL import Image, ImageDraw
 from server.evaluation.metric import WallSegments
 
 COLOR_MAX_PX = 100.0
-"""Pixels per decimetre at the red end of the colour bar; larger values stay red."""
+"""Pixels per 10 cm segment at the red end of the colour bar; larger values stay red."""
 BACKGROUND = (255, 255, 255)
 INK = (30, 30, 30)
 UNSEEN = (150, 150, 150)
@@ -36,7 +36,7 @@ def _png(image: Image.Image) -> bytes:
 
 
 def histogram_png(counts, edges_px, threshold_px: float, title: str = "", size=(640, 400)) -> bytes:
-    """Bars of the seen segments per bin of pixels per decimetre; bins under threshold in blue."""
+    """Bars of the seen segments per bin of pixels; bins under threshold in blue."""
     width, height = size
     left, right, top, bottom = 60, 20, 30, 50
     image = Image.new("RGB", size, BACKGROUND)
@@ -58,7 +58,7 @@ def histogram_png(counts, edges_px, threshold_px: float, title: str = "", size=(
     draw.line([left, top, left, height - bottom], fill=INK)
     draw.text((left - 50, top - 4), f"{int(peak)}", fill=INK)
     draw.text((left - 50, height - bottom - 10), "0", fill=INK)
-    draw.text((left, height - 20), "pixels per decimetre (bin start)", fill=INK)
+    draw.text((left, height - 20), "pixels per 10 cm segment (bin start)", fill=INK)
     draw.text((left, 8), title or "segments per bin (seen only)", fill=INK)
     return _png(image)
 
@@ -120,7 +120,7 @@ def _colour_bar(draw: ImageDraw.ImageDraw, x: int, y: int, height: int) -> None:
         draw.text((x + 20, ty - 5), f"{v}+" if v == COLOR_MAX_PX else f"{v}", fill=INK)
     draw.rectangle([x, y + height + 8, x + 16, y + height + 14], fill=UNSEEN)
     draw.text((x + 20, y + height + 5), "unseen", fill=INK)
-    draw.text((x - 4, y - 14), "px/dm", fill=INK)
+    draw.text((x - 4, y - 14), "px", fill=INK)
 
 
 SERIES_COLORS = ((220, 60, 50), (240, 160, 30), (40, 110, 210), (60, 170, 80), (140, 80, 180))
@@ -135,7 +135,7 @@ def _series_color(series, j: int):
 def overlaid_histogram_png(
     series, edges_px, threshold_px: float, title: str = "", size=(720, 400)
 ) -> bytes:
-    """Several histograms of pixels per decimetre on one axis, as in Fig. 4's lower right.
+    """Several histograms of pixels per 10 cm segment on one axis, as in Fig. 4's lower right.
 
     series: [(label, shares per bin[, rgb])], shares of each run's seen segments; bins side by
     side within each bin's slot, the bins under threshold on a shaded background.
@@ -163,7 +163,7 @@ def overlaid_histogram_png(
     draw.line([left, top, left, height - bottom], fill=INK)
     draw.text((4, top - 4), f"{100 * peak:.0f} %", fill=INK)
     draw.text((4, height - bottom - 10), "0 %", fill=INK)
-    draw.text((left, height - 20), "pixels per decimetre (bin start); share of seen", fill=INK)
+    draw.text((left, height - 20), "pixels per 10 cm segment (bin start); share of seen", fill=INK)
     draw.text((left, 6), title, fill=INK)
     x = left
     for j, (label, *_) in enumerate(series):

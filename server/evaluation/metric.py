@@ -1,8 +1,12 @@
 """The paper's image-quality metric (3.1, SPEC 1.6): pixels per 10 cm wall segment.
 
 Wall surface: the edges between solid cells and free cells reachable from the starts,
-grouped into straight runs along each grid line and cut into 10 cm segments (a run's last
-piece may be shorter; it is kept when at least half a segment long). A segment is seen from
+grouped into straight runs along each grid line and cut into 10 cm segments. A run's last
+piece is its own segment when at least half a segment long, and is otherwise joined to the
+one before it, so no wall is left out at any resolution: pieces are 5-15 cm, and a run
+shorter than 5 cm (one cell of a 4 cm map) is one segment. At a resolution that divides
+5 cm every piece is 5 or 10 cm. A short piece is judged by its own pixels against the same
+20 px, so the threshold is in pixels per segment, not per decimetre. A segment is seen from
 a capture when the straight line to its centre crosses no solid cell; its image size is its
 angular extent from the capture times W / (2 pi), and a segment's score is the maximum over
 the captures that see it.
@@ -78,8 +82,12 @@ def wall_segments(
                 a0 = (g.origin_x_m if horizontal else g.origin_y_m) + start * res
                 a1 = (g.origin_x_m if horizontal else g.origin_y_m) + stop * res
                 cuts = np.arange(a0, a1 - 0.5 * segment_m + 1e-9, segment_m)
-                for s in cuts:
+                if len(cuts) == 0:
+                    cuts = np.array([a0])  # a run under half a segment is one segment
+                for k, s in enumerate(cuts):
                     e = min(s + segment_m, a1)
+                    if k == len(cuts) - 1 and a1 - e > 1e-9:
+                        e = a1  # a last piece under half a segment joins this one
                     if horizontal:
                         p0.append((s, fixed))
                         p1.append((e, fixed))
@@ -230,7 +238,7 @@ def quality_curve(
 
 
 def quality_summary(pixels: np.ndarray, threshold_px: float = DEFAULT_THRESHOLD_PX) -> dict:
-    """Shares under the threshold and the histogram of pixels per decimetre."""
+    """Shares under the threshold and the histogram of pixels per 10 cm segment."""
     seen = pixels > 0
     n = len(pixels)
     n_seen = int(seen.sum())

@@ -63,7 +63,7 @@ def run_metrics(result: MissionResult) -> dict:
 
 def quality_metrics(result: MissionResult) -> dict:
     """SPEC 1.6 on the run's captures against its world's ground truth: the shares of 10 cm
-    wall segments under 20 px and the histogram of pixels per decimetre, scored and named as
+    wall segments under 20 px and the histogram of pixels per 10 cm segment, scored and named as
     `vantage evaluate`'s report.json (its area and panoramas are run_metrics' own). Empty
     for a run without captures."""
     from server.evaluation.metric import PAPER_WIDTH_PX, SEGMENT_M, quality_summary

@@ -142,6 +142,33 @@ def test_a_short_last_piece_is_kept_when_at_least_half_a_segment():
     assert segments.length_m.sum() == pytest.approx(2 * (0.35 + 0.1))
 
 
+@pytest.mark.parametrize("res", [0.04, 0.025, 0.03, 0.07])
+def test_no_wall_is_left_out_at_a_resolution_that_does_not_divide_5cm(res):
+    """One-cell steps and runs with a short remainder: every face's length is in some
+    segment, and every segment is 5-15 cm, or the whole run when that is shorter."""
+    solid, g = box(rows=30, cols=30, res=res)
+    for k in range(3, 27, 2):  # a staircase wall: one-cell runs along both axes
+        solid[k : k + 2, k] = True
+    solid[20, 3:10] = True  # 7 cells: a run of 7 res
+    reachable = reachable_free(solid, g, (2 * res + res / 2, g.rows * res - 2.5 * res))
+    segments = wall_segments(solid, g, reachable)
+    # The faces between reachable free cells and solid ones, counted cell by cell.
+    faces = 0
+    free = reachable
+    faces += np.count_nonzero(free[:-1, :] & solid[1:, :]) + np.count_nonzero(
+        free[1:, :] & solid[:-1, :]
+    )
+    faces += np.count_nonzero(free[:, :-1] & solid[:, 1:]) + np.count_nonzero(
+        free[:, 1:] & solid[:, :-1]
+    )
+    assert segments.length_m.sum() == pytest.approx(faces * res)
+    short = segments.length_m < 0.05 - 1e-9
+    assert np.all(segments.length_m < 0.15 + 1e-9)
+    # A piece under 5 cm is a whole run: a one-cell step at these resolutions.
+    np.testing.assert_allclose(segments.length_m[short], res)
+    assert short.any() == (res < 0.05)
+
+
 def test_only_faces_next_to_reachable_free_cells_count():
     """A closed 4 x 4 ring (cols 8-11, rows 8-11) with a 2 x 2 free pocket inside."""
     solid, g = box()
