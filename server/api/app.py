@@ -25,10 +25,11 @@ from server.api.routes import (
     viewer_proxy,
     worlds,
 )
+from server.missions.export import remove_abandoned_builds
 from server.missions.service import MissionService
 from server.settings import Settings
 from server.storage.blobs import BlobStore
-from server.storage.db import make_engine, migrate, session_factory
+from server.storage.db import check_writable, make_engine, migrate, session_factory
 from server.viewer.scene import start_viewer
 
 log = logging.getLogger("vantage.api")
@@ -45,13 +46,18 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     migrate(settings.database_url)
     engine = make_engine(settings.database_url)
+    check_writable(engine)
     sessions = session_factory(engine)
     read_sessions = session_factory(engine.execution_options(isolation_level="AUTOCOMMIT"))
     blobs = BlobStore(settings.blob_dir)
+    blobs.check_writable()
     service = MissionService(settings, sessions, blobs)
     recovered = service.recover()
     if recovered:
         log.warning("%d interrupted mission(s) are paused; resume them to continue", recovered)
+    abandoned = remove_abandoned_builds(settings.data_dir)
+    if abandoned:
+        log.info("removed %d build folder(s) an interrupted archive or export left", abandoned)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):

@@ -60,6 +60,7 @@ def _serve(args: argparse.Namespace) -> None:
 
     from server.api.app import create_app
     from server.settings import Settings
+    from server.storage.blobs import BlobStoreError
     from server.storage.db import DatabaseUnavailableError
 
     flags = {k: v for k, v in vars(args).items() if k in ("host", "port", "viser_port", "data_dir")}
@@ -69,11 +70,12 @@ def _serve(args: argparse.Namespace) -> None:
         messages = (e["msg"].removeprefix("Value error, ") for e in exc.errors())
         raise CliError("; ".join(messages)) from None
     _check_data_dir(settings.data_dir)
+    lock = _lock_data_dir(settings.data_dir)  # held until the process ends
     _check_port_free(settings.host, settings.port)
     return_large_frees_to_the_os()
     try:
         app = create_app(settings)
-    except DatabaseUnavailableError as exc:
+    except (DatabaseUnavailableError, BlobStoreError) as exc:
         raise CliError(str(exc)) from None
     except (OSError, SQLAlchemyError) as exc:
         raise CliError(_database_problem(settings.database_url, exc)) from None
@@ -90,6 +92,39 @@ def _serve(args: argparse.Namespace) -> None:
     app.state.port = settings.port
     log(f"vantage: http://{settings.host}:{settings.port}, data in {settings.data_dir}")
     server.run()
+    lock.close()
+
+
+DATA_DIR_LOCK = ".vantage-serve.lock"
+"""In the data folder: the file a running `vantage serve` holds locked (with its pid)."""
+
+
+def _lock_data_dir(folder: Path):
+    """The data folder's lock, taken: a second server on the same folder would mark the
+    first's running missions as interrupted and drive its robots too. The operating system
+    drops the lock when the process ends, however it ends."""
+    import fcntl
+
+    path = folder / DATA_DIR_LOCK
+    try:
+        handle = open(path, "a+")  # noqa: SIM115 - held open for the server's life
+    except OSError as exc:
+        raise CliError(f"cannot write into the data folder {folder}: {exc.strerror}") from None
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        handle.seek(0)
+        holder = handle.read().strip() or "unknown"
+        handle.close()
+        raise CliError(
+            f"the data folder {folder} is in use by another vantage serve (pid {holder}); "
+            "stop it, or give this one another --data-dir"
+        ) from None
+    handle.seek(0)
+    handle.truncate()
+    handle.write(f"{os.getpid()}\n")
+    handle.flush()
+    return handle
 
 
 def _check_data_dir(folder: Path) -> None:
@@ -122,7 +157,8 @@ def _database_problem(url: str, exc: Exception) -> str:
     except Exception:
         shown = "(unreadable URL)"
     reason = " ".join(str(getattr(exc, "orig", None) or exc).split())[:300]
-    return f"cannot open the database {shown} (VANTAGE_DATABASE_URL): {reason}"
+    where = " (VANTAGE_DATABASE_URL)" if os.environ.get("VANTAGE_DATABASE_URL") else ""
+    return f"cannot open the database {shown}{where}: {reason}"
 
 
 def _robot(args: argparse.Namespace) -> None:

@@ -295,6 +295,32 @@ def derived_dir(service, mission_id: int, panoramas) -> Path:
     return service.settings.data_dir / "derived" / f"mission-{mission_id}-{len(panoramas)}-{last}"
 
 
+ABANDONED_BUILD_AGE_S = 3600.0
+"""A build folder untouched this long is one a killed process left (a build writes its files
+within minutes; `vantage export` may be building beside the server, so younger ones stay)."""
+
+
+def remove_abandoned_builds(data_dir: Path, min_age_s: float = ABANDONED_BUILD_AGE_S) -> int:
+    """Delete the temporary folders a process killed mid-build left: derived/.mission-* (an
+    archive's map and point cloud) and exports/*/.mcap-* or .e57-*; how many were removed.
+    A finished build is renamed out of its temporary name, so these are never read."""
+    import time
+
+    now = time.time()
+    removed = 0
+    for tmp in [*data_dir.glob("derived/.*"), *data_dir.glob("exports/*/.*")]:
+        if not tmp.is_dir():
+            continue
+        try:
+            touched = max([tmp.stat().st_mtime, *(f.stat().st_mtime for f in tmp.iterdir())])
+        except OSError:  # removed meanwhile
+            continue
+        if now - touched >= min_age_s:
+            shutil.rmtree(tmp, ignore_errors=True)
+            removed += 1
+    return removed
+
+
 def prebuild(service, mission_id: int) -> Path:
     """Build a mission's derived files now (when it ends), so downloads only stream."""
     with service.sessions() as session:

@@ -78,7 +78,8 @@ class MissionService:
         return self._locks.setdefault(mission_id, asyncio.Lock())
 
     def recover(self) -> int:
-        """After a crash or restart: running missions come back paused, stopping ones stopped."""
+        """After a crash or restart: running missions come back paused, stopping ones stopped,
+        and no robot of an unfinished mission reads as connected; how many missions changed."""
         changed = 0
         with self.sessions() as session:
             for mission in session.scalars(
@@ -97,6 +98,13 @@ class MissionService:
                     data={"status": target.value, "reason": "server restarted"},
                 )
                 changed += 1
+            # Robots of missions that were not running were connected to a server that is
+            # gone too (a paused mission keeps its remote robots connected).
+            for mission in session.scalars(
+                select(Mission).where(Mission.status.in_(["created", "paused"]))
+            ):
+                for robot in mission.robots:
+                    robot.state = "offline"
             session.commit()
         return changed
 

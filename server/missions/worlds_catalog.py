@@ -3,11 +3,13 @@
 Built-in worlds are few and small, and stay loaded. Uploaded worlds can be large (a 25 M-cell
 map is about 100 MB of arrays), so they are kept in a least-recently-used cache bounded by
 bytes (`VANTAGE_WORLD_CACHE_BYTES`) and rebuilt from their stored map when needed again;
-what the world list shows of them (`WorldInfo`) is small and kept for every world.
+what the world list shows of them (`WorldInfo`) is small, kept for every world, and stored
+with each uploaded map, so a restarted server lists them without rebuilding one.
 """
 
 from __future__ import annotations
 
+import json
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass
@@ -38,6 +40,22 @@ class WorldInfo:
     @classmethod
     def of(cls, world: World) -> WorldInfo:
         return cls(world.geometry, world.starts, world.free_area_m2)
+
+    def to_json(self) -> str:
+        g = self.geometry
+        return json.dumps({
+            "geometry": [g.origin_x_m, g.origin_y_m, g.resolution_m, g.rows, g.cols],
+            "starts": [list(xy) for xy in self.starts],
+            "free_area_m2": self.free_area_m2,
+        })  # fmt: skip
+
+    @classmethod
+    def from_json(cls, text: str) -> WorldInfo:
+        data = json.loads(text)
+        ox, oy, res, rows, cols = data["geometry"]
+        starts = tuple((float(x), float(y)) for x, y in data["starts"])
+        geometry = GridGeometry(float(ox), float(oy), float(res), int(rows), int(cols))
+        return cls(geometry, starts, float(data["free_area_m2"]))
 
 
 def world_bytes(world: World) -> int:
@@ -83,16 +101,40 @@ class WorldCatalog:
                 if world is None:
                     world = self._load(name)
                     self.put(name, world)
+                    if name not in BUILTIN_WORLDS:
+                        self._store_info(name, WorldInfo.of(world))  # for an older upload
         finally:
             with self._lock:
                 self._loading.pop(name, None)
         return world
 
     def info(self, name: str) -> WorldInfo:
-        """The world's public geometry and starts; loads it only the first time."""
+        """The world's public geometry and starts. An uploaded world's are stored with its
+        map; one uploaded before they were is loaded once, and then they are stored too."""
         with self._lock:
             info = self._info.get(name)
-        return info if info is not None else WorldInfo.of(self.get(name))
+        if info is None and name not in BUILTIN_WORLDS:
+            info = self._stored_info(name)
+        if info is None:
+            info = WorldInfo.of(self.get(name))
+            if name not in BUILTIN_WORLDS:
+                self._store_info(name, info)
+        with self._lock:
+            self._info[name] = info
+        return info
+
+    def _stored_info(self, name: str) -> WorldInfo | None:
+        with self._sessions() as session:
+            row = crud.get_uploaded_map(session, name=name)
+            text = row.info if row is not None else None
+        return WorldInfo.from_json(text) if text else None
+
+    def _store_info(self, name: str, info: WorldInfo) -> None:
+        with self._sessions() as session:
+            row = crud.get_uploaded_map(session, name=name)
+            if row is not None and row.info is None:
+                row.info = info.to_json()
+                session.commit()
 
     def put(self, name: str, world: World) -> None:
         """Cache a world (an uploaded one counts against cache_bytes, and may be evicted)."""

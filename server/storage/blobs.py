@@ -13,6 +13,10 @@ TEMP_SUFFIX = ".tmp"
 and deleting it is always safe."""
 
 
+class BlobStoreError(RuntimeError):
+    """The blob folder cannot be written (its path and the reason are in the message)."""
+
+
 class BlobStore:
     """Files under root/ab/cdef... ; a blob is durable (fsynced) before its row is committed.
 
@@ -25,6 +29,18 @@ class BlobStore:
     def __init__(self, root: Path):
         self.root = Path(root)
         self.root.mkdir(parents=True, exist_ok=True)
+
+    def check_writable(self) -> None:
+        """BlobStoreError naming the folder when a file cannot be written into it (checked
+        at the server's start, not at a mission's first panorama)."""
+        try:
+            fd, probe = tempfile.mkstemp(prefix=".", suffix=TEMP_SUFFIX, dir=self.root)
+            os.close(fd)
+            os.unlink(probe)
+        except OSError as exc:
+            raise BlobStoreError(
+                f"cannot write panorama images into {self.root}: {exc.strerror or exc}"
+            ) from None
 
     def path(self, digest: str) -> Path:
         if len(digest) != 64 or any(c not in "0123456789abcdef" for c in digest):

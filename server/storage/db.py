@@ -7,7 +7,7 @@ from pathlib import Path
 
 from alembic import command
 from alembic.config import Config
-from sqlalchemy import Engine, create_engine, event
+from sqlalchemy import Engine, create_engine, event, text
 from sqlalchemy.engine import make_url
 from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import Session, sessionmaker
@@ -62,6 +62,21 @@ def migrate(url: str) -> None:
         shown = make_url(url).render_as_string(hide_password=True)
         reason = str(exc.orig).strip().splitlines()[0] if exc.orig else str(exc)
         raise DatabaseUnavailableError(f"cannot reach the database {shown}: {reason}") from None
+
+
+def check_writable(engine: Engine) -> None:
+    """DatabaseUnavailableError when the server can read the database but not write it (a
+    read-only file in a writable folder): the migrations had nothing to write, and every
+    mission's first write would fail instead. The probe writes a row as it is, and takes
+    it back."""
+    try:
+        with engine.connect() as connection, connection.begin() as transaction:
+            connection.execute(text("UPDATE alembic_version SET version_num = version_num"))
+            transaction.rollback()
+    except OperationalError as exc:
+        shown = engine.url.render_as_string(hide_password=True)
+        reason = str(exc.orig).strip().splitlines()[0] if exc.orig else str(exc)
+        raise DatabaseUnavailableError(f"cannot write to the database {shown}: {reason}") from None
 
 
 def session_factory(engine: Engine) -> sessionmaker[Session]:

@@ -48,6 +48,9 @@ class UploadedMap(Base):
     cols: Mapped[int] = mapped_column(Integer)
     resolution_m: Mapped[float] = mapped_column(Float)
     """Metres per cell."""
+    info: Mapped[str | None] = mapped_column(Text, nullable=True)
+    """What GET /api/worlds shows of the world, as JSON (worlds_catalog.WorldInfo), so a
+    restarted server lists it without rebuilding it; null until then for older uploads."""
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utc_now)
 
 

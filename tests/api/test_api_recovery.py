@@ -250,3 +250,42 @@ def test_restart_reason_is_shown_with_the_paused_mission(start_server, tmp_path)
         client.post(f"/api/missions/{mid}/stop").raise_for_status()
         stopped = wait_status(client, mid, {"stopped"})
         assert stopped["status_reason"] == stopped["termination"] == "operator stop"
+
+
+def test_after_a_restart_no_robot_of_a_mission_that_was_not_running_reads_connected(
+    start_server, tmp_path
+):
+    """A remote robot connected to a created mission reads idle; once the server is killed
+    and started again nothing is connected, so it reads offline, not idle."""
+    data = tmp_path / "idle"
+    server = start_server(data_dir=data)
+    body = {
+        "name": "idle",
+        "world": "lab",
+        "planner": "frontier",
+        "robots": [{"name": "field", "kind": "remote"}],
+    }
+    with httpx.Client(base_url=server.url, timeout=30) as client:
+        created = client.post("/api/missions", json=body).json()
+        mid, token = created["id"], created["robots"][0]["token"]
+
+        async def connect():
+            ws = await websockets.connect(f"{server.ws_url}/api/robots/connect")
+            hello = protocol.Hello(protocol=protocol.PROTOCOL_VERSION, token=token)
+            await ws.send(protocol.encode_text(hello))
+            assert isinstance(protocol.parse_server_text(await ws.recv()), protocol.Welcome)
+            return ws
+
+        loop = asyncio.new_event_loop()
+        ws = loop.run_until_complete(connect())
+        state = lambda: client.get(f"/api/missions/{mid}").json()["robots"][0]["state"]  # noqa: E731
+        wait_for(lambda: state() == "idle", what="the connected robot reading idle")
+        server.kill()
+        loop.run_until_complete(ws.close())
+        loop.close()
+
+    again = start_server(data_dir=data)
+    with httpx.Client(base_url=again.url, timeout=30) as client:
+        mission = client.get(f"/api/missions/{mid}").json()
+        assert mission["status"] == "created"
+        assert [r["state"] for r in mission["robots"]] == ["offline"]

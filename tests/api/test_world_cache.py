@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from test_api_errors import MAP_YAML, room_pgm
 
-from server.missions.worlds_catalog import WorldCatalog, world_bytes
+from server.missions.worlds_catalog import WorldCatalog, WorldInfo, world_bytes
+from server.storage import crud
 from server.storage.blobs import BlobStore
 from server.storage.db import make_engine, migrate, session_factory
 from server.storage.models import UploadedMap
@@ -78,3 +79,24 @@ def test_world_info_outlives_eviction_and_a_zero_budget_caches_nothing(stored):
     assert info.free_area_m2 == pytest.approx(world.free_area_m2)
     with pytest.raises(WorldError, match="unknown world 'zzz'"):
         catalog.get("zzz")
+
+
+def test_a_restarted_catalog_lists_an_uploaded_world_from_its_stored_info(stored):
+    """A map uploaded before its info was stored is built once, at its first listing, and
+    its info stored; a later catalog (a restarted server) answers without building any."""
+    first = WorldCatalog(*stored)
+    built = first.get("a")
+    listed = first.info("a")
+    with stored[0]() as session:
+        assert WorldInfo.from_json(crud.get_uploaded_map(session, name="a").info) == listed
+    for blob in stored[1].root.rglob("*"):
+        if blob.is_file():
+            blob.unlink()  # a rebuild would fail now
+    restarted = WorldCatalog(*stored)
+    assert restarted.info("a") == listed
+    assert (listed.geometry, listed.starts, listed.free_area_m2) == (
+        built.geometry,
+        built.starts,
+        built.free_area_m2,
+    )
+    assert restarted.cached() == ([], 0)

@@ -79,7 +79,7 @@ async def upload_map(
         _world_of_upload, name, yaml_text, image_bytes, settings.max_map_cells
     )
     row_id = await run_in_threadpool(
-        _store_upload, session, blobs, name, yaml_text, image_bytes, world.geometry
+        _store_upload, session, blobs, name, yaml_text, image_bytes, info
     )
     service.catalog.put(name, world)
     return UploadedWorldPublic.from_world(name, info, id=row_id)
@@ -128,15 +128,16 @@ def _check_usable(name: str, occupancy_map) -> None:
         )
 
 
-def _store_upload(session, blobs, name: str, yaml_text: str, image_bytes: bytes, geometry):
+def _store_upload(session, blobs, name: str, yaml_text: str, image_bytes: bytes, info):
     """The uploaded map's row id, its image stored first; 409 if the name was just taken."""
     row = UploadedMap(
         name=name,
         yaml_text=yaml_text,
         image_sha256=blobs.put(image_bytes),
-        rows=geometry.rows,
-        cols=geometry.cols,
-        resolution_m=geometry.resolution_m,
+        rows=info.geometry.rows,
+        cols=info.geometry.cols,
+        resolution_m=info.geometry.resolution_m,
+        info=info.to_json(),
     )
     session.add(row)
     try:
