@@ -35,6 +35,17 @@ CLOUD_DETAIL = {"fine (0.08 m voxels)": 0.08, "medium (0.12 m)": 0.12, "coarse (
 ACTIONS = ("start", "pause", "resume", "stop")
 NO_MISSION = "(no missions yet)"
 GUI_IMAGE_MAX_WIDTH = 1600
+FRONTIER_PLANNERS = ("frontier", "augmented-frontier")
+"""Their candidates' reward is the frontier group's size in cells, not CSQMI in nats."""
+
+
+def html_block(text: str) -> str:
+    """A panel's text as one HTML block (text already escaped, <br> between lines): viser
+    renders its panels as Markdown with raw HTML, and inside an HTML block nothing is read
+    as Markdown, so a name such as "[x](http://...)" or "www.example.org" stays text and
+    links nowhere (GFM would link a bare address even with its punctuation escaped). A
+    block ends at a blank line; the names shown cannot hold a line break."""
+    return f"<div>{text}</div>"
 
 
 def mission_label(mission_id: int, name: str, status: str) -> str:
@@ -155,10 +166,10 @@ class ControlPanel:
     def show_mission(self, snapshot, archive: dict | None) -> None:
         s = snapshot
         self.enable_actions(s.status)
-        robots = ", ".join(f"{r.name} {r.state}" for r in s.robots)
-        self.summary.content = (
-            f"**{html.escape(s.name)}** on `{s.world}`: {s.status}, "
-            f"{len(s.panoramas)} panoramas, {len(s.decisions)} decisions.  \nRobots: {robots}"
+        robots = ", ".join(f"{html.escape(r.name)} {r.state}" for r in s.robots)
+        self.summary.content = html_block(
+            f"<strong>{html.escape(s.name)}</strong> on {html.escape(s.world)}: {s.status}, "
+            f"{len(s.panoramas)} panoramas, {len(s.decisions)} decisions.<br>Robots: {robots}"
         )
         size = ""
         if archive is not None:
@@ -168,10 +179,12 @@ class ControlPanel:
     def show_candidate(self, info: dict) -> None:
         self._selected_panorama = None
         self.panorama_image.visible = self.this_cloud.visible = self.solo.visible = False
-        self.selection.content = (
-            f"**Candidate** of {html.escape(info['robot'])} (decision {info.get('decision')}): "
-            f"{info['status']}  \nreward {info['reward']:.1f} nats, cost {info['cost']:.2f} m, "
-            f"ratio {info['ratio']:.1f}  \nat ({info['x']:.2f}, {info['y']:.2f})"
+        reward_unit = "cells of frontier" if info.get("planner") in FRONTIER_PLANNERS else "nats"
+        self.selection.content = html_block(
+            f"<strong>Candidate</strong> of {html.escape(info['robot'])} (decision "
+            f"{info.get('decision')}): {info['status']}<br>reward {info['reward']:.1f} "
+            f"{reward_unit}, cost {info['cost']:.2f} {info.get('cost_unit', 'm')}, ratio "
+            f"{info['ratio']:.1f}<br>at ({info['x']:.2f}, {info['y']:.2f})"
         )
 
     def show_panorama(self, panorama, robot: str, color_png: bytes, cloud_visible: bool) -> None:
@@ -186,7 +199,7 @@ class ControlPanel:
         self.this_cloud.visible = self.solo.visible = True
         if self.solo.value:
             self.viewer.drawing.show_solo(panorama)
-        self.selection.content = (
-            f"**Panorama** {html.escape(robot)} #{panorama.index}: ({panorama.x:.2f}, "
+        self.selection.content = html_block(
+            f"<strong>Panorama</strong> {html.escape(robot)} #{panorama.index}: ({panorama.x:.2f}, "
             f"{panorama.y:.2f}), yaw {panorama.yaw:.2f} rad, {panorama.width}x{panorama.height}"
         )

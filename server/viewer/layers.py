@@ -148,7 +148,8 @@ def candidate_marks(decisions: list[dict], exclusion_radius_m: float) -> Candida
             positions.append((c["x"], c["y"], 0.0))
             colors.append(color)
             scales.append(scale)
-            info.append({"robot": robot, "decision": d.get("id"), "status": status, **c})
+            units = {"planner": d.get("planner"), "cost_unit": d.get("cost_unit", "m")}
+            info.append({"robot": robot, "decision": d.get("id"), "status": status, **units, **c})
     return CandidateMarks(
         np.asarray(positions, dtype=np.float32).reshape(-1, 3),
         np.asarray(colors, dtype=np.uint8).reshape(-1, 3),
