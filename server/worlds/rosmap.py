@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import io
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -79,12 +80,23 @@ class OccupancyMap:
         return self.states != FREE
 
 
+def _yaml_problem(exc: yaml.YAMLError) -> str:
+    """The parser's problem and where, in one line, without its internal source name
+    ('in "<unicode string>"')."""
+    problem = getattr(exc, "problem", None)
+    mark = getattr(exc, "problem_mark", None)
+    if problem is None:
+        return " ".join(str(exc).split())
+    where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+    context = getattr(exc, "context", None)
+    return f"{context + ': ' if context else ''}{problem}{where}"
+
+
 def parse_metadata(text: str, source: str = "map YAML") -> MapMetadata:
     try:
         doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        detail = " ".join(str(exc).split())  # the parser's message spans lines
-        raise MapError(f"{source}: not valid YAML ({detail})") from exc
+        raise MapError(f"{source}: not valid YAML ({_yaml_problem(exc)})") from exc
     if not isinstance(doc, dict):
         raise MapError(f"{source}: expected a mapping of map_server fields")
     for key in ("image", "resolution", "origin"):
@@ -198,8 +210,11 @@ def decode_image(
         raise
     except Image.DecompressionBombError as exc:  # Pillow's own, larger limit
         raise MapTooLargeError(f"{source}: {exc}") from exc
-    except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as exc:
-        raise MapError(f"{source}: not a readable PGM/PNG image ({exc})") from exc
+    except UnidentifiedImageError:
+        raise MapError(f"{source}: not a PGM or PNG image (its first bytes are neither)") from None
+    except (OSError, SyntaxError, ValueError) as exc:
+        detail = re.sub(r" ?<[^<>]* at 0x[0-9a-f]+>", "", str(exc))  # no object addresses
+        raise MapError(f"{source}: not a readable PGM/PNG image ({detail})") from exc
     alpha = None
     if image.mode in ("I", "I;16", "I;16B", "F"):
         raise MapError(f"{source}: 16-bit and float images are not supported; save it as 8-bit")

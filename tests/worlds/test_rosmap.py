@@ -160,7 +160,7 @@ def test_bad_yaml_names_the_problem(tmp_path, problem):
     with pytest.raises(MapError, match=r"bad\.yaml") as info:
         load_map(path)
     assert problem in str(info.value)
-    assert "\n" not in str(info.value)
+    assert "\n" not in str(info.value) and "<unicode string>" not in str(info.value)
 
 
 def test_a_yaml_that_is_not_utf8_text_names_the_byte(tmp_path):
@@ -184,9 +184,16 @@ def test_missing_yaml_and_missing_image(tmp_path):
 
 
 def test_undecodable_image(tmp_path):
+    """Text in the image's place, and a PGM cut short: each named in one line without
+    the decoder's internals (an object's address)."""
     path = write_pair(tmp_path, b"this is not an image")
-    with pytest.raises(MapError, match="not a readable PGM/PNG image"):
+    with pytest.raises(MapError, match=r"m\.pgm: not a PGM or PNG image \(its first bytes") as text:
         load_map(path)
+    path = write_pair(tmp_path, b"P5\n10 10\n255\n" + b"x" * 20)
+    with pytest.raises(MapError, match=r"not a readable PGM/PNG image .*truncated") as short:
+        load_map(path)
+    for info in (text, short):
+        assert " at 0x" not in str(info.value) and "BytesIO" not in str(info.value)
 
 
 def test_sixteen_bit_image_is_refused(tmp_path):
