@@ -410,6 +410,10 @@ class DecisionPublic(Body):
     """With explore_order: why another exploring view went before the best by reward / cost,
     e.g. "first of 3 exploring views in the shortest drive through them; the best by reward
     / cost, at (4.2, 1.0) m, is view 2"."""
+    choice_detail: str | None = None
+    """Why the goal is not the listed candidate with the best reward / cost: frontier takes
+    the nearest group by path, and the default explores first, so refining views that rank
+    higher wait while frontiers remain (their count and the best of them are named)."""
     ground_detail: str | None = None
     """Why the robot planned at half its clearance: shut in where it stands by the map, in a
     pocket too small for another panorama, or cut off from the team's panorama places."""

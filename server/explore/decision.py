@@ -483,6 +483,10 @@ class Decision:
     """Why the goal is not the best by reward / cost, when explore_order put another view
     first, e.g. "first of 3 exploring views in the order that takes their reward soonest;
     the best by reward / cost, at (4.2, 1.0) m, is view 2"."""
+    choice_detail: str | None = None
+    """Why the goal is not the listed candidate with the best reward / cost, when another
+    rule chose it: frontier's nearest group, or an exploring view chosen while refining
+    views that rank higher wait for the frontiers (explore_first)."""
     ground_detail: str | None = None
     """Why the robot planned at half its clearance (server/explore/ground.py), e.g. "shut in
     where it stands: no cell within 0.5 m is clear at 0.2 m clearance, so it plans at half
@@ -520,6 +524,7 @@ class Decision:
             "lift": self.lift,
             "retry": self.retry,
             "order_detail": self.order_detail,
+            "choice_detail": self.choice_detail,
             "ground_detail": self.ground_detail,
             "seconds": self.seconds,
         }

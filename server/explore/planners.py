@@ -246,6 +246,7 @@ class CsqmiPlanner(Planner):
             mine = eligible & _nearer_to_robot(x, y, request)
             if mine.any() and ratio[mine].max() >= o.team_regions * ratio[eligible].max():
                 eligible = mine
+        held = np.zeros_like(eligible)
         if o.explore_first and (eligible & exploring).any():
             held = eligible & ~exploring
             eligible &= exploring
@@ -320,10 +321,12 @@ class CsqmiPlanner(Planner):
         seconds["total"] = time.perf_counter() - t0
         goal = (float(x[best]), float(y[best]))
         phase = "explore" if exploring[best] else "refine"
+        waiting = held & ~eligible & (ratio > ratio[best])
         return Decision(
             self.name, request.robot, tuple(request.robot_xy), goal, path, float(reward[best]),
             float(cost[best]), records, *counts, None, seconds, o.cost_unit, phase,
             float(threshold[best]), lift=lift, order_detail=ordered,
+            choice_detail=_refining_views_waiting(waiting, ratio, x, y),
         )  # fmt: skip
 
     def _lowered_bar(
@@ -579,6 +582,21 @@ def _shortest_drive(first_m: np.ndarray, leg_m: np.ndarray) -> tuple[int, ...]:
     return min(itertools.permutations(range(len(first_m))), key=drive)
 
 
+def _refining_views_waiting(waiting: np.ndarray, ratio, x, y) -> str | None:
+    """What the choice of an exploring view passed over: the refining views that rank
+    higher by reward / cost, held back while frontiers remain (explore_first)."""
+    if not waiting.any():
+        return None
+    i = int(np.flatnonzero(waiting)[np.argmax(ratio[waiting])])
+    n = int(waiting.sum())
+    views = "1 refining view ranks" if n == 1 else f"{n} refining views rank"
+    return (
+        f"the best exploring view; {views} higher by reward / cost (the best {ratio[i]:.1f}, "
+        f"at ({x[i]:.2f}, {y[i]:.2f}) m) and {'waits' if n == 1 else 'wait'} while frontiers "
+        "remain"
+    )
+
+
 def _floor1(value: float) -> str:
     """value with one decimal, rounded down, so a reward just under a threshold never reads
     as equal to it (89.96 -> "89.9", not "90.0")."""
@@ -636,6 +654,11 @@ class FrontierPlanner(Planner):
             )
         x, y = g.world_from_cell(*chosen.goal_cell)
         path = path_xy(grid, ground, chosen.goal_cell)
+        why = (
+            f"the nearest of {len(records) - excluded} open frontier groups by path: "
+            f"{chosen.cost_m:.2f} m, {chosen_size:.0f} cells (frontier ranks by path, not by "
+            "reward / cost)"
+        )
         return Decision(
             self.name,
             request.robot,
@@ -649,6 +672,7 @@ class FrontierPlanner(Planner):
             excluded,
             None,
             seconds,
+            choice_detail=why,
         )
 
 

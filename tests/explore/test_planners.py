@@ -313,6 +313,40 @@ def test_a_frontier_stop_names_the_groups_it_counted_and_those_too_small_to_coun
     )
 
 
+def test_a_goal_that_is_not_the_best_listed_candidate_says_why():
+    """Frontier names the nearest group it took; the default names the refining views that
+    rank above its exploring goal and wait for the frontiers, and they are in its list."""
+    from server.missions.simulation import SimOptions, SimulatedMission
+    from server.worlds.world import load_world
+
+    lab = load_world("lab")
+    frontier = SimulatedMission(lab, SimOptions(planner="frontier", max_panoramas=4)).run()
+    for d in (d for d in frontier.decisions if d.goal_xy is not None):
+        assert d.cost == min(c.cost for c in d.candidates if not c.excluded)  # the nearest
+        assert d.choice_detail == (
+            f"the nearest of {d.candidate_count - d.excluded_count} open frontier groups by "
+            f"path: {d.cost - PlannerOptions().cost_offset_m:.2f} m, {d.reward:.0f} cells "
+            "(frontier ranks by path, not by reward / cost)"
+        )
+    default = SimulatedMission(lab, SimOptions(robots=2, max_panoramas=8)).run()
+    waited = [d for d in default.decisions if d.choice_detail is not None]
+    assert waited, "the lab with two robots has refining views waiting for the frontiers"
+    refine_bar = PlannerOptions().refine_reward
+    for d in waited:
+        assert d.phase == "explore"
+        above = [c for c in d.candidates if c.ratio > d.ratio and not c.excluded]
+        waiting = [c for c in above if c.reward >= refine_bar]
+        best = max(waiting, key=lambda c: c.ratio)
+        assert f"(the best {best.ratio:.1f}, at ({best.x_m:.2f}, {best.y_m:.2f}) m)" in (
+            d.choice_detail
+        )
+    for d in default.decisions:
+        if d.phase == "explore" and d.choice_detail is None:
+            # Nothing eligible ranks above it: listed ones higher are below the refine bar.
+            above = [c for c in d.candidates if c.ratio > d.ratio and not c.excluded]
+            assert all(c.reward < refine_bar for c in above)
+
+
 def test_evenly_spaced_points_follow_the_path():
     path = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0]])
     points = evenly_spaced_points(path, 5)

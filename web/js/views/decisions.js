@@ -9,7 +9,7 @@ const COLUMNS = [
   "Time",
   "Robot",
   "Goal (m)",
-  "Reward (nats)",
+  "Reward",
   "Cost",
   "Ratio",
   "Top candidates",
@@ -99,12 +99,19 @@ function row(decision) {
     h("td", {}, formatClock(decision.time)),
     h("td", {}, decision.robot),
     h("td", {}, goal),
-    h("td", { class: "number" }, formatNumber(decision.reward, 1)),
+    h("td", { class: "number" }, `${formatNumber(decision.reward, 1)} ${rewardUnit(decision)}`),
     h("td", { class: "number" }, `${formatNumber(decision.cost, 2)} ${decision.cost_unit ?? "m"}`),
     h("td", { class: "number" }, formatNumber(decision.ratio, 1)),
     h("td", { class: "candidates" }, candidates ? `${candidates}${counted}` : counted || "–"),
     h("td", { class: "note-cell" }, note(decision)),
   );
+}
+
+/** Frontier's reward is its goal group's size; the CSQMI planners' is information. */
+function rewardUnit(decision) {
+  return decision.planner === "frontier" || decision.planner === "augmented-frontier"
+    ? "cells"
+    : "nats";
 }
 
 /** Why the planner chose this goal, or why it stopped, with its numbers. */
@@ -120,6 +127,7 @@ function note(decision) {
   if (decision.threshold != null) parts.push(`worth ≥ ${formatNumber(decision.threshold, 0)} nats`);
   if (decision.lift != null) parts.push(`lifts ${decision.lift} poorly imaged wall segments to 20 px`);
   if (decision.order_detail) parts.push(decision.order_detail);
+  if (decision.choice_detail) parts.push(decision.choice_detail);
   if (decision.ground_detail) parts.push(decision.ground_detail);
   if (decision.retry) parts.push("tries a goal it failed to reach again: nothing else is worth a panorama");
   return parts.join(", ");
