@@ -10,6 +10,7 @@ import zipfile
 import httpx
 from browser import screenshot
 from live_server import wait_status
+from PIL import Image
 from playwright.sync_api import expect
 
 MAP_NAME = "house_web"
@@ -289,3 +290,88 @@ def _to_fixed(value: float, digits: int = 2) -> str:
 
     text = str(Decimal(value).quantize(Decimal(1).scaleb(-digits), rounding=ROUND_HALF_UP))
     return text.removeprefix("-") if Decimal(text) == 0 else text
+
+
+def test_capture_numbers_are_the_numbers_the_inputs_hold(page, server, client):
+    """Chromium's number inputs take "1e3" as 1000 (parseInt read 1: a budget of 1 was made
+    of it without a word); a budget that is not a whole number is refused by the form."""
+    posts = []
+    page.on(
+        "request",
+        lambda r: posts.append(r) if r.method == "POST" and r.url.endswith("/api/missions") else 0,
+    )
+
+    def create() -> dict:
+        page.click("#create-mission")
+        expect(page).to_have_url(re.compile(r"#/missions/\d+$"))
+        return client.get(f"/api/missions/{int(page.url.rsplit('/', 1)[1])}").json()
+
+    page.goto(f"{server.url}/#/new")
+    expect(page.locator("#robot-0-x")).not_to_have_value("")  # on hallway's default start
+    page.fill("#max-panoramas", "1e3")
+    assert create()["max_panoramas"] == 1000
+
+    page.goto(f"{server.url}/#/new")
+    expect(page.locator("#robot-0-x")).not_to_have_value("")
+    page.fill("#panorama-width", "1.28e2")
+    for refused in ("2.5", "100001"):  # the server takes 1 to 100 000
+        page.fill("#max-panoramas", refused)
+        page.click("#create-mission")
+        message = page.eval_on_selector("#max-panoramas", "input => input.validationMessage")
+        assert message, f"the form refuses a budget of {refused} itself"
+    page.fill("#max-panoramas", "2")
+    created = create()
+    assert (created["max_panoramas"], created["panorama_width"]) == (2, 128)
+    assert len(posts) == 2, "no refused budget reached the server"
+
+
+def no_start_map(tmp_path) -> tuple[str, bytes]:
+    """A map whose free space (20 x 20 cm) no robot fits in: the server gives it no default
+    start. Returns (its YAML, its PGM image)."""
+    image = Image.new("L", (80, 60), 0)  # occupied
+    image.paste(254, (30, 20, 34, 24))  # 4 x 4 free cells at 5 cm
+    path = tmp_path / "cramped.pgm"
+    image.save(path, format="PPM")  # an L image is written as binary PGM (P5)
+    yaml_text = "image: cramped.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n"
+    yaml_text += "occupied_thresh: 0.65\nfree_thresh: 0.196\n"
+    return yaml_text, path.read_bytes()
+
+
+def test_a_world_without_default_starts_keeps_no_start_of_the_last_world(
+    page, server, client, tmp_path
+):
+    """From office (five rows on its starts) to an uploaded map with no default start: the
+    rows keep their robots' names and kinds, and their starts are blank (office's stayed,
+    and the server then refused a start the operator never typed)."""
+    yaml_text, pgm = no_start_map(tmp_path)
+    uploaded = client.post(
+        "/api/maps",
+        data={"name": "cramped_web"},
+        files={"yaml": yaml_text.encode(), "image": pgm},
+    )
+    assert uploaded.status_code == 201, uploaded.text
+    assert uploaded.json()["starts"] == []
+    office = next(w for w in client.get("/api/worlds").json() if w["name"] == "office")
+    page.goto(f"{server.url}/#/new")
+    expect(page.locator("#world-select")).to_have_value("hallway")
+    page.select_option("#world-select", "office")
+    rows = page.locator("#robot-rows .robot-row")
+    expect(rows).to_have_count(len(office["starts"]))
+    expect(page.locator("#robot-4-x")).to_have_value(str(office["starts"][4][0]))
+    page.fill("#robot-0-name", "scout")
+    page.locator("#robot-0-name").blur()
+    page.select_option("#robot-1-kind", "remote")
+
+    page.select_option("#world-select", "cramped_web")
+    expect(rows).to_have_count(len(office["starts"]))
+    for index in range(len(office["starts"])):
+        expect(page.locator(f"#robot-{index}-x")).to_have_value("")
+        expect(page.locator(f"#robot-{index}-y")).to_have_value("")
+    expect(page.locator(".map-note")).to_contain_text("no default start")
+    expect(page.locator("#robot-0-name")).to_have_value("scout")
+    expect(page.locator("#robot-1-kind")).to_have_value("remote")
+    # Back on a world with starts, the rows take its starts again, names and kinds kept.
+    page.select_option("#world-select", "hallway")
+    expect(rows).to_have_count(1)
+    expect(page.locator("#robot-0-x")).not_to_have_value("")
+    expect(page.locator("#robot-0-name")).to_have_value("scout")

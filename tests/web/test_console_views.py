@@ -7,7 +7,7 @@ import re
 
 import httpx
 import pytest
-from browser import TABLET, open_frame, screenshot, unfold_panel
+from browser import DESKTOP, TABLET, open_frame, screenshot, unfold_panel
 from live_server import wait_status
 from playwright.sync_api import expect
 
@@ -270,10 +270,11 @@ def test_keyboard_reaches_controls_and_tabs(page, server, client, finished_missi
     page.keyboard.press("Home")
     expect(page.locator("#tab-panoramas")).to_be_focused()
     expect(page.locator("#panel-panoramas")).to_be_visible()
-    # Tab from the page's start reaches the mission list, the controls and the results.
+    # Tab from the page's start reaches the mission list, the controls and the results
+    # (each listed mission is one stop: the session's server holds every test's missions).
     page.locator("body").focus()
     reached = set()
-    for _ in range(30):
+    for _ in range(30 + len(client.get("/api/missions").json())):
         page.keyboard.press("Tab")
         reached.add(
             page.evaluate("() => document.activeElement.id || document.activeElement.className")
@@ -347,3 +348,75 @@ def test_map_starts_can_be_placed_with_the_keyboard(page, server, client):
     assert float(page.input_value("#robot-1-x")) == pytest.approx(x0 + 0.1, abs=0.011)
     assert float(page.input_value("#robot-1-y")) == pytest.approx(y0 + 1.0, abs=0.011)
     assert float(page.input_value("#robot-0-x")) == pytest.approx(x0)  # robot 1 stayed
+
+
+def sideways(page) -> int:
+    """How far the page scrolls sideways, px (0 when it fits the window)."""
+    return page.evaluate(
+        "() => document.documentElement.scrollWidth - document.documentElement.clientWidth"
+    )
+
+
+def test_a_long_mission_name_wraps_instead_of_scrolling_sideways(browser, server, client):
+    """A 200-character name without a space (the API's limit) stays within 1280 and 768 px:
+    the mission's heading wraps it, the list cuts it and tells it in full on hover."""
+    name = "".join(f"Mission{i:03d}" for i in range(20))  # no space or hyphen to wrap at
+    body = {"name": name, "world": "hallway", "planner": "angle", "robots": [{"name": "alpha"}]}
+    mission_id = client.post("/api/missions", json=body).json()["id"]
+    for viewport in (DESKTOP, TABLET):
+        context = browser.new_context(viewport=viewport)
+        page = context.new_page()
+        try:
+            entry = page.locator(f"#mission-list li[data-mission-id='{mission_id}'] .mission-name")
+            title = page.locator("#mission-title")
+            page.goto(f"{server.url}/#/")
+            expect(entry).to_be_attached()
+            assert sideways(page) <= 0, f"the list scrolls sideways at {viewport}"
+            # The entry keeps its width (it was 2000 px in the 768 px row of entries), its
+            # name cut: hovering shows it whole.
+            assert entry.locator("xpath=ancestor::li").bounding_box()["width"] <= 300
+            expect(entry).to_have_attribute("title", name)
+            page.goto(f"{server.url}/#/missions/{mission_id}")
+            expect(title).to_have_text(name)  # whole, on as many lines as it needs
+            expect(page.locator("#stream-state")).to_have_text("live")  # the page is drawn
+            assert sideways(page) <= 0, f"the mission page scrolls sideways at {viewport}"
+            box = title.bounding_box()
+            assert box["x"] + box["width"] <= viewport["width"]
+        finally:
+            context.close()
+
+
+def test_a_mistyped_address_says_so_and_the_welcome_counts_once_listed(page, server, client):
+    """An unknown address names what is not there (it showed "There are no missions yet"
+    with missions listed); the welcome says nothing of the count before the list arrives."""
+    body = {"name": "listed", "world": "hallway", "planner": "angle", "robots": [{"name": "a"}]}
+    assert client.post("/api/missions", json=body).status_code == 201
+    for address, text in (
+        ("#/nope", "No such page: #/nope"),
+        ("#/missions/abc", "No mission abc"),
+        ("#/missions/-1", "No mission -1"),
+        ("#/missions/99999999999999999999", "No mission 99999999999999999999"),
+    ):
+        page.goto("about:blank")
+        page.goto(f"{server.url}/{address}")
+        expect(page.locator("#server-state")).to_have_text("Server connected")  # listed
+        expect(page.locator("#not-found")).to_contain_text(text)
+        expect(page.locator("#content")).not_to_contain_text("no missions yet")
+        assert page.title() == "Not found · Vantage"
+    welcome = page.locator("#welcome")
+    page.click(".brand a")
+    expect(welcome).to_contain_text("Choose a mission on the left")
+
+    held = []
+    page.route("**/api/missions", lambda route: held.append(route))
+    page.goto("about:blank")
+    page.goto(f"{server.url}/#/")
+    expect(welcome).to_contain_text("Loading the missions")
+    for _ in range(200):  # the route's callback runs while Playwright waits
+        if held:
+            break
+        page.wait_for_timeout(50)
+    assert held, "the page asked for the list"
+    held[0].continue_()
+    page.unroute("**/api/missions")
+    expect(welcome).to_contain_text("Choose a mission on the left")

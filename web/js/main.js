@@ -16,25 +16,38 @@ const state = {
   selectedId: null,
   createdTokens: new Map(),
   listTimer: null,
+  listedOnce: false,
 };
 
+/** The page an address names: {page: "welcome" | "new" | "mission" | "unknown", id?, missing?}. */
+function pageOf(hash) {
+  if (hash === "" || hash === "#/") return { page: "welcome" };
+  if (hash === "#/new") return { page: "new" };
+  const mission = hash.match(/^#\/missions\/(.*)$/);
+  if (!mission) return { page: "unknown" };
+  const id = /^\d+$/.test(mission[1]) ? Number(mission[1]) : NaN;
+  // A mission id is a whole number; a larger one than JavaScript counts exactly is no id.
+  return Number.isSafeInteger(id)
+    ? { page: "mission", id }
+    : { page: "unknown", missing: mission[1] };
+}
+
 function route() {
-  const hash = window.location.hash || "#/";
+  const hash = window.location.hash;
+  const where = pageOf(hash);
   const content = byId("content");
   state.page?.close?.();
   state.page = null;
   clearErrors(); // a failure on the last page (a 422 from the form) is not this page's
   state.selectedId = null;
-  const missionMatch = hash.match(/^#\/missions\/(\d+)$/);
-  if (missionMatch) {
-    const id = Number(missionMatch[1]);
-    state.selectedId = id;
-    state.page = new MissionPage(content, id, {
+  if (where.page === "mission") {
+    state.selectedId = where.id;
+    state.page = new MissionPage(content, where.id, {
       onChange: missionChanged,
-      tokens: state.createdTokens.get(id),
+      tokens: state.createdTokens.get(where.id),
     });
-    state.createdTokens.delete(id);
-  } else if (hash === "#/new") {
+    state.createdTokens.delete(where.id);
+  } else if (where.page === "new") {
     state.page = new MissionForm(content, {
       onCreated(mission) {
         state.createdTokens.set(mission.id, mission.robots);
@@ -42,21 +55,42 @@ function route() {
         window.location.hash = `#/missions/${mission.id}`;
       },
     });
-  } else {
+  } else if (where.page === "welcome") {
     replaceChildren(content, welcome());
+  } else {
+    replaceChildren(content, notFound(hash, where.missing));
   }
   renderMissionList(byId("mission-list"), state.missions, state.selectedId);
-  document.title = titleFor(hash);
+  document.title = titleFor(where);
 }
 
-function titleFor(hash) {
-  if (hash === "#/new") return "New mission · Vantage";
-  if (hash.startsWith("#/missions/")) return `Mission ${hash.split("/")[2]} · Vantage`;
+function titleFor(where) {
+  if (where.page === "new") return "New mission · Vantage";
+  if (where.page === "mission") return `Mission ${where.id} · Vantage`;
+  if (where.page === "unknown") return "Not found · Vantage";
   return "Vantage mission console";
 }
 
 function onWelcome() {
-  return !window.location.hash || window.location.hash === "#/";
+  return pageOf(window.location.hash).page === "welcome";
+}
+
+/** A mistyped address says what is not there; the welcome would seem to say the server
+ * has no missions. missing is the text after #/missions/ that is no mission id. */
+function notFound(hash, missing) {
+  return h(
+    "section",
+    { class: "panel", id: "not-found" },
+    h("h2", {}, missing === undefined ? `No such page: ${hash}` : `No mission ${missing}`),
+    h(
+      "p",
+      {},
+      missing === undefined
+        ? "The console's pages are #/, #/new and the missions, #/missions/<number>. "
+        : "A mission's address is #/missions/ and its number, as in the list. ",
+      h("a", { href: "#/" }, "Back to the welcome page."),
+    ),
+  );
 }
 
 /** The screen for a visitor without the key: nothing of the missions, and a way in. */
@@ -86,20 +120,25 @@ function keyScreen() {
 
 function welcome() {
   if (needsKey()) return keyScreen();
-  const running = state.missions.filter((m) => m.status === "running").length;
   return h(
     "section",
     { class: "panel welcome", id: "welcome" },
     h("h2", {}, "Welcome"),
-    h(
-      "p",
-      {},
-      state.missions.length
-        ? `${running ? `${running} running now. ` : ""}` +
-            "Choose a mission on the left to follow it live, or create a new one."
-        : "There are no missions yet. ",
-      state.missions.length ? null : h("a", { href: "#/new" }, "Create the first mission."),
-    ),
+    h("p", {}, welcomeText()),
+  );
+}
+
+/** The welcome's words: the list's count once it has arrived (unknown before, not zero;
+ * refreshMissions renders the welcome again). */
+function welcomeText() {
+  if (!state.listedOnce) return "Loading the missions…";
+  if (state.missions.length === 0) {
+    return ["There are no missions yet. ", h("a", { href: "#/new" }, "Create the first mission.")];
+  }
+  const running = state.missions.filter((m) => m.status === "running").length;
+  return (
+    `${running ? `${running} running now. ` : ""}` +
+    "Choose a mission on the left to follow it live, or create a new one."
   );
 }
 
@@ -123,9 +162,9 @@ async function refreshMissions() {
     state.missions = await api.missions();
     renderMissionList(byId("mission-list"), state.missions, state.selectedId);
     if (!state.listedOnce) performance.mark("vantage:missions-listed"); // server/bench/console.py
+    state.listedOnce = true;
     setServerState("connected", "Server connected");
     if (onWelcome()) replaceChildren(byId("content"), welcome()); // counts stay current
-    state.listedOnce = true;
   } catch (error) {
     if (error.status === 401) {
       setServerState("locked", "This server needs an API key");

@@ -84,6 +84,9 @@ export class MapPicker {
       const metres = (cells) => (cells * world.resolution_m).toFixed(1);
       this.note.textContent =
         `${world.name}: ${metres(world.cols)} × ${metres(world.rows)} m. ` +
+        (world.starts.length
+          ? ""
+          : "It has no default start: place a robot, and the blank ones are set beside it. ") +
         "Select a robot's “Place on map”, then click the map.";
       this.redraw();
     } catch (error) {

@@ -9,6 +9,16 @@ import { MapUpload } from "./map-upload.js";
 
 const ROBOT_NAMES = ["alpha", "bravo", "charlie", "delta", "echo", "foxtrot", "golf", "hotel"];
 
+/** A new row's robot: the next name, simulated, its start blank. */
+function newRobot(index) {
+  return { name: ROBOT_NAMES[index] ?? `robot${index + 1}`, kind: "sim", ...startOf(null) };
+}
+
+/** A robot's start fields: xy [x, y] in metres, or null for a blank (auto) start. */
+function startOf(xy) {
+  return { xy: xy ? [xy[0], xy[1]] : null, typed: xy ? [xy[0], xy[1]] : [null, null] };
+}
+
 /** Builds the form into container; onCreated(mission) runs after a 201. */
 export class MissionForm {
   constructor(container, { onCreated }) {
@@ -38,6 +48,25 @@ export class MissionForm {
       onchange: () => this.worldChanged(),
     });
     this.robotRows = h("div", { class: "robot-rows", id: "robot-rows" });
+    // Whole numbers in the server's ranges (MissionCreate): the browser refuses the rest.
+    this.widthInput = h("input", {
+      id: "panorama-width",
+      name: "panorama_width",
+      type: "number",
+      min: "64",
+      max: "8229",
+      step: "1",
+      placeholder: "server default",
+    });
+    this.budgetInput = h("input", {
+      id: "max-panoramas",
+      name: "max_panoramas",
+      type: "number",
+      min: "1",
+      max: "100000",
+      step: "1",
+      placeholder: "until done",
+    });
     this.plannerChoice = h(
       "fieldset",
       { class: "planner-choice", id: "planner-choice" },
@@ -88,21 +117,8 @@ export class MissionForm {
             "fieldset",
             { class: "capture-fields" },
             h("legend", {}, "Capture"),
-            field("Panorama width (px)", h("input", {
-              id: "panorama-width",
-              name: "panorama_width",
-              type: "number",
-              min: "64",
-              max: "8229",
-              placeholder: "server default",
-            })),
-            field("Panorama budget", h("input", {
-              id: "max-panoramas",
-              name: "max_panoramas",
-              type: "number",
-              min: "1",
-              placeholder: "until done",
-            })),
+            field("Panorama width (px)", this.widthInput),
+            field("Panorama budget", this.budgetInput),
           ),
           h(
             "div",
@@ -181,32 +197,30 @@ export class MissionForm {
   }
 
   worldChanged() {
-    if (!this.robotsEdited) this.robotsFromWorld();
+    this.robotsFromWorld();
     this.picker.load(this.world).then(() => this.redrawStarts());
     this.redrawStarts();
   }
 
-  /** One robot row per default start of the world, each on its start, until the operator
-   * changes the rows themselves (a plain Create then always fits the world). */
+  /** The rows for a newly chosen world. A start belongs to the world it was set on, so none
+   * is kept; the robots' names and kinds are. Until the operator adds or removes a row,
+   * there is one row per default start of the world, on its start (a plain Create then
+   * fits the world); a world without default starts keeps the rows, each to be placed. */
   robotsFromWorld() {
-    const starts = this.world?.starts ?? [];
-    if (starts.length === 0) return;
-    this.robots = [];
-    for (const start of starts) this.addRobot({ edited: false, xy: [start[0], start[1]] });
+    const starts = this.robotsEdited ? [] : (this.world?.starts ?? []);
+    const count = starts.length || this.robots.length;
+    this.robots = Array.from({ length: count }, (_, index) => ({
+      ...(this.robots[index] ?? newRobot(index)),
+      ...startOf(starts[index] ?? null),
+    }));
     this.activeRobot = 0;
     this.renderRobots();
   }
 
-  addRobot({ edited = true, xy = null } = {}) {
+  addRobot({ edited = true } = {}) {
     if (edited) this.robotsEdited = true;
     const index = this.robots.length;
-    const robot = {
-      name: ROBOT_NAMES[index] ?? `robot${index + 1}`,
-      kind: "sim",
-      xy,
-      typed: xy ? [...xy] : [null, null],
-    };
-    this.robots.push(robot);
+    this.robots.push(newRobot(index));
     this.activeRobot = index;
     this.renderRobots();
   }
@@ -337,8 +351,8 @@ export class MissionForm {
 
   requestBody() {
     const data = new FormData(this.form);
-    const optionalInt = (name) =>
-      data.get(name) ? Number.parseInt(data.get(name), 10) : undefined;
+    // The number the input holds (Chromium takes "1e3" as 1000; parseInt read it as 1).
+    const optionalNumber = (input) => (input.value === "" ? undefined : input.valueAsNumber);
     return {
       name: data.get("name").trim(),
       world: this.worldSelect.value,
@@ -348,8 +362,8 @@ export class MissionForm {
         kind: robot.kind,
         ...(robot.xy ? { start: robot.xy } : {}),
       })),
-      panorama_width: optionalInt("panorama_width"),
-      max_panoramas: optionalInt("max_panoramas"),
+      panorama_width: optionalNumber(this.widthInput),
+      max_panoramas: optionalNumber(this.budgetInput),
     };
   }
 

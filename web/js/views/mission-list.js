@@ -34,7 +34,7 @@ function missionItem(mission, selected) {
       h(
         "span",
         { class: "mission-link-head" },
-        h("span", { class: "mission-name" }, mission.name),
+        h("span", { class: "mission-name", title: mission.name }, mission.name),
         statusBadge(mission.status),
       ),
       h("span", { class: "mission-meta" }, `${mission.world} · ${mission.planner}`),
