@@ -190,7 +190,29 @@ def targets(rows: list[dict]) -> list[dict]:
             )
         if "frontier" in planners and planners["angle"]["panoramas"]:
             checks.append(_panorama_check(world, robots, planners))
+        if world == "hallway" and planners["angle"]["panoramas"]:
+            checks.append(_hallway_count_check(world, robots, planners))
     return checks
+
+
+def _hallway_count_check(world: str, robots: int, planners: dict) -> dict:
+    """The hallway's "<= 16 panoramas at <= 11.4 %" read at the run's end, as the paper's
+    11 panoramas are its whole run: the count here, the share in the row above. The share
+    by 16 panoramas of a longer run is a curve target (curves.py), not this one."""
+    by_seed = planners["angle"]["panoramas_by_seed"]
+    value = planners["angle"]["panoramas"]["mean"]
+    return {
+        "world": world,
+        "robots": robots,
+        "target": f"angle panoramas <= {TARGET_HALLWAY_PANORAMAS} at its end",
+        "value": value,
+        "bound": TARGET_HALLWAY_PANORAMAS,
+        "unit": "panoramas",
+        "met": bool(value <= TARGET_HALLWAY_PANORAMAS),
+        "seeds": planners["angle"]["panoramas"]["n"],
+        "seeds_met": sum(v <= TARGET_HALLWAY_PANORAMAS for v in by_seed.values()),
+        "seeds_compared": len(by_seed),
+    }
 
 
 def _panorama_check(world: str, robots: int, planners: dict) -> dict:

@@ -133,6 +133,22 @@ def test_targets_count_the_single_seeds_that_meet_them_too():
     assert checks["angle <= 11.4 % of seen"]["seeds_met"] == 2
 
 
+def test_the_hallway_count_is_read_at_the_end_of_the_run():
+    """The paper's 11 panoramas are its whole run: a run that goes on past 16 misses the
+    count, whatever its share after 16."""
+    runs = [
+        summary(world="hallway", planner="angle", seed=k, share=0.01, panoramas=p)
+        for k, p in ((0, 15), (1, 30))
+    ]
+    checks = {c["target"]: c for c in targets(aggregate(runs))}
+    count = checks["angle panoramas <= 16 at its end"]
+    assert (count["value"], count["bound"], count["met"]) == (22.5, 16, False)
+    assert (count["seeds_met"], count["seeds_compared"], count["unit"]) == (1, 2, "panoramas")
+    assert checks["angle <= 11.4 % of seen"]["met"]
+    only_office = [summary(world="office", planner="angle", panoramas=30)]
+    assert not any("at its end" in c["target"] for c in targets(aggregate(only_office)))
+
+
 def test_matched_counts_flag_an_augmented_run_off_the_angle_count():
     runs = [summary(seed=0, panoramas=11), summary(seed=1, panoramas=9)]
     runs += [summary(planner="augmented-frontier", seed=0, panoramas=11)]
