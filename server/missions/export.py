@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import logging
-import re
 import shutil
 import tempfile
 from collections.abc import Iterator
@@ -26,6 +25,7 @@ from server.robots.stitch import decode_depth_png
 from server.storage import crud
 from server.storage.archive import Member, zip_stream
 from server.storage.pointcloud import VoxelCloud, back_project, decode_rgb_png, pixel_stride
+from server.worlds.errors import without_addresses
 from server.worlds.rosmap import write_map
 
 ARCHIVE_VERSION = 1
@@ -415,6 +415,6 @@ def _decoded_images(blobs, p) -> tuple[tuple[np.ndarray, np.ndarray] | None, lis
 def _reason(exc: Exception) -> str:
     if isinstance(exc, FileNotFoundError):
         return "missing from the blob store"
-    detail = re.sub(r" ?<[^<>]* at 0x[0-9a-f]+>", "", str(exc))  # no object addresses
+    detail = without_addresses(str(exc))
     text = f"cannot decode: {type(exc).__name__}: {detail}"
     return text if len(text) <= 200 else text[:197] + "..."

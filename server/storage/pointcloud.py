@@ -15,10 +15,13 @@ PLY_VERTEX = np.dtype(
 
 
 def pixel_stride(width: int, voxel_m: float, max_range_m: float = 4.5) -> int:
-    """Take every k-th pixel so that sampled pixels stay under 2/3 voxel apart at max range.
+    """Take every k-th pixel so that sampled pixels stay under 2/3 voxel apart at max range,
+    across a surface that faces the camera.
 
-    Every voxel a surface crosses still receives points, and wide panoramas (where many
-    pixels fall in one 5 cm voxel) cost a quarter of the work at W = 2048.
+    Wide panoramas (where many pixels fall in one 5 cm voxel) cost a quarter of the work at
+    W = 2048, but the cloud is sparser than every pixel's: a surface seen at a slant, or a
+    voxel a surface only grazes, can get no point. An outside check counted 27,380 voxels
+    for a 6-panorama office run at W = 2048 where every pixel would give 36,781 (74 %).
     """
     pitch_m = 2.0 * math.pi / width * max_range_m
     return max(1, int(voxel_m / (1.5 * pitch_m)))

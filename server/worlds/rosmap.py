@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import io
 import math
-import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,7 +29,7 @@ import yaml
 from PIL import Image, UnidentifiedImageError
 
 from server.explore.geometry import FREE, OCCUPIED, UNKNOWN, GridGeometry
-from server.worlds.errors import WorldError
+from server.worlds.errors import WorldError, without_addresses
 
 MODES = ("trinary", "scale", "raw")
 MAX_MAP_PIXELS = 25_000_000
@@ -213,7 +212,7 @@ def decode_image(
     except UnidentifiedImageError:
         raise MapError(f"{source}: not a PGM or PNG image (its first bytes are neither)") from None
     except (OSError, SyntaxError, ValueError) as exc:
-        detail = re.sub(r" ?<[^<>]* at 0x[0-9a-f]+>", "", str(exc))  # no object addresses
+        detail = without_addresses(str(exc))
         raise MapError(f"{source}: not a readable PGM/PNG image ({detail})") from exc
     alpha = None
     if image.mode in ("I", "I;16", "I;16B", "F"):

@@ -31,6 +31,21 @@ def test_a_scan_per_panorama_at_its_pose(mission, e57):
         assert 2 * math.atan2(z, w) == pytest.approx(c["yaw"], abs=1e-5)
 
 
+def test_each_scans_bounds_are_its_points_box_in_its_own_frame(mission, e57):
+    """cartesianBounds is an axis-aligned box in the scan's local frame (E57): the min and
+    max of the scan's own points, whatever its yaw."""
+    yaws = []
+    for k in range(e57.scan_count):
+        header = e57.get_header(k)
+        data = e57.read_scan_raw(k)
+        local = np.stack([data["cartesianX"], data["cartesianY"], data["cartesianZ"]], 1)
+        bounds = header.node["cartesianBounds"]
+        found = [bounds[f"{a}{m}"].value() for m in ("Minimum", "Maximum") for a in "xyz"]
+        np.testing.assert_allclose(found, [*local.min(axis=0), *local.max(axis=0)], atol=1e-6)
+        yaws.append(abs(header.rotation[3]))
+    assert max(yaws) > 0.1, "some scan is turned, where a rotated box would show"
+
+
 def test_merged_scans_are_the_archives_point_cloud(mission, e57):
     """Merging every scan in order with the PLY's rule (first point per 5 cm voxel) gives as
     many points as the PLY, and every PLY point is a scan point (within float32 rounding)

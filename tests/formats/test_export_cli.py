@@ -93,3 +93,34 @@ def test_bad_input_is_one_line(tmp_path, args, message):
 def test_an_unknown_mission_id_is_named(server):
     done = vantage("export", "999999", "--data-dir", str(server.data_dir))
     assert done.returncode == 2 and "no mission 999999" in done.stderr
+
+
+@pytest.mark.parametrize("kind", ["mcap", "e57", "zip"])
+def test_an_output_that_cannot_be_written_is_one_line_for_every_format(run, tmp_path, kind):
+    """libE57 raised its own error, a page of debug text, where the others say one line."""
+    out = tmp_path / "missing" / f"x.{kind}"
+    done = vantage("export", str(run), "--format", kind, "--out", str(out))
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.strip() == f"vantage: error: cannot write {out}: No such file or directory"
+
+
+def test_a_run_folders_scan_has_no_return_as_infinity(run, tmp_path):
+    """A horizon column with depth 0 (nothing within range) is +inf in the LaserScan, as the
+    stored planning scans have it (REP 117); a 0 above range_min 0 reads as a hit."""
+    import shutil
+
+    import numpy as np
+    from PIL import Image
+
+    from server.missions.formats.source import from_folder, horizon_scan
+
+    copy = tmp_path / "run"
+    shutil.copytree(run, copy)
+    depth_path = copy / "panoramas" / "0" / "0_depth.png"
+    depth = np.asarray(Image.open(depth_path)).astype(np.uint16)
+    depth[:, :10] = 0  # no return in the first ten columns
+    Image.fromarray(depth).save(depth_path)
+    panorama = from_folder(copy).panoramas[0]
+    _angles, ranges = horizon_scan(panorama)
+    assert np.all(np.isinf(ranges[:10]))
+    assert np.all(ranges > 0) and np.isfinite(ranges[10:]).any()  # no 0 anywhere

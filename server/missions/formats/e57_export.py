@@ -9,9 +9,13 @@ scans in order with the same voxel rule gives the archive's PLY.
 
 from __future__ import annotations
 
+import errno
 import math
+import os
+import re
 import uuid
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pye57
@@ -27,11 +31,31 @@ def _quaternion_wxyz(yaw_rad: float) -> np.ndarray:
     return np.array([math.cos(yaw_rad / 2), 0.0, 0.0, math.sin(yaw_rad / 2)])
 
 
+def _open_error(exc: Exception, path: Path) -> OSError:
+    """libE57's failure to create the file as an OSError with the system's reason, as the
+    other writers raise it."""
+    found = re.search(r"errno=(\d+)", str(exc))
+    code = int(found.group(1)) if found else errno.EIO
+    return OSError(code, os.strerror(code), str(path))
+
+
+def _local_bounds(local: np.ndarray) -> SimpleNamespace:
+    """The scan's cartesianBounds in its own frame, as E57 defines them. Without them pye57
+    turns the local box's two corners by the pose, which is no box once the yaw is not 0
+    (a minimum above its maximum)."""
+    lo, hi = local.min(axis=0), local.max(axis=0)
+    names = ("xMinimum", "yMinimum", "zMinimum", "xMaximum", "yMaximum", "zMaximum")
+    return SimpleNamespace(**dict(zip(names, map(float, (*lo, *hi)), strict=True)))
+
+
 def write_e57(record: MissionRecord, path: Path, voxel_m: float = VOXEL_M) -> dict:
     """Write the file; returns {"scans": n, "points": total, "images": n}. Panoramas whose
     images cannot be used have no scan."""
     path = Path(path)
-    e57 = pye57.E57(str(path), mode="w")
+    try:
+        e57 = pye57.E57(str(path), mode="w")
+    except libe57.E57Exception as exc:  # libE57's error: its text is a page of debug info
+        raise _open_error(exc, path) from None
     scans = points_total = images = 0
     try:
         for p in record.panoramas:
@@ -55,6 +79,7 @@ def write_e57(record: MissionRecord, path: Path, voxel_m: float = VOXEL_M) -> di
                 name=name,
                 rotation=_quaternion_wxyz(p.yaw),
                 translation=T[:3, 3].copy(),
+                scan_header=_local_bounds(local),
             )
             scans += 1
             points_total += len(points)

@@ -93,7 +93,10 @@ def write_mcap(record: MissionRecord, out: BinaryIO, voxel_m: float = VOXEL_M) -
             "mission": record.name,
             "world": record.world,
             "planner": record.planner,
-            "time_base": "seconds since the mission's start (simulated clock)",
+            "time_base": (
+                "seconds since the mission's start: a `vantage explore` run's simulated "
+                "clock, a stored mission's server clock (docs/server.md)"
+            ),
             "projection": projection_note(),
         },
     )

@@ -21,6 +21,7 @@ from server.missions.replay import replay, stored_panoramas
 from server.robots.stitch import DEFAULT_VERTICAL_FOV_DEG, decode_depth_png
 from server.storage import crud
 from server.storage.pointcloud import VoxelCloud, back_project, decode_rgb_png, pixel_stride
+from server.worlds.errors import without_addresses
 
 log = logging.getLogger("vantage.formats")
 DEFAULT_CAMERA_HEIGHT_M = 0.5
@@ -68,7 +69,8 @@ class PanoramaRecord:
             color = decode_rgb_png(self.color_png())
             depth = decode_depth_png(self.depth_png())
         except Exception as exc:  # a stored file's failure is that panorama's only
-            log.warning("panorama %s/%s: images left out: %s", self.robot, self.index, exc)
+            why = without_addresses(str(exc))
+            log.warning("panorama %s/%s: images left out: %s", self.robot, self.index, why)
             return None
         if color.shape[:2] != (self.height, self.width) or depth.shape != color.shape[:2]:
             log.warning("panorama %s/%s: images are not %dx%d", self.robot, self.index,
@@ -297,7 +299,13 @@ def _folder_panorama(folder: Path, c: dict, z_max_m: float) -> PanoramaRecord:
     meta = _read_json(base.with_suffix(".json")) if base.with_suffix(".json").is_file() else {}
     color = base.with_name(f"{base.name}_color.png")
     depth = base.with_name(f"{base.name}_depth.png")
-    has_images = bool(meta) and color.is_file() and depth.is_file()
+    found = {name: path.is_file() for name, path in (("colour", color), ("depth", depth))}
+    has_images = bool(meta) and all(found.values())
+    if any(found.values()) and not has_images:  # a folder made --no-images has neither
+        missing = [name for name, there in found.items() if not there] or ["its .json"]
+        log.warning(
+            "panorama %s/%s: left out of the export: no %s", c["robot"], c["index"], missing[0]
+        )
     p = PanoramaRecord(
         str(c["robot"]),
         int(c["robot"]),
@@ -322,18 +330,20 @@ def _folder_panorama(folder: Path, c: dict, z_max_m: float) -> PanoramaRecord:
 def horizon_scan(p: PanoramaRecord):
     """(angles_rad (W,), ranges_m (W,)) of the depth panorama's two horizon rows (elevation
     0 lies between them), one beam per column (evenly spaced, as a LaserScan's are), for a
-    panorama whose planning scan was not stored; 0 where there is no return. None without
-    images."""
+    panorama whose planning scan was not stored; +inf where there is no return, as the
+    stored planning scans have it and REP 117 asks of a LaserScan (a 0 above range_min
+    would read as a hit at the sensor). None without images."""
     if p.depth_png is None:
         return None
     try:
         depth = decode_depth_png(p.depth_png())
     except Exception as exc:
-        log.warning("panorama %s/%s: no scan: %s", p.robot, p.index, exc)
+        log.warning("panorama %s/%s: no scan: %s", p.robot, p.index, without_addresses(str(exc)))
         return None
     h, w = depth.shape
     rows = depth[h // 2 - 1 : h // 2 + 1] if h >= 2 else depth
     tan_el = math.tan(math.radians(p.vertical_fov_deg) / 2) / h  # half a row off the horizon
     horizontal = rows.max(axis=0) / math.sqrt(1 + tan_el**2)
+    horizontal = np.where(horizontal > 0, horizontal, np.inf)  # depth 0: no return
     angles = p.yaw + math.pi - 2 * math.pi * (np.arange(w) + 0.5) / w
     return angles, horizontal.astype(np.float64)
