@@ -44,7 +44,7 @@ MCAP_RECORD_BYTES = 31
 MCAP_CHANNEL_BYTES = 97
 MCAP_INDEX_BYTES = 16
 """A message's entry in its chunk's message index."""
-MCAP_FILE_BYTES = 1040
+MCAP_FILE_BYTES = 1115
 """Magic, header, metadata, chunk index, statistics, summary offsets and footer."""
 ZIP_END_BYTES = 22
 """The end of central directory record."""
