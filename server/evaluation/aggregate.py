@@ -199,20 +199,10 @@ def _hallway_count_check(world: str, robots: int, planners: dict) -> dict:
     """The hallway's "<= 16 panoramas at <= 11.4 %" read at the run's end, as the paper's
     11 panoramas are its whole run: the count here, the share in the row above. The share
     by 16 panoramas of a longer run is a curve target (curves.py), not this one."""
-    by_seed = planners["angle"]["panoramas_by_seed"]
-    value = planners["angle"]["panoramas"]["mean"]
-    return {
-        "world": world,
-        "robots": robots,
-        "target": f"angle panoramas <= {TARGET_HALLWAY_PANORAMAS} at its end",
-        "value": value,
-        "bound": TARGET_HALLWAY_PANORAMAS,
-        "unit": "panoramas",
-        "met": bool(value <= TARGET_HALLWAY_PANORAMAS),
-        "seeds": planners["angle"]["panoramas"]["n"],
-        "seeds_met": sum(v <= TARGET_HALLWAY_PANORAMAS for v in by_seed.values()),
-        "seeds_compared": len(by_seed),
-    }
+    by_seed = planners["angle"]["panoramas_by_seed"].values()
+    held = sum(v <= TARGET_HALLWAY_PANORAMAS for v in by_seed), len(by_seed)
+    target = f"angle panoramas <= {TARGET_HALLWAY_PANORAMAS} at its end"
+    return _count_check(world, robots, planners, target, TARGET_HALLWAY_PANORAMAS, held)
 
 
 def _panorama_check(world: str, robots: int, planners: dict) -> dict:
@@ -220,19 +210,26 @@ def _panorama_check(world: str, robots: int, planners: dict) -> dict:
     angle = planners["angle"]["panoramas_by_seed"]
     frontier = planners["frontier"]["panoramas_by_seed"]
     common = sorted(set(angle) & set(frontier))
-    value = planners["angle"]["panoramas"]["mean"]
+    held = sum(angle[k] <= TARGET_PANORAMA_FACTOR * frontier[k] for k in common), len(common)
     bound = TARGET_PANORAMA_FACTOR * planners["frontier"]["panoramas"]["mean"]
+    target = f"angle panoramas <= {TARGET_PANORAMA_FACTOR:g} x frontier's"
+    return _count_check(world, robots, planners, target, bound, held)
+
+
+def _count_check(world, robots, planners, target: str, bound: float, held) -> dict:
+    """A target on the angle planner's mean panoramas; held: (seeds met, seeds compared)."""
+    value = planners["angle"]["panoramas"]["mean"]
     return {
         "world": world,
         "robots": robots,
-        "target": f"angle panoramas <= {TARGET_PANORAMA_FACTOR:g} x frontier's",
+        "target": target,
         "value": value,
         "bound": bound,
         "unit": "panoramas",
         "met": bool(value <= bound),
         "seeds": planners["angle"]["panoramas"]["n"],
-        "seeds_met": sum(angle[k] <= TARGET_PANORAMA_FACTOR * frontier[k] for k in common),
-        "seeds_compared": len(common),
+        "seeds_met": held[0],
+        "seeds_compared": held[1],
     }
 
 

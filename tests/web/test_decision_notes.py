@@ -3,21 +3,14 @@ the best reward / cost, and gives each planner's reward in its own unit."""
 
 from __future__ import annotations
 
-from live_server import wait_status
+from live_server import lab_mission, wait_status
 from playwright.sync_api import expect
 
 
 def test_a_frontier_goal_is_explained_as_the_nearest_group_and_its_reward_is_cells(
     page, server, client
 ):
-    body = {
-        "name": "why frontier",
-        "world": "lab",
-        "planner": "frontier",
-        "robots": [{"name": "alpha"}],
-        "panorama_width": 128,
-        "max_panoramas": 3,
-    }
+    body = lab_mission("why frontier", "alpha", planner="frontier")
     mission = client.post("/api/missions", json=body).json()
     client.post(f"/api/missions/{mission['id']}/start").raise_for_status()
     wait_status(client, mission["id"], {"completed"})
