@@ -620,7 +620,6 @@ def _why_stopped(
     """The stop reason and its numbers, when no candidate is eligible."""
     if excluded.all():
         return NO_REACHABLE_CANDIDATE, f"all {len(reward)} candidates lie {_taken(request, o)}"
-
     free = np.flatnonzero(~excluded)
     i = free[np.argmax(reward[free] - threshold[free])]
     kind = "minimum" if threshold[i] == o.min_reward else "refine"
@@ -654,10 +653,13 @@ class FrontierPlanner(Planner):
             )
         x, y = g.world_from_cell(*chosen.goal_cell)
         path = path_xy(grid, ground, chosen.goal_cell)
+        open_groups = len(records) - excluded
+        which = f"the nearest of {open_groups} open frontier groups"
+        if open_groups == 1:
+            which = "the only open frontier group"
         why = (
-            f"the nearest of {len(records) - excluded} open frontier groups by path: "
-            f"{chosen.cost_m:.2f} m, {chosen_size:.0f} cells (frontier ranks by path, not by "
-            "reward / cost)"
+            f"{which} by path: {chosen.cost_m:.2f} m, {chosen_size:.0f} cells "
+            "(frontier ranks by path, not by reward / cost)"
         )
         return Decision(
             self.name,

@@ -323,10 +323,13 @@ def test_a_goal_that_is_not_the_best_listed_candidate_says_why():
     frontier = SimulatedMission(lab, SimOptions(planner="frontier", max_panoramas=4)).run()
     for d in (d for d in frontier.decisions if d.goal_xy is not None):
         assert d.cost == min(c.cost for c in d.candidates if not c.excluded)  # the nearest
+        n = d.candidate_count - d.excluded_count
+        which = (
+            "the only open frontier group" if n == 1 else f"the nearest of {n} open frontier groups"
+        )
         assert d.choice_detail == (
-            f"the nearest of {d.candidate_count - d.excluded_count} open frontier groups by "
-            f"path: {d.cost - PlannerOptions().cost_offset_m:.2f} m, {d.reward:.0f} cells "
-            "(frontier ranks by path, not by reward / cost)"
+            f"{which} by path: {d.cost - PlannerOptions().cost_offset_m:.2f} m, "
+            f"{d.reward:.0f} cells (frontier ranks by path, not by reward / cost)"
         )
     default = SimulatedMission(lab, SimOptions(robots=2, max_panoramas=8)).run()
     waited = [d for d in default.decisions if d.choice_detail is not None]

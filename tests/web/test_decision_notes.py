@@ -16,7 +16,7 @@ def test_a_frontier_goal_is_explained_as_the_nearest_group_and_its_reward_is_cel
     wait_status(client, mission["id"], {"completed"})
     decisions = client.get(f"/api/missions/{mission['id']}/decisions").json()
     goals = [d for d in decisions if d["goal"]]
-    assert goals and all(d["choice_detail"].startswith("the nearest of") for d in goals)
+    assert goals and all(" frontier group" in d["choice_detail"] for d in goals)
     page.goto(f"{server.url}/#/missions/{mission['id']}")
     page.click("#tab-decisions")
     rows = page.locator("#decision-log tbody tr")
