@@ -16,13 +16,11 @@ from sqlalchemy.orm import Session
 
 from server.api.schemas import ID_MAX
 from server.missions.service import MissionService
+from server.robots.protocol import CLOSE_UNAUTHORIZED
 from server.settings import Settings
 from server.storage import crud
 from server.storage.blobs import BlobStore
 from server.storage.models import Mission
-
-CLOSE_UNAUTHORIZED = 4401
-"""WebSocket close code for a missing or wrong API key."""
 
 
 def get_session(request: Request) -> Iterator[Session]:

@@ -22,7 +22,8 @@ from server.cli.common import (
 
 
 class RedactKeys(logging.Filter):
-    """Access-log lines with ?access_token= show *** instead of the API key."""
+    """Log lines with ?access_token= show *** instead of the API key (uvicorn's access log
+    for HTTP, its error log for the WebSocket lines "WebSocket /path?query" [accepted])."""
 
     KEY = re.compile(r"(access_token=)[^&\s\"]*")
 
@@ -88,7 +89,8 @@ def _serve(args: argparse.Namespace) -> None:
         log_level="info",
     )
     server = uvicorn.Server(config)
-    logging.getLogger("uvicorn.access").addFilter(RedactKeys())
+    for name in ("uvicorn.access", "uvicorn.error"):  # .error logs each socket's path
+        logging.getLogger(name).addFilter(RedactKeys())
     app.state.port = settings.port
     log(f"vantage: http://{settings.host}:{settings.port}, data in {settings.data_dir}")
     server.run()

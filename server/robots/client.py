@@ -187,6 +187,11 @@ class RobotClient:
                     return exc.rcvd.reason or "replaced by a newer connection"
                 if code in (protocol.CLOSE_BAD_TOKEN, protocol.CLOSE_BAD_VERSION):
                     raise ClientError(f"server refused the robot: {exc.rcvd.reason}") from None
+                if code == protocol.CLOSE_UNAUTHORIZED:  # retrying cannot bring the key
+                    raise ClientError(
+                        f"server refused the robot: {exc.rcvd.reason}; give the server's key "
+                        "with --api-key or VANTAGE_ROBOT_API_KEY"
+                    ) from None
                 log.info("%s: connection closed (%s), reconnecting", self.name, code)
             except (TimeoutError, OSError, InvalidStatus) as exc:
                 log.info("%s: cannot reach the server (%s), retrying", self.name, exc)

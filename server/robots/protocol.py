@@ -30,6 +30,9 @@ CLOSE_BAD_TOKEN = 4001
 CLOSE_BAD_VERSION = 4002
 CLOSE_PROTOCOL_ERROR = 4003
 CLOSE_REPLACED = 4004
+CLOSE_UNAUTHORIZED = 4401
+"""The server has an API key and the robot's connection did not carry it (every socket of
+the server closes so)."""
 RECONNECT_CODES = frozenset({CLOSE_RECONNECT, 1001, 1006, 1011})
 
 # Bounds on what a robot may send (docs/protocol.md, Validation). Each keeps a value inside

@@ -70,10 +70,32 @@ def test_the_api_key_is_not_written_to_the_access_log(start_server, tmp_path):
     with httpx.Client(base_url=server.url, timeout=30) as client:
         assert client.get(f"/api/missions?access_token={key}").status_code == 200
         client.post("/api/missions", json={}, headers={"Authorization": f"Bearer {key}"})
+
+    async def socket_with_the_key():
+        url = f"{server.ws_url}/api/robots/connect?access_token={key}"
+        async with websockets.connect(url):
+            pass
+
+    asyncio.run(socket_with_the_key())
     server.stop()
     log = server.log.read_text()
     assert "/api/missions?access_token=***" in log
+    assert '"WebSocket /api/robots/connect?access_token=***"' in log
     assert key not in log
+
+
+def test_a_robot_without_the_servers_key_gives_up_with_one_line(start_server):
+    """4401 is final: retrying cannot bring the key (it retried silently forever)."""
+    server = start_server({"VANTAGE_API_KEY": "the-servers-key-4401"})
+    url = f"{server.ws_url}/api/robots/connect"
+    cmd = [sys.executable, "-m", "server.cli", "robot", "--sim", "--server", url]
+    cmd += ["--world", "lab", "--token", "not-a-token", "--panorama-width", "64"]
+    done = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    assert done.stderr.strip() == (
+        "vantage: error: server refused the robot: missing or wrong API key; give the "
+        "server's key with --api-key or VANTAGE_ROBOT_API_KEY"
+    )
 
 
 def test_a_robot_gives_up_on_an_unreachable_server_with_one_line():
