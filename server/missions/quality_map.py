@@ -159,8 +159,9 @@ def poorly_imaged_shares(
     min_lengths_m=(0.0, FULL_SEGMENT_M),
     threshold_px: float = DEFAULT_THRESHOLD_PX,
 ) -> tuple[float | None, ...]:
-    """compute_quality(...).summary["share_seen_under_threshold"] without the map's cell
-    image, counting for each of min_lengths_m only the segments at least that long (not a
+    """The share of known wall segments under the threshold, by count (compute_quality's
+    summary weighs them by length), counting for each of min_lengths_m only the segments at
+    least that long (not a
     run's end or a slanted wall's step), from one scoring of the known walls: what the
     mission core's planner asks (MissionCore.poorly_imaged and full_poorly_imaged)."""
     captures = np.asarray(captures_xy, dtype=float).reshape(-1, 2)
@@ -235,9 +236,26 @@ def compute_quality(
         cell_px[rows, cols] = 0.0
         np.fmax.at(cell_px, (rows, cols), pixels[index])
     summary = quality_summary(pixels, threshold_px)
+    summary.update(_length_shares(segments, pixels, threshold_px))
     return QualityMap(
         mission_id, len(captures), geometry, states, cell_px, pixels, summary, threshold_px
     )
+
+
+def _length_shares(segments: WallSegments, pixels: np.ndarray, threshold_px: float) -> dict:
+    """The summary's two shares as shares of the known wall's length, not of its pieces.
+    Known walls break into pieces shorter than 10 cm wherever a run of seen faces ends (an
+    unseen cell, a slanted wall's step), and such a piece rarely spans 20 px, so a count
+    leans poor: office with 5 robots read 9.5 % by count, 6.0 % by length, 4.9 % in the
+    ground truth's 10 cm segments (docs/viewer.md). The planner's bars read the count
+    (poorly_imaged_shares), as they were chosen on it."""
+    length = segments.length_m
+    seen, low = pixels > 0, (pixels > 0) & (pixels < threshold_px)
+    total, seen_m, low_m = float(length.sum()), float(length[seen].sum()), float(length[low].sum())
+    return {
+        "share_seen_under_threshold": round(low_m / seen_m, 4) if seen_m else None,
+        "share_all_unseen_or_under": round((total - seen_m + low_m) / total, 4) if total else None,
+    }
 
 
 def quality_cells_rgb(q: QualityMap) -> np.ndarray:

@@ -12,18 +12,20 @@ from server.evaluation.metric import segment_pixels, wall_segments
 from server.evaluation.visibility import reachable_free
 from server.explore.geometry import GridGeometry
 from server.explore.grid import AngleGrid
-from server.missions.quality_map import compute_quality, quality_pixels
+from server.missions.quality_map import _known_wall_pixels, compute_quality, quality_pixels
 from server.worlds.world import load_world
 
 G = GridGeometry(origin_x_m=0.0, origin_y_m=0.0, resolution_m=0.1, rows=6, cols=8)
 KNOWN = 3.0  # log-odds well past the 0.65 / 0.35 thresholds
 
 
-def grid_from(picture: str, seen: dict[tuple[int, int], str] | None = None) -> AngleGrid:
+def grid_from(
+    picture: str, seen: dict[tuple[int, int], str] | None = None, res: float = 0.1
+) -> AngleGrid:
     """A 4-layer grid from an ASCII picture (top row first): '#' wall, '.' free, '?' unknown.
     seen: (row, col) -> the sides ("ENWS") a wall was seen from (default: all four)."""
     lines = picture.strip().splitlines()
-    grid = AngleGrid(GridGeometry(0.0, 0.0, 0.1, len(lines), len(lines[0])), 4)
+    grid = AngleGrid(GridGeometry(0.0, 0.0, res, len(lines), len(lines[0])), 4)
     for r_top, line in enumerate(lines):
         r = len(lines) - 1 - r_top
         for c, ch in enumerate(line):
@@ -62,6 +64,22 @@ def test_a_wall_seen_from_the_north_is_scored_by_its_angular_size():
     assert np.isnan(q.cell_px[1:]).all()  # only wall cells carry a value
     low = sum(e < 20 for e in expected)
     assert q.summary["share_seen_under_threshold"] == round(low / 8, 4)
+
+
+def test_the_shares_weigh_each_known_wall_piece_by_its_length():
+    """A 15 cm run at 0.05 m is a 10 cm and a 5 cm piece: each counts by its length, so a
+    short end piece under 20 px weighs half a full one (by count it weighed as much)."""
+    picture = "\n".join(["........"] * 94 + [".###..##"])
+    grid = grid_from(picture, {(0, c): "N" for c in (1, 2, 3, 6, 7)}, res=0.05)
+    capture = np.array([[0.2, 4.5]])  # 4.45 m off: 10 cm spans about 29 px, 5 cm about 15
+    q = compute_quality(3, grid, capture, width_px=8229)
+    segments, pixels = _known_wall_pixels(grid, grid.collapsed(), capture, 8229)
+    lengths = np.round(segments.length_m, 3)
+    assert sorted(lengths) == [0.05, 0.1, 0.1]
+    assert (pixels < 20).tolist() == (lengths == 0.05).tolist()  # only the short piece
+    assert q.summary["share_seen_under_threshold"] == round(0.05 / 0.25, 4)  # 1/3 by count
+    assert q.summary["share_all_unseen_or_under"] == 0.2
+    assert q.summary["segments"] == 3
 
 
 def test_faces_a_wall_was_not_seen_from_are_not_wall():
