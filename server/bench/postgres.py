@@ -93,6 +93,14 @@ class LocalPostgres:
                 ) from None
             os.chown(self.root, account.pw_uid, account.pw_gid)
         self._run("initdb", "-D", str(self.data), "-U", "postgres", "--auth=trust", "-E", "UTF8")
+        return self.start_again()
+
+    def halt(self) -> None:
+        """Shut the server down and keep its data, as an outage would; start_again() brings
+        it back on the same port."""
+        self._run("pg_ctl", "-D", str(self.data), "-m", "fast", "-w", "stop")
+
+    def start_again(self) -> LocalPostgres:
         options = f"-p {self.port} -k {self.root} -c listen_addresses=127.0.0.1"
         log = self.root / "postgres.log"
         self._run("pg_ctl", "-D", str(self.data), "-l", str(log), "-o", options, "-w", "start")

@@ -72,6 +72,7 @@ def _serve(args: argparse.Namespace) -> None:
         raise CliError("; ".join(messages)) from None
     _check_data_dir(settings.data_dir)
     lock = _lock_data_dir(settings.data_dir)  # held until the process ends
+    database_lock = _lock_database(settings.database_url)  # PostgreSQL: the same, for its rows
     _check_port_free(settings.host, settings.port)
     return_large_frees_to_the_os()
     try:
@@ -94,6 +95,8 @@ def _serve(args: argparse.Namespace) -> None:
     app.state.port = settings.port
     log(f"vantage: http://{settings.host}:{settings.port}, data in {settings.data_dir}")
     server.run()
+    if database_lock is not None:
+        database_lock.close()
     lock.close()
 
 
@@ -127,6 +130,40 @@ def _lock_data_dir(folder: Path):
     handle.write(f"{os.getpid()}\n")
     handle.flush()
     return handle
+
+
+DATABASE_LOCK_KEY = 0x76616E74616765
+"""PostgreSQL advisory lock a running `vantage serve` holds on its database ("vantage")."""
+
+
+def _lock_database(url: str):
+    """On PostgreSQL, a session advisory lock on the database, held on a connection of its
+    own for the server's life, or None on SQLite (its file is in the locked data folder).
+    Two servers with their own data folders on one database would each take the other's
+    running missions for interrupted ones; PostgreSQL drops the lock with the connection."""
+    from sqlalchemy import create_engine, text
+    from sqlalchemy.engine import make_url
+    from sqlalchemy.exc import SQLAlchemyError
+    from sqlalchemy.pool import NullPool
+
+    if make_url(url).get_backend_name() != "postgresql":
+        return None
+    try:
+        connection = create_engine(url, poolclass=NullPool).connect()
+        held = connection.execute(
+            text("SELECT pg_try_advisory_lock(:key)"), {"key": DATABASE_LOCK_KEY}
+        ).scalar()
+    except SQLAlchemyError as exc:
+        raise CliError(_database_problem(url, exc)) from None
+    if not held:
+        connection.close()
+        shown = make_url(url).render_as_string(hide_password=True)
+        raise CliError(
+            f"the database {shown} is in use by another vantage serve; stop it, or give "
+            "this one a database of its own"
+        )
+    connection.commit()  # the lock is the session's: it outlives the transaction
+    return connection
 
 
 def _check_data_dir(folder: Path) -> None:

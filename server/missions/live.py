@@ -15,6 +15,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
+from sqlalchemy.exc import DBAPIError
 
 from server.explore.patches import serialize_patch
 from server.missions.core import Assignment, MissionCore, Phase, TeamRobot
@@ -26,6 +27,9 @@ from server.robots.fleet import RobotLink
 
 log = logging.getLogger("vantage.missions")
 S = MissionStatus
+FAIL_TRIES = 30
+FAIL_RETRY_S = 2.0
+"""How long a failed mission waits for the database to take its failed status."""
 
 
 @dataclass
@@ -74,6 +78,8 @@ class LiveMission:
         self.robots: dict[int, RobotRuntime] = {}
         self.status = S.CREATED
         self._tasks: set[asyncio.Task] = set()
+        self._failing = False
+        """Whether a failed task has already sent the mission to FAILED (_report_failure)."""
         self._finishing = asyncio.Lock()
         """Held while the mission ends: a robot's last upload and a teammate's hold may both
         end it at once, and only the first may."""
@@ -139,8 +145,23 @@ class LiveMission:
             return
         exc = task.exception()
         log.error("mission %s failed: %r", self.id, exc, exc_info=exc)
-        if self.status not in FINAL:
-            self._spawn(self.finish(S.FAILED, f"internal error: {exc}"))
+        if self.status not in FINAL and not self._failing:
+            # Once: a finish that fails too must not spawn another, which would fail again
+            # without end (400 log lines a second when its status could not be written).
+            self._failing = True
+            self._spawn(self._fail(f"internal error: {exc}"))
+
+    async def _fail(self, reason: str) -> None:
+        """End the mission as failed; while the database cannot take the status, try
+        again every FAIL_RETRY_S for FAIL_TRIES tries (a restart recovers it after that)."""
+        for _ in range(FAIL_TRIES - 1):
+            try:
+                await self.finish(S.FAILED, reason)
+                return
+            except DBAPIError as exc:
+                log.warning("mission %s: cannot store its failure yet: %s", self.id, exc)
+                await asyncio.sleep(FAIL_RETRY_S)
+        await self.finish(S.FAILED, reason)
 
     async def act(self, action: str) -> None:
         """An operator's start, pause, resume or stop (IllegalTransitionError -> 409)."""
@@ -260,9 +281,11 @@ class LiveMission:
         r.link = None
         if self.status in FINAL:
             return
-        await self._release(r, Phase.LOST)
-        await self.write_robot(r, "robot_lost", {})
-        self.sims.lost(r)  # a simulated robot is started again if it does not come back
+        try:
+            await self._release(r, Phase.LOST)
+            await self.write_robot(r, "robot_lost", {})
+        finally:  # even when the event cannot be stored (the database is down a moment)
+            self.sims.lost(r)  # a simulated robot is started again if it does not come back
 
     async def _release(self, r: RobotRuntime, phase: Phase) -> None:
         """Drop r's goal; teammates stop excluding it, and robots the budget held may go."""

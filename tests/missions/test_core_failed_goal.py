@@ -119,8 +119,10 @@ def test_fail_goal_frees_the_budget_slot_for_a_held_teammate():
 
 
 def test_the_core_reports_its_known_walls_quality_and_only_from_the_angle_layers():
-    """MissionCore.poorly_imaged is the live quality map's share of seen known wall under
-    20 px, kept until the next capture; a one-layer grid cannot tell the sides apart."""
+    """MissionCore.poorly_imaged is the share of the live quality map's seen known wall
+    pieces under 20 px, by count (the console weighs them by length), kept until the next
+    capture; a one-layer grid cannot tell the sides apart."""
+    from server.evaluation.metric import quality_summary
     from server.missions.quality_map import compute_quality
 
     lab = load_world("lab")
@@ -130,16 +132,15 @@ def test_the_core_reports_its_known_walls_quality_and_only_from_the_angle_layers
     assert core.poorly_imaged() is None  # no capture yet
     core.assign(0)
     capture(core, sensor)
-    expected = compute_quality(0, core.grid, [(x, y)]).summary["share_seen_under_threshold"]
+    pieces = compute_quality(0, core.grid, [(x, y)]).segment_px
+    expected = quality_summary(pieces)["share_seen_under_threshold"]
     assert core.poorly_imaged() == expected is not None
     r = core.robots[0]
     r.x, r.y = core.assign(0).goal_xy
     capture(core, sensor)
     xy = [(c.x, c.y) for c in core.captures]
-    assert (
-        core.poorly_imaged()
-        == compute_quality(0, core.grid, xy).summary["share_seen_under_threshold"]
-    )
+    pieces = compute_quality(0, core.grid, xy).segment_px
+    assert core.poorly_imaged() == quality_summary(pieces)["share_seen_under_threshold"]
     flat = MissionCore.for_team(lab.geometry, "occupancy", [("a", x, y, 0.0)])
     flat.assign(0)
     capture(flat, sensor)

@@ -19,8 +19,9 @@ UNPRIVILEGED = ["setpriv", "--bounding-set", "-dac_override,-dac_read_search,-fo
 """As root, file modes bind only once these capabilities are gone (CI runs as root)."""
 
 
-def _serve(data_dir, timeout=60) -> subprocess.CompletedProcess:
-    """`vantage serve` on data_dir, expected to refuse and exit."""
+def _serve(data_dir, timeout=60, database_url=None) -> subprocess.CompletedProcess:
+    """`vantage serve` on data_dir (and database_url, or the folder's SQLite), expected to
+    refuse and exit."""
     cmd = [sys.executable, "-m", "server.cli", "serve", "--port", str(free_port())]
     cmd += ["--viser-port", str(free_port()), "--data-dir", str(data_dir)]
     if os.geteuid() == 0:
@@ -28,6 +29,8 @@ def _serve(data_dir, timeout=60) -> subprocess.CompletedProcess:
             pytest.skip("running as root without setpriv: file modes cannot bind")
         cmd = UNPRIVILEGED + cmd
     env = {k: v for k, v in os.environ.items() if k != "VANTAGE_DATABASE_URL"}
+    if database_url is not None:
+        env["VANTAGE_DATABASE_URL"] = database_url
     return subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=timeout)
 
 
@@ -61,6 +64,31 @@ def test_a_second_server_on_the_same_data_folder_is_refused_and_leaves_the_first
             assert client.get(f"/api/missions/{mid}").json()["status"] == "paused"
     finally:
         again.stop()
+
+
+def test_a_second_server_on_the_same_postgresql_database_is_refused(tmp_path, postgres):
+    """Each with its own data folder: the folder's lock cannot see it, the database's can.
+    Without it the second took the first's running missions for interrupted ones."""
+    url = postgres.new_database()
+    first = ServerProcess(tmp_path / "first", database_url=url).start()
+    try:
+        body = {"name": "held", "world": "lab", "planner": "frontier"}
+        body["robots"] = [{"name": "field", "kind": "remote"}]
+        with httpx.Client(base_url=first.url, timeout=30) as client:
+            mid = client.post("/api/missions", json=body).json()["id"]
+            client.post(f"/api/missions/{mid}/start").raise_for_status()
+            second = _serve(tmp_path / "second", database_url=url)
+            assert second.returncode == 2, second.stderr
+            assert "Traceback" not in second.stderr and "secret" not in second.stderr
+            assert "is in use by another vantage serve; stop it, or give this one a" in (
+                second.stderr
+            )
+            mission = client.get(f"/api/missions/{mid}").json()
+            assert (mission["status"], mission["status_reason"]) == ("running", None)
+    finally:
+        first.kill()
+    again = ServerProcess(tmp_path / "second", database_url=url).start()  # the lock went
+    again.stop()
 
 
 def test_a_database_file_the_server_cannot_write_is_refused_at_the_start(tmp_path):

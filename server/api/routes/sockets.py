@@ -10,6 +10,7 @@ import time
 from collections import deque
 
 from fastapi import APIRouter, WebSocket
+from sqlalchemy.exc import DBAPIError
 from starlette.websockets import WebSocketDisconnect
 
 from server.api.deps import accept_with_key
@@ -116,6 +117,9 @@ async def robot_connect(websocket: WebSocket) -> None:
         close_code, close_reason = protocol.CLOSE_PROTOCOL_ERROR, "no message within 3 heartbeats"
     except (WebSocketDisconnect, RuntimeError):
         pass
+    except DBAPIError as exc:  # the database is down a moment: not the mission's failure
+        log.warning("robot connection closed, the database is unreachable: %s", _first_line(exc))
+        close_code, close_reason = protocol.CLOSE_RECONNECT, DATABASE_UNREACHABLE
     except Exception as exc:  # a server bug while handling this robot: the mission fails
         log.exception("robot connection failed")
         if runner is not None:
@@ -124,8 +128,21 @@ async def robot_connect(websocket: WebSocket) -> None:
         # The robot is lost before it is told: one that sees the close (or an operator
         # reading the mission just after) finds the mission already without it.
         if runner is not None and robot is not None:
-            await runner.detach(robot, link)
+            try:
+                await runner.detach(robot, link)
+            except DBAPIError as exc:  # its lost event is not stored; it is lost all the same
+                log.warning("robot %s lost while the database is unreachable: %s",
+                            robot.name, _first_line(exc))  # fmt: skip
         await link.close(close_code, close_reason)
+
+
+DATABASE_UNREACHABLE = "the server cannot reach its database: reconnect"
+"""The close reason (1012, come back) when a robot's message could not be stored: the
+robot sends its unacknowledged panorama again once it is back, so nothing is lost."""
+
+
+def _first_line(exc: Exception) -> str:
+    return str(getattr(exc, "orig", None) or exc).strip().splitlines()[0]
 
 
 async def _receive_hello(websocket: WebSocket) -> protocol.Hello:
