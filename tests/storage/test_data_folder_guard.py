@@ -34,17 +34,29 @@ def _serve(data_dir, timeout=60, database_url=None) -> subprocess.CompletedProce
     return subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=timeout)
 
 
+def _running_mission(client: httpx.Client) -> int:
+    """A started mission whose remote robot never comes: it stays running."""
+    body = {"name": "held", "world": "lab", "planner": "frontier"}
+    body["robots"] = [{"name": "field", "kind": "remote"}]
+    mid = client.post("/api/missions", json=body).json()["id"]
+    client.post(f"/api/missions/{mid}/start").raise_for_status()
+    return mid
+
+
+def _assert_still_running(client: httpx.Client, mid: int) -> None:
+    """The refused server did not mark the first's mission as interrupted."""
+    mission = client.get(f"/api/missions/{mid}").json()
+    assert (mission["status"], mission["status_reason"]) == ("running", None)
+
+
 def test_a_second_server_on_the_same_data_folder_is_refused_and_leaves_the_first_alone(
     tmp_path,
 ):
     data = tmp_path / "data"
     first = ServerProcess(data).start()
     try:
-        body = {"name": "held", "world": "lab", "planner": "frontier"}
-        body["robots"] = [{"name": "field", "kind": "remote"}]
         with httpx.Client(base_url=first.url, timeout=30) as client:
-            mid = client.post("/api/missions", json=body).json()["id"]
-            client.post(f"/api/missions/{mid}/start").raise_for_status()
+            mid = _running_mission(client)
             second = _serve(data)
             assert second.returncode == 2, second.stderr
             assert "Traceback" not in second.stderr
@@ -52,9 +64,7 @@ def test_a_second_server_on_the_same_data_folder_is_refused_and_leaves_the_first
                 f"vantage: error: the data folder {data} is in use by another vantage serve "
                 f"(pid {first.proc.pid})" in second.stderr
             )
-            # The second server did not mark the first's mission as interrupted.
-            mission = client.get(f"/api/missions/{mid}").json()
-            assert (mission["status"], mission["status_reason"]) == ("running", None)
+            _assert_still_running(client, mid)
     finally:
         first.kill()
     # A killed server's lock goes with it: the folder is free again.
@@ -72,19 +82,15 @@ def test_a_second_server_on_the_same_postgresql_database_is_refused(tmp_path, po
     url = postgres.new_database()
     first = ServerProcess(tmp_path / "first", database_url=url).start()
     try:
-        body = {"name": "held", "world": "lab", "planner": "frontier"}
-        body["robots"] = [{"name": "field", "kind": "remote"}]
         with httpx.Client(base_url=first.url, timeout=30) as client:
-            mid = client.post("/api/missions", json=body).json()["id"]
-            client.post(f"/api/missions/{mid}/start").raise_for_status()
+            mid = _running_mission(client)
             second = _serve(tmp_path / "second", database_url=url)
             assert second.returncode == 2, second.stderr
             assert "Traceback" not in second.stderr and "secret" not in second.stderr
             assert "is in use by another vantage serve; stop it, or give this one a" in (
                 second.stderr
             )
-            mission = client.get(f"/api/missions/{mid}").json()
-            assert (mission["status"], mission["status_reason"]) == ("running", None)
+            _assert_still_running(client, mid)
     finally:
         first.kill()
     again = ServerProcess(tmp_path / "second", database_url=url).start()  # the lock went
