@@ -143,8 +143,10 @@ def _lock_database(url: str):
     running missions for interrupted ones; PostgreSQL drops the lock with the connection."""
     from sqlalchemy import create_engine, text
     from sqlalchemy.engine import make_url
-    from sqlalchemy.exc import SQLAlchemyError
+    from sqlalchemy.exc import OperationalError, SQLAlchemyError
     from sqlalchemy.pool import NullPool
+
+    from server.storage.db import unreachable
 
     if make_url(url).get_backend_name() != "postgresql":
         return None
@@ -153,6 +155,8 @@ def _lock_database(url: str):
         held = connection.execute(
             text("SELECT pg_try_advisory_lock(:key)"), {"key": DATABASE_LOCK_KEY}
         ).scalar()
+    except OperationalError as exc:  # as the migrations would say it
+        raise CliError(str(unreachable(url, exc))) from None
     except SQLAlchemyError as exc:
         raise CliError(_database_problem(url, exc)) from None
     if not held:

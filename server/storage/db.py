@@ -59,9 +59,15 @@ def migrate(url: str) -> None:
     try:
         command.upgrade(alembic_config(url), "head")
     except OperationalError as exc:
-        shown = make_url(url).render_as_string(hide_password=True)
-        reason = str(exc.orig).strip().splitlines()[0] if exc.orig else str(exc)
-        raise DatabaseUnavailableError(f"cannot reach the database {shown}: {reason}") from None
+        raise unreachable(url, exc) from None
+
+
+def unreachable(url: str, exc: OperationalError) -> DatabaseUnavailableError:
+    """The error for a database the server cannot reach: its URL (password hidden) and the
+    driver's first line."""
+    shown = make_url(url).render_as_string(hide_password=True)
+    reason = str(exc.orig).strip().splitlines()[0] if exc.orig else str(exc)
+    return DatabaseUnavailableError(f"cannot reach the database {shown}: {reason}")
 
 
 def check_writable(engine: Engine) -> None:
