@@ -116,9 +116,7 @@ class WorldCatalog:
         if info is None and name not in BUILTIN_WORLDS:
             info = self._stored_info(name)
         if info is None:
-            info = WorldInfo.of(self.get(name))
-            if name not in BUILTIN_WORLDS:
-                self._store_info(name, info)
+            info = WorldInfo.of(self.get(name))  # get() stores an uploaded world's info
         with self._lock:
             self._info[name] = info
         return info

@@ -66,8 +66,12 @@ def unreachable(url: str, exc: OperationalError) -> DatabaseUnavailableError:
     """The error for a database the server cannot reach: its URL (password hidden) and the
     driver's first line."""
     shown = make_url(url).render_as_string(hide_password=True)
-    reason = str(exc.orig).strip().splitlines()[0] if exc.orig else str(exc)
-    return DatabaseUnavailableError(f"cannot reach the database {shown}: {reason}")
+    return DatabaseUnavailableError(f"cannot reach the database {shown}: {driver_reason(exc)}")
+
+
+def driver_reason(exc: Exception) -> str:
+    """The first line of the database driver's message (SQLAlchemy wraps it in .orig)."""
+    return str(getattr(exc, "orig", None) or exc).strip().splitlines()[0]
 
 
 def check_writable(engine: Engine) -> None:
@@ -81,7 +85,7 @@ def check_writable(engine: Engine) -> None:
             transaction.rollback()
     except OperationalError as exc:
         shown = engine.url.render_as_string(hide_password=True)
-        reason = str(exc.orig).strip().splitlines()[0] if exc.orig else str(exc)
+        reason = driver_reason(exc)
         raise DatabaseUnavailableError(f"cannot write to the database {shown}: {reason}") from None
 
 

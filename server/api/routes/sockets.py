@@ -18,6 +18,7 @@ from server.missions.states import MissionStatus
 from server.robots import protocol
 from server.robots.fleet import RobotLink
 from server.storage import crud
+from server.storage.db import driver_reason
 
 log = logging.getLogger("vantage.api")
 router = APIRouter(prefix="/api", tags=["sockets"])
@@ -118,7 +119,7 @@ async def robot_connect(websocket: WebSocket) -> None:
     except (WebSocketDisconnect, RuntimeError):
         pass
     except DBAPIError as exc:  # the database is down a moment: not the mission's failure
-        log.warning("robot connection closed, the database is unreachable: %s", _first_line(exc))
+        log.warning("robot connection closed, the database is unreachable: %s", driver_reason(exc))
         close_code, close_reason = protocol.CLOSE_RECONNECT, DATABASE_UNREACHABLE
     except Exception as exc:  # a server bug while handling this robot: the mission fails
         log.exception("robot connection failed")
@@ -132,17 +133,13 @@ async def robot_connect(websocket: WebSocket) -> None:
                 await runner.detach(robot, link)
             except DBAPIError as exc:  # its lost event is not stored; it is lost all the same
                 log.warning("robot %s lost while the database is unreachable: %s",
-                            robot.name, _first_line(exc))  # fmt: skip
+                            robot.name, driver_reason(exc))  # fmt: skip
         await link.close(close_code, close_reason)
 
 
 DATABASE_UNREACHABLE = "the server cannot reach its database: reconnect"
 """The close reason (1012, come back) when a robot's message could not be stored: the
 robot sends its unacknowledged panorama again once it is back, so nothing is lost."""
-
-
-def _first_line(exc: Exception) -> str:
-    return str(getattr(exc, "orig", None) or exc).strip().splitlines()[0]
 
 
 async def _receive_hello(websocket: WebSocket) -> protocol.Hello:
